@@ -1,0 +1,123 @@
+"""Damped-least-squares differential IK on a Pinocchio model.
+
+Task: the tool tip's linear velocity (from the DS) plus a small position correction, and the tool
+axis along a desired direction (the inward surface normal); the spin about the tool axis is held.
+The redundant seventh degree of freedom goes to a posture term in the task's null space. Joint
+velocities are scaled as a whole to the velocity limits (the direction is kept) and each joint is
+stopped short of its position limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import lapack
+
+
+@dataclass(frozen=True)
+class IKParams:
+    damping: float = 0.02  # lambda in J^T (J J^T + lambda^2 I)^-1
+    position_gain_hz: float = 20.0  # pulls the commanded tip back onto the DS position
+    orientation_gain_hz: float = 10.0  # tool-axis alignment rate
+    posture_gain_hz: float = 2.0  # null-space pull toward the posture
+    limit_margin_rad: float = 0.02  # stay this far inside the joint range
+
+    def __post_init__(self) -> None:
+        for name in ("damping", "position_gain_hz", "orientation_gain_hz", "posture_gain_hz", "limit_margin_rad"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"IKParams.{name} must be finite and >= 0, got {value}")
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (numpy.cross costs ~40 us a call on the 200 Hz path)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@dataclass
+class KinematicState:
+    """Tip position, tool axis (world) and the 6xN LOCAL_WORLD_ALIGNED frame Jacobian at q."""
+
+    position_m: np.ndarray
+    axis: np.ndarray
+    jacobian: np.ndarray
+
+
+class DampedLeastSquaresIK:
+    def __init__(self, model: pin.Model, frame_name: str, qd_max_radps: np.ndarray,
+                 q_posture: np.ndarray, params: IKParams | None = None, tool_axis_local: np.ndarray | None = None) -> None:
+        if not model.existFrame(frame_name):
+            names = [f.name for f in model.frames]
+            raise KeyError(f"frame {frame_name!r} not in the Pinocchio model; frames: {names}")
+        self.model = model
+        self.data = model.createData()
+        self.frame_id = model.getFrameId(frame_name)
+        self.params = params or IKParams()
+        self.qd_max = np.asarray(qd_max_radps, dtype=float)
+        self.q_posture = np.asarray(q_posture, dtype=float)
+        self.tool_axis_local = np.array([0.0, 0.0, 1.0]) if tool_axis_local is None else np.asarray(tool_axis_local)
+        m = self.params.limit_margin_rad
+        self.q_lo = model.lowerPositionLimit + m
+        self.q_hi = model.upperPositionLimit - m
+        self._inv_qd_max = 1.0 / self.qd_max
+
+    def kinematics(self, q: np.ndarray) -> KinematicState:
+        pin.computeJointJacobians(self.model, self.data, q)
+        t_world_tip = pin.updateFramePlacement(self.model, self.data, self.frame_id).homogeneous
+        jac = pin.getFrameJacobian(self.model, self.data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return KinematicState(t_world_tip[:3, 3], t_world_tip[:3, :3] @ self.tool_axis_local, jac)
+
+    def tip_position(self, q: np.ndarray) -> np.ndarray:
+        """Tip position only (forward kinematics without the Jacobian)."""
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, self.frame_id).homogeneous[:3, 3]
+
+    def velocity(self, q: np.ndarray, kin: KinematicState, v_des_mps: np.ndarray, x_des_m: np.ndarray,
+                 axis_des: np.ndarray, dt_s: float) -> np.ndarray:
+        """Joint velocity realising the task at q over one period dt_s, within the limits."""
+        p = self.params
+        twist = np.concatenate([v_des_mps + p.position_gain_hz * (x_des_m - kin.position_m),
+                                p.orientation_gain_hz * cross3(kin.axis, axis_des)])
+        qd = self._dls(q, kin.jacobian, twist, p.posture_gain_hz)
+        scale = (np.abs(qd) * self._inv_qd_max).max()
+        if scale > 1.0:
+            qd /= scale
+        q_next = q + qd * dt_s
+        if (q_next < self.q_lo).any() or (q_next > self.q_hi).any():
+            qd = (np.clip(q_next, self.q_lo, self.q_hi) - q) / dt_s
+        return qd
+
+    def _dls(self, q: np.ndarray, jac: np.ndarray, twist: np.ndarray, posture_gain: float,
+             damping: float | None = None) -> np.ndarray:
+        """qd = J^+ twist + (I - J^+ J) z with J^+ = J^T (J J^T + lambda^2 I)^-1, z the posture pull:
+        one 6x6 solve with two right-hand sides."""
+        jjt = jac @ jac.T
+        jjt.flat[::7] += (self.params.damping if damping is None else damping) ** 2
+        # J J^T + lambda^2 I is symmetric positive definite: LAPACK's Cholesky solve (dposv) costs
+        # ~2 us here against ~20 us for numpy.linalg.solve's generic path on the 200 Hz loop.
+        if posture_gain <= 0:
+            return jac.T @ lapack.dposv(jjt, twist)[1]
+        z = posture_gain * (self.q_posture - q)
+        rhs = np.empty((6, 2), order="F")
+        rhs[:, 0] = twist
+        rhs[:, 1] = jac @ z
+        y = lapack.dposv(jjt, rhs)[1]
+        return jac.T @ (y[:, 0] - y[:, 1]) + z
+
+    def solve_pose(self, q_init: np.ndarray, x_des_m: np.ndarray, axis_des: np.ndarray,
+                   tol_m: float = 1e-7, max_iter: int = 200) -> tuple[np.ndarray, float]:
+        """Damped Gauss-Newton to a static pose (tip at x_des, tool axis along axis_des), inside the
+        joint limits, from q_init (no posture term: it would bias the solution); returns q and the
+        final tip position error (m)."""
+        q = np.asarray(q_init, dtype=float).copy()
+        err = np.inf
+        for _ in range(max_iter):
+            kin = self.kinematics(q)
+            e = np.concatenate([x_des_m - kin.position_m, cross3(kin.axis, axis_des)])
+            err = float(np.linalg.norm(e[:3]))
+            if err < tol_m and np.linalg.norm(e[3:]) < 1e-7:
+                break
+            q = np.clip(q + self._dls(q, kin.jacobian, e, 0.0, damping=1e-3), self.q_lo, self.q_hi)
+        return q, err

@@ -1,0 +1,180 @@
+"""Surface distance functions Gamma(x) with gradient and Hessian.
+
+Gamma > 0 outside, = 0 on the surface, < 0 inside; every surface here is an exact signed distance
+(|grad Gamma| = 1 off the singular set), so d Gamma/dt equals the normal velocity q1^T xdot and the
+paper's closed forms (12) and (16) hold for Gamma itself.
+
+`gamma` and `gradient` broadcast over leading axes (shape (..., d)), so recorded trajectories can be
+evaluated in one call; `hessian` takes one point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _unit(v: np.ndarray, name: str) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    n = np.linalg.norm(v)
+    if not np.isfinite(n) or n < 1e-12:
+        raise ValueError(f"{name} must be a non-zero finite vector, got {v.tolist()}")
+    return v / n
+
+
+@dataclass(frozen=True)
+class Plane:
+    """Half-space boundary {x : n^T (x - p) = 0}, outside along the unit normal n."""
+
+    point_m: np.ndarray
+    normal: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "point_m", np.asarray(self.point_m, dtype=float))
+        object.__setattr__(self, "normal", _unit(self.normal, "Plane.normal"))
+
+    @property
+    def dim(self) -> int:
+        return self.normal.size
+
+    def gamma(self, x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x) - self.point_m) @ self.normal
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x)
+        return np.broadcast_to(self.normal, x.shape).copy()
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        return np.zeros((self.dim, self.dim))
+
+    def normal_frame(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray | None]:
+        """(Gamma, q1, dq1/dx) at one point; dq1 is None for a plane (it is zero)."""
+        return float((x - self.point_m) @ self.normal), self.normal, None
+
+    def offset(self, eta_m: float) -> Plane:
+        """The same plane moved by eta_m along its normal (Gamma_new = Gamma - eta_m)."""
+        return Plane(self.point_m + eta_m * self.normal, self.normal)
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """Sphere (a circle in 2-D) of radius r around c: Gamma = |x - c| - r."""
+
+    center_m: np.ndarray
+    radius_m: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_m", np.asarray(self.center_m, dtype=float))
+        if not self.radius_m > 0:
+            raise ValueError(f"Sphere.radius_m must be > 0, got {self.radius_m}")
+
+    @property
+    def dim(self) -> int:
+        return self.center_m.size
+
+    def gamma(self, x: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(np.asarray(x) - self.center_m, axis=-1) - self.radius_m
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        w = np.asarray(x) - self.center_m
+        return w / np.linalg.norm(w, axis=-1, keepdims=True)
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        return self.normal_frame(np.asarray(x, dtype=float))[2]
+
+    def normal_frame(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray | None]:
+        """(Gamma, q1, dq1/dx); Gamma is a distance, so dq1/dx is its Hessian (I - u u^T)/r."""
+        w = x - self.center_m
+        r = float(np.sqrt(w @ w))
+        u = w / r
+        return r - self.radius_m, u, (np.eye(self.dim) - np.outer(u, u)) / r
+
+    def offset(self, eta_m: float) -> Sphere:
+        return Sphere(self.center_m, self.radius_m + eta_m)
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """Infinite circular cylinder around the line through `point_m` along `axis`."""
+
+    point_m: np.ndarray
+    axis: np.ndarray
+    radius_m: float
+    _proj: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "point_m", np.asarray(self.point_m, dtype=float))
+        object.__setattr__(self, "axis", _unit(self.axis, f"{type(self).__name__}.axis"))
+        if not self.radius_m > 0:
+            raise ValueError(f"{type(self).__name__}.radius_m must be > 0, got {self.radius_m}")
+        object.__setattr__(self, "_proj", np.eye(self.axis.size) - np.outer(self.axis, self.axis))
+
+    @property
+    def dim(self) -> int:
+        return self.axis.size
+
+    def _radial(self, x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x) - self.point_m) @ self._proj
+
+    def gamma(self, x: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(self._radial(x), axis=-1) - self.radius_m
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        w = self._radial(x)
+        return w / np.linalg.norm(w, axis=-1, keepdims=True)
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        return self.normal_frame(np.asarray(x, dtype=float))[2]
+
+    def normal_frame(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray | None]:
+        """(Gamma, q1, dq1/dx); Gamma is a distance, so dq1/dx is its Hessian (P - u u^T)/r."""
+        w = (x - self.point_m) @ self._proj
+        r = float(np.sqrt(w @ w))
+        u = w / r
+        return r - self.radius_m, u, (self._proj - np.outer(u, u)) / r
+
+    def offset(self, eta_m: float) -> Cylinder:
+        return Cylinder(self.point_m, self.axis, self.radius_m + eta_m)
+
+
+@dataclass(frozen=True)
+class Fender(Cylinder):
+    """A car-fender-like convex panel: the crown of a large horizontal cylinder.
+
+    Gamma is the cylinder's exact distance; `half_length_m` (along the axis) and `half_angle_rad`
+    (around it, measured from `up`) only bound the physical panel built in the scene.
+    """
+
+    half_length_m: float = 0.25
+    half_angle_rad: float = 0.5
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+
+    def crown_m(self) -> np.ndarray:
+        """The top point of the panel (on the surface, straight 'up' from the axis)."""
+        up = np.asarray(self.up, dtype=float)
+        up = up - (up @ self.axis) * self.axis
+        return self.point_m + self.radius_m * up / np.linalg.norm(up)
+
+    def offset(self, eta_m: float) -> Fender:
+        return Fender(self.point_m, self.axis, self.radius_m + eta_m, half_length_m=self.half_length_m,
+                      half_angle_rad=self.half_angle_rad, up=self.up)
+
+
+Surface = Plane | Sphere | Cylinder | Fender
+
+
+def normal_and_jacobian(surface, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """q1 = grad Gamma / |grad Gamma| and its Jacobian dq1/dx = (I - q1 q1^T) H / |grad Gamma|, from
+    the gradient and Hessian of any Gamma (the general formula; `normal_frame` is the fast path)."""
+    g = surface.gradient(x)
+    gn = np.linalg.norm(g)
+    q1 = g / gn
+    h = surface.hessian(x)
+    return q1, (h - np.outer(q1, q1 @ h)) / gn
+
+
+def tangent_plane_at(surface: Surface, x_on_surface_m: np.ndarray) -> Plane:
+    """The plane touching `surface` at the given surface point: the paper's planar approximation."""
+    g = surface.gradient(x_on_surface_m)
+    return Plane(np.asarray(x_on_surface_m, dtype=float), g)

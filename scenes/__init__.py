@@ -1,0 +1,1 @@
+"""MJCF scenes composed with dm_control.mjcf: the robot file, a tool on its flange, a surface."""

@@ -1,0 +1,160 @@
+"""Composes a scene with dm_control.mjcf: the iiwa file, a tool on its flange, and a surface.
+
+The robot file is never edited: the builder attaches the tool at the flange site, sets the servo gains
+on the file's actuators, adds the surface, explicit contact pairs (tool geoms x surface, with the
+material pair's parameters) and the sensors the loop records at physics rate.
+Pinocchio loads the same robot file and gets a `tool_tip` frame at the tool's tip offset.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+os.environ.setdefault("MUJOCO_GL", "disable")  # dm_control.mjcf needs no renderer
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+from dm_control import mjcf  # noqa: E402
+
+from robots import IIWA14_FLANGE, IIWA14_JOINTS, IIWA14_XML  # noqa: E402
+from scenes.materials import ContactPair, contact_pair  # noqa: E402
+from scenes.surfaces import SurfaceSpec, add_surface  # noqa: E402
+from scenes.tools import ToolSpec, build_tool  # noqa: E402
+
+ROBOT_PREFIX = "iiwa14/"
+TOOL_PREFIX = ROBOT_PREFIX + "tool/"
+
+
+@dataclass(frozen=True)
+class ServoSpec:
+    """Joint servo: tau = kp (q_cmd - q) + kv (qd_cmd - qd) + gravity compensation."""
+
+    kp_nm_per_rad: tuple[float, ...] = (4000.0, 4000.0, 2000.0, 2000.0, 1000.0, 500.0, 500.0)
+    kv_nms_per_rad: tuple[float, ...] = (200.0, 200.0, 100.0, 100.0, 40.0, 20.0, 20.0)
+
+    def __post_init__(self) -> None:
+        for name in ("kp_nm_per_rad", "kv_nms_per_rad"):
+            value = getattr(self, name)
+            if len(value) != 7 or not all(v > 0 and np.isfinite(v) for v in value):
+                raise ValueError(f"ServoSpec.{name} must be 7 positive gains, got {value}")
+
+
+# Sensor layout written into every scene, in this order: name -> width.
+SENSORS = (("tip_pos", 3), ("tip_linvel", 3), ("tool_contact", 4), ("wrist_force", 3), ("wrist_torque", 3))
+
+
+@dataclass(frozen=True)
+class Scene:
+    model: mujoco.MjModel
+    xml: str
+    tool: ToolSpec
+    surface_spec: SurfaceSpec
+    contact: ContactPair
+    pin_model: pin.Model
+    tip_frame: str
+    joint_qpos_adr: np.ndarray
+    joint_dof_adr: np.ndarray
+    qd_max_radps: np.ndarray
+    sensor_slices: dict[str, slice] = field(default_factory=dict)
+    surface_geom: int = -1
+    tool_geoms: tuple[int, ...] = ()
+
+    @property
+    def surface(self):
+        return self.surface_spec.distance_function()
+
+    @property
+    def physics_dt_s(self) -> float:
+        return float(self.model.opt.timestep)
+
+
+def _name2id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
+    idx = mujoco.mj_name2id(model, kind, name)
+    if idx < 0:
+        count = {mujoco.mjtObj.mjOBJ_GEOM: model.ngeom, mujoco.mjtObj.mjOBJ_JOINT: model.njnt,
+                 mujoco.mjtObj.mjOBJ_SITE: model.nsite, mujoco.mjtObj.mjOBJ_ACTUATOR: model.nu,
+                 mujoco.mjtObj.mjOBJ_SENSOR: model.nsensor}[kind]
+        names = [mujoco.mj_id2name(model, kind, i) for i in range(count)]
+        raise KeyError(f"no {kind.name[6:].lower()} named {name!r}; names: {names}")
+    return idx
+
+
+def build_pinocchio(tool: ToolSpec) -> tuple[pin.Model, str]:
+    """The Pinocchio model of the same robot file, plus the tool tip frame."""
+    model = pin.buildModelFromMJCF(str(IIWA14_XML))
+    names = [model.names[i] for i in range(1, model.njoints)]
+    if names != list(IIWA14_JOINTS) or not model.existFrame(IIWA14_FLANGE):
+        raise RuntimeError(f"Pinocchio read {names} and frames {[f.name for f in model.frames]} "
+                           f"from {IIWA14_XML}; expected the 7 iiwa joints and the {IIWA14_FLANGE!r} frame")
+    flange_id = model.getFrameId(IIWA14_FLANGE)
+    flange = model.frames[flange_id]
+    offset = pin.SE3(np.eye(3), np.array([0.0, 0.0, tool.tip_offset_m]))
+    model.addFrame(pin.Frame("tool_tip", flange.parentJoint, flange_id, flange.placement * offset,
+                             pin.FrameType.OP_FRAME))
+    return model, "tool_tip"
+
+
+def build_scene(tool: ToolSpec, surface: SurfaceSpec, servo: ServoSpec | None = None,
+                physics_dt_s: float = 0.00025) -> Scene:
+    servo = servo or ServoSpec()
+    if not (0 < physics_dt_s <= 0.001):
+        raise ValueError(f"physics_dt_s must be in (0, 0.001] (1 kHz or finer), got {physics_dt_s}")
+    arena = mjcf.RootElement(model="wipe_scene")
+    arena.option.timestep = physics_dt_s
+    arena.option.integrator = "implicitfast"
+    arena.visual.headlight.ambient = [0.4, 0.4, 0.4]
+    arena.worldbody.add("light", pos=[0.5, -0.5, 2.0], dir=[-0.2, 0.2, -1.0])
+    arena.worldbody.add("geom", name="floor", type="plane", size=[2, 2, 0.05], rgba=[0.85, 0.85, 0.82, 1],
+                        contype=0, conaffinity=1)
+
+    robot = mjcf.from_path(str(IIWA14_XML))
+    for i, joint in enumerate(IIWA14_JOINTS):
+        robot.find("actuator", f"{joint}_pos").kp = servo.kp_nm_per_rad[i]
+        robot.find("actuator", f"{joint}_vel").kv = servo.kv_nms_per_rad[i]
+    tool_model = build_tool(tool)
+    # The tool's load data are configured on the controller, as on the real robot: its weight is
+    # compensated through the joint actuators like the links' own.
+    tool_model.find("body", "tool").gravcomp = 1
+    robot.find("site", IIWA14_FLANGE).attach(tool_model)
+    arena.worldbody.attach(robot)
+
+    surface_geom = add_surface(arena, surface)
+    pair = contact_pair(tool.material, surface.material)
+    tool_geoms = [tool_model.find("geom", g) for g in ("tip", "shaft", "mount")]
+    for g in tool_geoms:
+        arena.contact.add("pair", geom1=g, geom2=surface_geom, condim=3, friction=list(pair.friction) + [0, 0],
+                          solref=list(pair.solref), solimp=list(pair.solimp))
+    tip_site = tool_model.find("site", "tip")
+    tool_body = tool_model.find("body", "tool")
+    arena.sensor.add("framepos", name="tip_pos", objtype="site", objname=tip_site)
+    arena.sensor.add("framelinvel", name="tip_linvel", objtype="site", objname=tip_site)
+    # found (number of tool-surface contacts) and the net normal force (N) of those contacts.
+    arena.sensor.add("contact", name="tool_contact", subtree1=tool_body, geom2=surface_geom, num=1,
+                     data="found force", reduce="netforce")
+
+    xml = arena.to_xml_string()
+    model = mujoco.MjModel.from_xml_string(xml, arena.get_assets())
+
+    slices = {}
+    for name, width in SENSORS:
+        full = name if name in ("tip_pos", "tip_linvel", "tool_contact") else TOOL_PREFIX + name
+        sid = _name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, full)
+        a = int(model.sensor_adr[sid])
+        if int(model.sensor_dim[sid]) != width:
+            raise RuntimeError(f"sensor {full!r} has width {model.sensor_dim[sid]}, expected {width}")
+        slices[name] = slice(a, a + width)
+    joint_ids = [_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ROBOT_PREFIX + j) for j in IIWA14_JOINTS]
+    vel_act = [_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, ROBOT_PREFIX + j + "_vel") for j in IIWA14_JOINTS]
+    pin_model, tip_frame = build_pinocchio(tool)
+    return Scene(
+        model=model, xml=xml, tool=tool, surface_spec=surface, contact=pair, pin_model=pin_model,
+        tip_frame=tip_frame,
+        joint_qpos_adr=np.array([model.jnt_qposadr[j] for j in joint_ids]),
+        joint_dof_adr=np.array([model.jnt_dofadr[j] for j in joint_ids]),
+        qd_max_radps=np.array([model.actuator_ctrlrange[a][1] for a in vel_act]),
+        sensor_slices=slices,
+        surface_geom=_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "surface"),
+        tool_geoms=tuple(_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TOOL_PREFIX + g) for g in ("tip", "shaft", "mount")),
+    )

@@ -1,0 +1,88 @@
+"""Physical surfaces for the scenes, each paired with its exact distance function Gamma.
+
+Poses come from config: `position_m` is the surface point the tool aims at (the plate's top centre,
+the fender's crown) and `rpy_deg` tilts the surface about that point (fixed-axis roll, pitch, yaw).
+Orientations are written to MJCF as quaternions, never as euler angles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from dm_control import mjcf
+
+from controllers.surfaces import Fender, Plane
+
+
+def rpy_to_matrix(rpy_rad: np.ndarray) -> np.ndarray:
+    r, p, y = rpy_rad
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def matrix_to_quat_wxyz(rot: np.ndarray) -> np.ndarray:
+    """MuJoCo's wxyz quaternion of a rotation matrix (the one place that converts)."""
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.asarray(rot, dtype=float).reshape(-1))
+    return q
+
+
+@dataclass(frozen=True)
+class SurfaceSpec:
+    kind: str  # "plane" or "fender"
+    position_m: tuple[float, float, float]
+    rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    material: str = "metal"
+    half_size_m: tuple[float, float] = (0.25, 0.25)  # plate half extents (x, y)
+    thickness_m: float = 0.01
+    radius_m: float = 0.45  # fender radius of curvature
+    half_length_m: float = 0.25  # fender half length along its axis
+    half_angle_deg: float = 35.0  # fender panel's angular half span, around the crown
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return rpy_to_matrix(np.deg2rad(self.rpy_deg))
+
+    @property
+    def frame(self) -> np.ndarray:
+        """Columns [t1, t2, n]: the surface frame at the aim point (n the outward normal)."""
+        return self.rotation
+
+    def distance_function(self) -> Plane | Fender:
+        rot, p = self.rotation, np.asarray(self.position_m, dtype=float)
+        if self.kind == "plane":
+            return Plane(p, rot[:, 2])
+        if self.kind == "fender":
+            return Fender(p - self.radius_m * rot[:, 2], rot[:, 1], self.radius_m,
+                          half_length_m=self.half_length_m, half_angle_rad=np.deg2rad(self.half_angle_deg),
+                          up=rot[:, 2])
+        raise ValueError(f"unknown surface kind {self.kind!r}; kinds: ['fender', 'plane']")
+
+
+METAL_RGBA = [0.62, 0.64, 0.68, 1.0]
+
+
+def add_surface(arena: mjcf.RootElement, spec: SurfaceSpec) -> mjcf.Element:
+    """Adds the surface body and its collision geom to the arena; returns the geom."""
+    rot, p = spec.rotation, np.asarray(spec.position_m, dtype=float)
+    if spec.kind == "plane":
+        center = p - rot[:, 2] * spec.thickness_m / 2
+        body = arena.worldbody.add("body", name="surface", pos=center, quat=matrix_to_quat_wxyz(rot))
+        return body.add("geom", name="surface", type="box",
+                        size=[spec.half_size_m[0], spec.half_size_m[1], spec.thickness_m / 2],
+                        rgba=METAL_RGBA, contype=0, conaffinity=1)
+    if spec.kind == "fender":
+        gamma = spec.distance_function()
+        # A MuJoCo cylinder's axis is its local z: map local z to the fender axis (world t2).
+        cyl_rot = np.column_stack([rot[:, 0], -rot[:, 2], rot[:, 1]])
+        body = arena.worldbody.add("body", name="surface", pos=gamma.point_m,
+                                   quat=matrix_to_quat_wxyz(cyl_rot))
+        return body.add("geom", name="surface", type="cylinder", size=[spec.radius_m, spec.half_length_m],
+                        rgba=METAL_RGBA, contype=0, conaffinity=1)
+    raise ValueError(f"unknown surface kind {spec.kind!r}; kinds: ['fender', 'plane']")

@@ -1,0 +1,76 @@
+"""Tools mounted on the flange: each an MJCF model with its tip site and a wrist force-torque sensor.
+
+The tool body's origin is the flange; its z axis is the flange's (out of the flange). The F/T site sits
+at the tool's base inside the tool body, so the force/torque sensors measure what the flange exerts
+on the tool subtree (the interaction force plus the tool's own weight and inertia).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from dm_control import mjcf
+
+
+@dataclass(frozen=True)
+class ToolSpec:
+    """Geometry in metres, masses in kg; the tip point is the lowest point of the tip sphere."""
+
+    name: str
+    material: str
+    mount_mass_kg: float
+    shaft_mass_kg: float
+    tip_mass_kg: float
+    shaft_length_m: float
+    shaft_radius_m: float
+    tip_radius_m: float
+    mount_radius_m: float = 0.04
+    mount_height_m: float = 0.02
+    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.75, 1.0)
+
+    @property
+    def mass_kg(self) -> float:
+        return self.mount_mass_kg + self.shaft_mass_kg + self.tip_mass_kg
+
+    @property
+    def tip_offset_m(self) -> float:
+        """Distance from the flange to the tip point along the flange z axis."""
+        return self.mount_height_m + self.shaft_length_m + self.tip_radius_m
+
+
+# A steel wiping tool: aluminium mount, steel shaft, hardened steel ball tip.
+METAL_TOOL = ToolSpec(name="metal", material="metal", mount_mass_kg=0.15, shaft_mass_kg=0.45,
+                      tip_mass_kg=0.06, shaft_length_m=0.10, shaft_radius_m=0.012, tip_radius_m=0.012)
+
+# A polymer (POM) tool of the same length: lighter and with a larger, softer tip.
+PLASTIC_TOOL = ToolSpec(name="plastic", material="plastic", mount_mass_kg=0.15, shaft_mass_kg=0.10,
+                        tip_mass_kg=0.02, shaft_length_m=0.10, shaft_radius_m=0.012, tip_radius_m=0.015,
+                        rgba=(0.15, 0.35, 0.8, 1.0))
+
+TOOLS = {t.name: t for t in (METAL_TOOL, PLASTIC_TOOL)}
+
+
+def get_tool(name: str) -> ToolSpec:
+    try:
+        return TOOLS[name]
+    except KeyError:
+        raise KeyError(f"unknown tool {name!r}; tools: {sorted(TOOLS)}") from None
+
+
+def build_tool(spec: ToolSpec) -> mjcf.RootElement:
+    root = mjcf.RootElement(model="tool")
+    body = root.worldbody.add("body", name="tool")
+    body.add("site", name="ft", pos=[0, 0, 0], size=[0.005], rgba=[1, 0, 0, 1])
+    z_mount = spec.mount_height_m
+    z_tip = z_mount + spec.shaft_length_m
+    common = dict(contype=0, conaffinity=0, rgba=list(spec.rgba), group=1)
+    body.add("geom", name="mount", type="cylinder", size=[spec.mount_radius_m, z_mount / 2],
+             pos=[0, 0, z_mount / 2], mass=spec.mount_mass_kg, **common)
+    body.add("geom", name="shaft", type="cylinder", size=[spec.shaft_radius_m, spec.shaft_length_m / 2],
+             pos=[0, 0, z_mount + spec.shaft_length_m / 2], mass=spec.shaft_mass_kg, **common)
+    body.add("geom", name="tip", type="sphere", size=[spec.tip_radius_m], pos=[0, 0, z_tip],
+             mass=spec.tip_mass_kg, **common)
+    body.add("site", name="tip", pos=[0, 0, spec.tip_offset_m], size=[0.004], rgba=[0, 1, 0, 1])
+    root.sensor.add("force", name="wrist_force", site="ft")
+    root.sensor.add("torque", name="wrist_torque", site="ft")
+    return root

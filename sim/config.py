@@ -1,0 +1,114 @@
+"""Validated trial configuration (pydantic: unknown keys and out-of-range values are errors that name
+the field). Units are in the field names. Everything a trial does follows from this config and its seed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from controllers.modulation import ModulationParams
+from controllers.transition import PressParams
+from scenes.surfaces import SurfaceSpec
+
+Vec3 = tuple[float, float, float]
+
+DEFAULT_AIM = {"plane": (0.6, 0.0, 0.2), "fender": (0.6, 0.0, 0.25)}
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class ModulationConfig(Strict):
+    """The paper's modulation parameters (see controllers/modulation.py for their conditions)."""
+
+    rho_m: float = Field(0.05, gt=0, le=0.5)
+    sigma_m: float = Field(0.01, gt=0, le=0.5)
+    law: Literal["elastic", "inelastic"] = "inelastic"
+    delta_mps: float = Field(-0.01, lt=0, ge=-1.0)
+    nu_mps: float | None = Field(None, gt=0)
+    omega_hz: float | None = Field(None, gt=0)
+    omega_rule: Literal["fixed", "proposition1"] = "proposition1"
+    eta_bar_m: float = Field(0.0, ge=0)
+
+    @model_validator(mode="after")
+    def _paper_conditions(self) -> ModulationConfig:
+        self.params()  # raises ValueError naming the parameter and the bound it breaks
+        return self
+
+    def params(self) -> ModulationParams:
+        return ModulationParams(rho_m=self.rho_m, sigma_m=self.sigma_m, law=self.law, delta_mps=self.delta_mps,
+                                nu_mps=self.nu_mps, omega_hz=self.omega_hz, omega_rule=self.omega_rule,
+                                eta_bar_m=self.eta_bar_m)
+
+
+class StartRegion(Strict):
+    """Where a trial's random start is drawn (surface frame at the aim point: t1, t2 lateral, n height).
+
+    The tip starts at rest, the tool along the inward normal, at aim + lateral offsets uniform in
+    [-lateral_m, lateral_m] and height uniform in [height_min_m, height_max_m] along the normal.
+    """
+
+    lateral_m: tuple[float, float] = (0.05, 0.05)
+    height_min_m: float = Field(0.10, gt=0)
+    height_max_m: float = Field(0.20, gt=0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> StartRegion:
+        if self.height_max_m < self.height_min_m:
+            raise ValueError(f"height_max_m={self.height_max_m} < height_min_m={self.height_min_m}")
+        if min(self.lateral_m) < 0:
+            raise ValueError(f"lateral_m must be >= 0, got {self.lateral_m}")
+        return self
+
+
+class TrialConfig(Strict):
+    scene: Literal["plane", "fender"] = "plane"
+    tool: Literal["metal", "plastic"] = "metal"
+    controller: Literal["modulated", "nominal"] = "modulated"
+    seed: int = Field(0, ge=0)
+    surface_position_m: Vec3 | None = None  # aim point; default per scene
+    surface_rpy_deg: Vec3 = (0.0, 0.0, 0.0)
+    controller_surface: Literal["exact", "tangent_plane"] = "exact"
+    surface_error_m: float = 0.0  # the true surface lies this far outside the controller's (eta)
+    physics_dt_s: float = Field(0.00025, gt=0, le=0.001)
+    control_rate_hz: float = Field(200.0, gt=0, le=1000)
+    modulation: ModulationConfig = ModulationConfig()
+    press_depth_m: float = Field(0.003, ge=0, lt=0.05)
+    press_omega_hz: float = Field(15.0, gt=0)
+    target_lateral_m: tuple[float, float] = (0.0, 0.0)
+    start: StartRegion = StartRegion()
+    max_time_s: float = Field(5.0, gt=0, le=120)
+    hold_after_contact_s: float = Field(1.0, ge=0, le=120)
+    debounce_s: float = Field(0.002, ge=0, le=0.1)  # see sim/metrics.py: impacts
+    separation_gap_m: float = Field(1e-5, ge=0, le=0.01)
+
+    @model_validator(mode="after")
+    def _timesteps_divisible(self) -> TrialConfig:
+        ratio = 1.0 / (self.control_rate_hz * self.physics_dt_s)
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(f"control period 1/{self.control_rate_hz} s must be a whole multiple of "
+                             f"physics_dt_s={self.physics_dt_s} s (got {ratio:.6g} steps)")
+        if abs(self.surface_error_m) >= self.modulation.rho_m:
+            raise ValueError(f"|surface_error_m|={abs(self.surface_error_m)} must be < rho_m={self.modulation.rho_m}")
+        if math.isfinite(self.max_time_s) and self.hold_after_contact_s > self.max_time_s:
+            raise ValueError(f"hold_after_contact_s={self.hold_after_contact_s} > max_time_s={self.max_time_s}")
+        return self
+
+    @property
+    def substeps(self) -> int:
+        return int(round(1.0 / (self.control_rate_hz * self.physics_dt_s)))
+
+    @property
+    def control_dt_s(self) -> float:
+        return self.substeps * self.physics_dt_s
+
+    def surface_spec(self) -> SurfaceSpec:
+        pos = self.surface_position_m or DEFAULT_AIM[self.scene]
+        return SurfaceSpec(kind=self.scene, position_m=tuple(pos), rpy_deg=tuple(self.surface_rpy_deg))
+
+    def press(self) -> PressParams:
+        return PressParams(self.press_depth_m, self.press_omega_hz)

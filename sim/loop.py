@@ -1,0 +1,211 @@
+"""One trial: MuJoCo physics at physics_dt_s, the task controller and the IK at control_rate_hz.
+
+Per control tick:
+1. read the measured joint state and compute the measured tip state with Pinocchio;
+2. the DS runs as a reference model on the commanded path: its state is the tip pose and velocity of
+   the last joint command (Pinocchio FK and Jacobian at q_cmd), so the DS state is always one the arm
+   was asked to follow, and joint-velocity saturation in the IK feeds back into the DS;
+3. the controller (modulated or nominal DS, then the press) gives x_ddot; v_des = v + x_ddot dt;
+4. the DLS IK turns v_des and the tool-axis task into joint velocities qd within the limits;
+5. the servo receives q_cmd + qd tau (tau: time since the tick) and qd at every physics step, so the
+   joint reference ramps smoothly, like the real robot's interpolating position interface.
+Contact, tip state and forces are recorded at every physics step from the scene's sensors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from controllers.ik import DampedLeastSquaresIK
+from controllers.modulation import modulation_matrix
+from controllers.nominal_ds import paper_iiwa_ds
+from controllers.surfaces import tangent_plane_at
+from controllers.transition import PRESS, TransitionController
+from scenes.builder import Scene, build_scene
+from scenes.tools import get_tool
+from sim.config import TrialConfig
+from sim.metrics import PhysicsRecord, compute_metrics
+
+HOME_Q = np.array([0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0])
+
+
+class TrialDiverged(RuntimeError):
+    """The physics or the controller produced non-finite or unstable values."""
+
+
+@dataclass
+class ControlRecord:
+    """Signals at every control tick (K ticks)."""
+
+    time_s: np.ndarray  # (K,)
+    q_meas: np.ndarray  # (K, 7)
+    q_cmd: np.ndarray  # (K, 7)
+    qd_cmd: np.ndarray  # (K, 7)
+    x_meas: np.ndarray  # (K, 3) measured tip (Pinocchio at q_meas)
+    x_ref: np.ndarray  # (K, 3) DS state: commanded tip
+    v_ref: np.ndarray  # (K, 3)
+    f: np.ndarray  # (K, 3) nominal DS acceleration at the DS state
+    q1: np.ndarray  # (K, 3) controller's surface normal at the DS state
+    gamma_ref: np.ndarray  # (K,) controller's Gamma at the DS state
+    vn_ref: np.ndarray  # (K,)
+    n_accel: np.ndarray  # (K,) the normal acceleration N imposed
+    region: np.ndarray  # (K,) 0 free, 1 transition, 2 contact
+    phase: np.ndarray  # (K,) 0 approach, 1 press
+    weight: np.ndarray  # (K,) eq. (3) blend weight (0: unmodulated)
+    omega: np.ndarray  # (K,)
+
+    def lam_rows(self) -> np.ndarray:
+        """Lambda's first row at every tick (eqs. 3-8), rebuilt from the stored f, q1, N and weight."""
+        out = np.zeros_like(self.f)
+        for k in range(self.f.shape[0]):
+            if self.weight[k] > 0:
+                out[k] = modulation_matrix(self.q1[k], self.f[k], self.n_accel[k], self.weight[k])[1][0]
+            else:
+                out[k, 0] = 1.0
+        return out
+
+
+@dataclass
+class TrialResult:
+    config: TrialConfig
+    metrics: dict
+    physics: PhysicsRecord
+    control: ControlRecord
+    info: dict = field(default_factory=dict)
+
+
+def _surface_frame(surface, aim: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """Columns [t1, t2, n] at the aim point: the spec's frame with n replaced by the true normal."""
+    n = surface.gradient(aim)
+    n = n / np.linalg.norm(n)
+    t1 = rot[:, 0] - (rot[:, 0] @ n) * n
+    t1 /= np.linalg.norm(t1)
+    return np.column_stack([t1, np.cross(n, t1), n])
+
+
+def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
+    """Everything a trial needs, drawn from its config and seed (no physics run yet)."""
+    spec = cfg.surface_spec()
+    scene = scene or build_scene(get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s)
+    true_surface = spec.distance_function()
+    aim = np.asarray(spec.position_m, dtype=float)
+    frame = _surface_frame(true_surface, aim, spec.rotation)
+    model_surface = tangent_plane_at(true_surface, aim) if cfg.controller_surface == "tangent_plane" else true_surface
+    controller_surface = model_surface.offset(-cfg.surface_error_m)
+    rng = np.random.default_rng(cfg.seed)
+    lat = rng.uniform(-1.0, 1.0, size=2) * np.asarray(cfg.start.lateral_m)
+    height = rng.uniform(cfg.start.height_min_m, cfg.start.height_max_m)
+    x0 = aim + frame @ np.array([lat[0], lat[1], height])
+    target = aim + frame @ np.array([cfg.target_lateral_m[0], cfg.target_lateral_m[1], -cfg.press_depth_m])
+    ds = paper_iiwa_ds(target, frame)
+    controller = TransitionController(cfg.controller, ds, controller_surface, cfg.modulation.params(), cfg.press())
+    ik = DampedLeastSquaresIK(scene.pin_model, scene.tip_frame, scene.qd_max_radps, HOME_Q)
+    q0, err = ik.solve_pose(HOME_Q, x0, -frame[:, 2])
+    if err > 1e-4:
+        raise ValueError(f"start tip position {x0.round(4).tolist()} is not reachable (IK error {err:.3g} m)")
+    return scene, true_surface, controller_surface, controller, ik, q0, x0
+
+
+VEC_SIGNALS = (("q_meas", 7), ("q_cmd", 7), ("qd_cmd", 7), ("x_meas", 3), ("x_ref", 3), ("v_ref", 3), ("f", 3),
+               ("q1", 3))
+SCALAR_SIGNALS = ("gamma_ref", "vn_ref", "n_accel", "region", "phase", "weight", "omega")
+
+
+def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
+    scene, true_surface, controller_surface, controller, ik, q0, x0 = setup_trial(cfg, scene)
+    m = scene.model
+    d = mujoco.MjData(m)
+    qadr = scene.joint_qpos_adr
+    d.qpos[qadr] = q0
+    d.ctrl[:7] = q0
+    mujoco.mj_forward(m, d)
+
+    n_sub, dt = cfg.substeps, cfg.control_dt_s
+    max_ticks = int(np.ceil(cfg.max_time_s / dt))
+    # Physics substeps run in C through mujoco.rollout (one call per tick), which records every step's
+    # state and sensors; the warmstart is carried across calls, so this is exactly mj_step in a loop.
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    ctrl_spec = int(mujoco.mjtState.mjSTATE_CTRL)
+    states = np.empty((1, n_sub, state.size))
+    sens = np.empty((max_ticks, n_sub, m.nsensordata))
+    ctrl = np.empty((1, n_sub, m.nu))
+    warm = np.zeros((1, m.nv))
+    qpos_in_state = slice(1 + int(qadr[0]), 2 + int(qadr[-1]))  # FULLPHYSICS: time, then qpos
+    if not np.array_equal(qadr, np.arange(qadr[0], qadr[-1] + 1)):
+        raise RuntimeError(f"the arm's qpos addresses {qadr.tolist()} are not contiguous")
+    log = np.empty((max_ticks, sum(w for _, w in VEC_SIGNALS) + len(SCALAR_SIGNALS)))
+    contact_col = scene.sensor_slices["tool_contact"].start
+    ramp = (np.arange(1, n_sub + 1) * cfg.physics_dt_s)[:, None]
+
+    q_cmd = q0.copy()
+    qd = np.zeros(7)
+    contact_seen = False
+    end_tick = max_ticks
+    with rollout.Rollout(nthread=0) as roller:
+        for k in range(max_ticks):
+            q_meas = state[qpos_in_state]
+            kin = ik.kinematics(q_cmd)
+            x_ref = kin.position_m
+            v_ref = kin.jacobian[:3] @ qd
+            out = controller.step(x_ref, v_ref, contact_seen)
+            s = out.state
+            qd = ik.velocity(q_cmd, kin, v_ref + s.accel * dt, x_ref, -s.q1, dt)
+            row = log[k]
+            row[0:7], row[7:14], row[14:21], row[21:24] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
+            row[24:27], row[27:30], row[30:33], row[33:36] = x_ref, v_ref, out.f, s.q1
+            row[36:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega)
+
+            ctrl[0, :, :7] = ramp * qd + q_cmd
+            ctrl[0, :, 7:] = qd
+            roller.rollout([m], [d], state[None], ctrl, control_spec=ctrl_spec, skip_checks=True, nstep=n_sub,
+                           initial_warmstart=warm, state=states, sensordata=sens[k:k + 1])
+            state = states[0, -1].copy()
+            warm[0] = d.qacc_warmstart
+            q_cmd = ctrl[0, -1, :7].copy()
+            if not np.isfinite(state.sum()):
+                raise TrialDiverged(f"physics diverged at t={state[0]:.4f} s (non-finite state)")
+            if not contact_seen and np.any(sens[k, :, contact_col] > 0):
+                contact_seen = True
+                end_tick = min(max_ticks, k + 1 + int(round(cfg.hold_after_contact_s / dt)))
+            if k + 1 >= end_tick:
+                break
+    bad = {w.name: d.warning[w].number for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+                                                 mujoco.mjtWarning.mjWARN_BADQVEL) if d.warning[w].number}
+    if bad:  # MuJoCo resets the state after these, so the recording past that point is not physics
+        raise TrialDiverged(f"physics diverged (MuJoCo warnings {bad}) by t={state[0]:.4f} s")
+    n_ticks = k + 1
+    flat = sens[:n_ticks].reshape(n_ticks * n_sub, -1)
+    sl = scene.sensor_slices
+    physics = PhysicsRecord(
+        time_s=np.arange(1, flat.shape[0] + 1) * cfg.physics_dt_s,
+        tip_pos_m=flat[:, sl["tip_pos"]], tip_vel_mps=flat[:, sl["tip_linvel"]],
+        contact_count=flat[:, contact_col], contact_force_n=flat[:, contact_col + 1:contact_col + 4],
+        wrist_force_n=flat[:, sl["wrist_force"]], wrist_torque_nm=flat[:, sl["wrist_torque"]])
+    columns, col = {}, 0
+    for key, width in VEC_SIGNALS:
+        columns[key] = log[:n_ticks, col:col + width]
+        col += width
+    for key in SCALAR_SIGNALS:
+        columns[key] = log[:n_ticks, col]
+        col += 1
+    columns["region"] = columns["region"].astype(np.int8)
+    columns["phase"] = columns["phase"].astype(np.int8)
+    control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
+    metrics = compute_metrics(physics, true_surface, controller_surface, cfg.modulation.rho_m, cfg.debounce_s,
+                              cfg.separation_gap_m)
+    mod = controller.modulator
+    metrics.update(controller=cfg.controller, scene=cfg.scene, tool=cfg.tool, seed=cfg.seed)
+    info = {
+        "start_tip_m": x0.tolist(),
+        "entry_state": None if mod.entry is None else {"gamma_m": mod.entry[0], "vn_mps": mod.entry[1]},
+        "entry_omega_hz": mod.omega,
+        "condition_violations": list(mod.violations),
+        "pressed": bool(np.any(control.phase == PRESS)),
+    }
+    return TrialResult(cfg, metrics, physics, control, info)
