@@ -59,8 +59,17 @@ def main() -> None:
     with rollout.Rollout(nthread=0) as roller:
         for _ in range(args.repeats):
             t0 = time.perf_counter()
-            roller.rollout([m], [d], state0[None], controls, control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
-                           skip_checks=True, nstep=n, state=states, sensordata=sens)
+            roller.rollout(
+                [m],
+                [d],
+                state0[None],
+                controls,
+                control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
+                skip_checks=True,
+                nstep=n,
+                state=states,
+                sensordata=sens,
+            )
             bare_times.append(time.perf_counter() - t0)
     same = np.allclose(sens[0, :, scene.sensor_slices["tip_pos"]], result.physics.tip_pos_m, atol=1e-6)
 

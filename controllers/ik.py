@@ -46,8 +46,15 @@ class KinematicState:
 
 
 class DampedLeastSquaresIK:
-    def __init__(self, model: pin.Model, frame_name: str, qd_max_radps: np.ndarray,
-                 q_posture: np.ndarray, params: IKParams | None = None, tool_axis_local: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        frame_name: str,
+        qd_max_radps: np.ndarray,
+        q_posture: np.ndarray,
+        params: IKParams | None = None,
+        tool_axis_local: np.ndarray | None = None,
+    ) -> None:
         if not model.existFrame(frame_name):
             names = [f.name for f in model.frames]
             raise KeyError(f"frame {frame_name!r} not in the Pinocchio model; frames: {names}")
@@ -74,12 +81,23 @@ class DampedLeastSquaresIK:
         pin.forwardKinematics(self.model, self.data, q)
         return pin.updateFramePlacement(self.model, self.data, self.frame_id).homogeneous[:3, 3]
 
-    def velocity(self, q: np.ndarray, kin: KinematicState, v_des_mps: np.ndarray, x_des_m: np.ndarray,
-                 axis_des: np.ndarray, dt_s: float) -> np.ndarray:
+    def velocity(
+        self,
+        q: np.ndarray,
+        kin: KinematicState,
+        v_des_mps: np.ndarray,
+        x_des_m: np.ndarray,
+        axis_des: np.ndarray,
+        dt_s: float,
+    ) -> np.ndarray:
         """Joint velocity realising the task at q over one period dt_s, within the limits."""
         p = self.params
-        twist = np.concatenate([v_des_mps + p.position_gain_hz * (x_des_m - kin.position_m),
-                                p.orientation_gain_hz * cross3(kin.axis, axis_des)])
+        twist = np.concatenate(
+            [
+                v_des_mps + p.position_gain_hz * (x_des_m - kin.position_m),
+                p.orientation_gain_hz * cross3(kin.axis, axis_des),
+            ]
+        )
         qd = self._dls(q, kin.jacobian, twist, p.posture_gain_hz)
         scale = (np.abs(qd) * self._inv_qd_max).max()
         if scale > 1.0:
@@ -89,8 +107,9 @@ class DampedLeastSquaresIK:
             qd = (np.clip(q_next, self.q_lo, self.q_hi) - q) / dt_s
         return qd
 
-    def _dls(self, q: np.ndarray, jac: np.ndarray, twist: np.ndarray, posture_gain: float,
-             damping: float | None = None) -> np.ndarray:
+    def _dls(
+        self, q: np.ndarray, jac: np.ndarray, twist: np.ndarray, posture_gain: float, damping: float | None = None
+    ) -> np.ndarray:
         """qd = J^+ twist + (I - J^+ J) z with J^+ = J^T (J J^T + lambda^2 I)^-1, z the posture pull:
         one 6x6 solve with two right-hand sides."""
         jjt = jac @ jac.T
@@ -106,8 +125,9 @@ class DampedLeastSquaresIK:
         y = lapack.dposv(jjt, rhs)[1]
         return jac.T @ (y[:, 0] - y[:, 1]) + z
 
-    def solve_pose(self, q_init: np.ndarray, x_des_m: np.ndarray, axis_des: np.ndarray,
-                   tol_m: float = 1e-7, max_iter: int = 200) -> tuple[np.ndarray, float]:
+    def solve_pose(
+        self, q_init: np.ndarray, x_des_m: np.ndarray, axis_des: np.ndarray, tol_m: float = 1e-7, max_iter: int = 200
+    ) -> tuple[np.ndarray, float]:
         """Damped Gauss-Newton to a static pose (tip at x_des, tool axis along axis_des), inside the
         joint limits, from q_init (no posture term: it would bias the solution); returns q and the
         final tip position error (m)."""

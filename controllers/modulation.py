@@ -15,7 +15,7 @@ from typing import Literal
 
 import numpy as np
 
-from controllers.surfaces import Surface, normal_and_jacobian
+from controllers.surfaces import Surface
 
 Law = Literal["elastic", "inelastic"]
 OmegaRule = Literal["fixed", "proposition1"]
@@ -108,8 +108,7 @@ class ModulationParams:
         return out
 
 
-def normal_acceleration(params: ModulationParams, gamma: float, vn: float, kappa: float,
-                        omega: float) -> float:
+def normal_acceleration(params: ModulationParams, gamma: float, vn: float, kappa: float, omega: float) -> float:
     """N, the normal acceleration q1^T xddot that the chosen law imposes (eqs. 4, 6-8, 11, 13-15)."""
     if params.law == "elastic" or vn > 0.0:
         return -kappa - 2.0 * omega * vn - omega * omega * gamma

@@ -35,8 +35,9 @@ class LinearDS:
         return LinearDS(self.damping, self.stiffness, target_m)
 
 
-def surface_frame_ds(d_gain: float, a_surface: np.ndarray, target_m: np.ndarray,
-                     r_world_surface: np.ndarray) -> LinearDS:
+def surface_frame_ds(
+    d_gain: float, a_surface: np.ndarray, target_m: np.ndarray, r_world_surface: np.ndarray
+) -> LinearDS:
     """A DS whose gains are written in the surface frame; `r_world_surface` has columns [t1, t2, n]."""
     r = np.asarray(r_world_surface, dtype=float)
     if not np.allclose(r.T @ r, np.eye(r.shape[0]), atol=1e-9):

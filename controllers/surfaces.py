@@ -157,8 +157,14 @@ class Fender(Cylinder):
         return self.point_m + self.radius_m * up / np.linalg.norm(up)
 
     def offset(self, eta_m: float) -> Fender:
-        return Fender(self.point_m, self.axis, self.radius_m + eta_m, half_length_m=self.half_length_m,
-                      half_angle_rad=self.half_angle_rad, up=self.up)
+        return Fender(
+            self.point_m,
+            self.axis,
+            self.radius_m + eta_m,
+            half_length_m=self.half_length_m,
+            half_angle_rad=self.half_angle_rad,
+            up=self.up,
+        )
 
 
 Surface = Plane | Sphere | Cylinder | Fender

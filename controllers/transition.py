@@ -17,7 +17,7 @@ from typing import Literal
 
 import numpy as np
 
-from controllers.modulation import Modulator, ModulationParams, ModulationState, modulated_acceleration, region_of
+from controllers.modulation import ModulationParams, ModulationState, Modulator, modulated_acceleration, region_of
 from controllers.nominal_ds import LinearDS
 from controllers.surfaces import Surface
 
@@ -45,8 +45,14 @@ class ControlOutput:
 
 
 class TransitionController:
-    def __init__(self, kind: ControllerKind, ds: LinearDS, surface: Surface, modulation: ModulationParams,
-                 press: PressParams | None = None) -> None:
+    def __init__(
+        self,
+        kind: ControllerKind,
+        ds: LinearDS,
+        surface: Surface,
+        modulation: ModulationParams,
+        press: PressParams | None = None,
+    ) -> None:
         if kind not in ("modulated", "nominal"):
             raise ValueError(f"controller must be 'modulated' or 'nominal', got {kind!r}")
         self.kind = kind
@@ -69,8 +75,9 @@ class TransitionController:
 
     def _plain(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         gamma, q1, _ = self.surface.normal_frame(x)
-        return ModulationState(f, gamma, float(q1 @ v), region_of(gamma, self.modulation.rho_m), 0.0, 0.0,
-                               float(q1 @ f), q1)
+        return ModulationState(
+            f, gamma, float(q1 @ v), region_of(gamma, self.modulation.rho_m), 0.0, 0.0, float(q1 @ f), q1
+        )
 
     def _press(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         gamma, q1, dq1 = self.surface.normal_frame(x)
@@ -78,5 +85,13 @@ class TransitionController:
         w = self.press.press_omega_hz
         kappa = 0.0 if dq1 is None else float(v @ dq1 @ v)
         n_accel = -kappa - 2.0 * w * vn - w * w * (gamma + self.press.press_depth_m)
-        return ModulationState(modulated_acceleration(q1, f, n_accel, 1.0), gamma, vn,
-                               region_of(gamma, self.modulation.rho_m), 1.0, w, n_accel, q1)
+        return ModulationState(
+            modulated_acceleration(q1, f, n_accel, 1.0),
+            gamma,
+            vn,
+            region_of(gamma, self.modulation.rho_m),
+            1.0,
+            w,
+            n_accel,
+            q1,
+        )

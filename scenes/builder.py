@@ -8,20 +8,17 @@ Pinocchio loads the same robot file and gets a `tool_tip` frame at the tool's ti
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 
-os.environ.setdefault("MUJOCO_GL", "disable")  # dm_control.mjcf needs no renderer
+import mujoco
+import numpy as np
+import pinocchio as pin
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
-from dm_control import mjcf  # noqa: E402
-
-from robots import IIWA14_FLANGE, IIWA14_JOINTS, IIWA14_XML  # noqa: E402
-from scenes.materials import ContactPair, contact_pair  # noqa: E402
-from scenes.surfaces import SurfaceSpec, add_surface  # noqa: E402
-from scenes.tools import ToolSpec, build_tool  # noqa: E402
+from robots import IIWA14_FLANGE, IIWA14_JOINTS, IIWA14_XML
+from scenes import mjcf
+from scenes.materials import ContactPair, contact_pair
+from scenes.surfaces import SurfaceSpec, add_surface
+from scenes.tools import ToolSpec, build_tool
 
 ROBOT_PREFIX = "iiwa14/"
 TOOL_PREFIX = ROBOT_PREFIX + "tool/"
@@ -73,9 +70,13 @@ class Scene:
 def _name2id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     idx = mujoco.mj_name2id(model, kind, name)
     if idx < 0:
-        count = {mujoco.mjtObj.mjOBJ_GEOM: model.ngeom, mujoco.mjtObj.mjOBJ_JOINT: model.njnt,
-                 mujoco.mjtObj.mjOBJ_SITE: model.nsite, mujoco.mjtObj.mjOBJ_ACTUATOR: model.nu,
-                 mujoco.mjtObj.mjOBJ_SENSOR: model.nsensor}[kind]
+        count = {
+            mujoco.mjtObj.mjOBJ_GEOM: model.ngeom,
+            mujoco.mjtObj.mjOBJ_JOINT: model.njnt,
+            mujoco.mjtObj.mjOBJ_SITE: model.nsite,
+            mujoco.mjtObj.mjOBJ_ACTUATOR: model.nu,
+            mujoco.mjtObj.mjOBJ_SENSOR: model.nsensor,
+        }[kind]
         names = [mujoco.mj_id2name(model, kind, i) for i in range(count)]
         raise KeyError(f"no {kind.name[6:].lower()} named {name!r}; names: {names}")
     return idx
@@ -86,18 +87,22 @@ def build_pinocchio(tool: ToolSpec) -> tuple[pin.Model, str]:
     model = pin.buildModelFromMJCF(str(IIWA14_XML))
     names = [model.names[i] for i in range(1, model.njoints)]
     if names != list(IIWA14_JOINTS) or not model.existFrame(IIWA14_FLANGE):
-        raise RuntimeError(f"Pinocchio read {names} and frames {[f.name for f in model.frames]} "
-                           f"from {IIWA14_XML}; expected the 7 iiwa joints and the {IIWA14_FLANGE!r} frame")
+        raise RuntimeError(
+            f"Pinocchio read {names} and frames {[f.name for f in model.frames]} "
+            f"from {IIWA14_XML}; expected the 7 iiwa joints and the {IIWA14_FLANGE!r} frame"
+        )
     flange_id = model.getFrameId(IIWA14_FLANGE)
     flange = model.frames[flange_id]
     offset = pin.SE3(np.eye(3), np.array([0.0, 0.0, tool.tip_offset_m]))
-    model.addFrame(pin.Frame("tool_tip", flange.parentJoint, flange_id, flange.placement * offset,
-                             pin.FrameType.OP_FRAME))
+    model.addFrame(
+        pin.Frame("tool_tip", flange.parentJoint, flange_id, flange.placement * offset, pin.FrameType.OP_FRAME)
+    )
     return model, "tool_tip"
 
 
-def build_scene(tool: ToolSpec, surface: SurfaceSpec, servo: ServoSpec | None = None,
-                physics_dt_s: float = 0.00025) -> Scene:
+def build_scene(
+    tool: ToolSpec, surface: SurfaceSpec, servo: ServoSpec | None = None, physics_dt_s: float = 0.00025
+) -> Scene:
     servo = servo or ServoSpec()
     if not (0 < physics_dt_s <= 0.001):
         raise ValueError(f"physics_dt_s must be in (0, 0.001] (1 kHz or finer), got {physics_dt_s}")
@@ -106,8 +111,9 @@ def build_scene(tool: ToolSpec, surface: SurfaceSpec, servo: ServoSpec | None = 
     arena.option.integrator = "implicitfast"
     arena.visual.headlight.ambient = [0.4, 0.4, 0.4]
     arena.worldbody.add("light", pos=[0.5, -0.5, 2.0], dir=[-0.2, 0.2, -1.0])
-    arena.worldbody.add("geom", name="floor", type="plane", size=[2, 2, 0.05], rgba=[0.85, 0.85, 0.82, 1],
-                        contype=0, conaffinity=1)
+    arena.worldbody.add(
+        "geom", name="floor", type="plane", size=[2, 2, 0.05], rgba=[0.85, 0.85, 0.82, 1], contype=0, conaffinity=1
+    )
 
     robot = mjcf.from_path(str(IIWA14_XML))
     for i, joint in enumerate(IIWA14_JOINTS):
@@ -124,15 +130,29 @@ def build_scene(tool: ToolSpec, surface: SurfaceSpec, servo: ServoSpec | None = 
     pair = contact_pair(tool.material, surface.material)
     tool_geoms = [tool_model.find("geom", g) for g in ("tip", "shaft", "mount")]
     for g in tool_geoms:
-        arena.contact.add("pair", geom1=g, geom2=surface_geom, condim=3, friction=list(pair.friction) + [0, 0],
-                          solref=list(pair.solref), solimp=list(pair.solimp))
+        arena.contact.add(
+            "pair",
+            geom1=g,
+            geom2=surface_geom,
+            condim=3,
+            friction=list(pair.friction) + [0, 0],
+            solref=list(pair.solref),
+            solimp=list(pair.solimp),
+        )
     tip_site = tool_model.find("site", "tip")
     tool_body = tool_model.find("body", "tool")
     arena.sensor.add("framepos", name="tip_pos", objtype="site", objname=tip_site)
     arena.sensor.add("framelinvel", name="tip_linvel", objtype="site", objname=tip_site)
     # found (number of tool-surface contacts) and the net normal force (N) of those contacts.
-    arena.sensor.add("contact", name="tool_contact", subtree1=tool_body, geom2=surface_geom, num=1,
-                     data="found force", reduce="netforce")
+    arena.sensor.add(
+        "contact",
+        name="tool_contact",
+        subtree1=tool_body,
+        geom2=surface_geom,
+        num=1,
+        data="found force",
+        reduce="netforce",
+    )
 
     xml = arena.to_xml_string()
     model = mujoco.MjModel.from_xml_string(xml, arena.get_assets())
@@ -149,7 +169,12 @@ def build_scene(tool: ToolSpec, surface: SurfaceSpec, servo: ServoSpec | None = 
     vel_act = [_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, ROBOT_PREFIX + j + "_vel") for j in IIWA14_JOINTS]
     pin_model, tip_frame = build_pinocchio(tool)
     return Scene(
-        model=model, xml=xml, tool=tool, surface_spec=surface, contact=pair, pin_model=pin_model,
+        model=model,
+        xml=xml,
+        tool=tool,
+        surface_spec=surface,
+        contact=pair,
+        pin_model=pin_model,
         tip_frame=tip_frame,
         joint_qpos_adr=np.array([model.jnt_qposadr[j] for j in joint_ids]),
         joint_dof_adr=np.array([model.jnt_dofadr[j] for j in joint_ids]),

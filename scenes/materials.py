@@ -39,13 +39,19 @@ class ContactPair:
 # Steel tool tip on a steel sheet: a short, lightly damped contact (zeta 0.3),
 # so a dropped tool rebounds visibly; dry steel-on-steel sliding friction ~0.4 (lubricated 0.1-0.2).
 METAL_ON_METAL = ContactPair(
-    timeconst_s=0.002, dampratio=0.3, friction=(0.4, 0.005, 0.0001),
-    note="steel tip on steel sheet: stiff, lightly damped, bouncy")
+    timeconst_s=0.002,
+    dampratio=0.3,
+    friction=(0.4, 0.005, 0.0001),
+    note="steel tip on steel sheet: stiff, lightly damped, bouncy",
+)
 
 # Polymer (POM/nylon) tip on steel: softer and much more dissipative (zeta 0.6), friction ~0.3.
 PLASTIC_ON_METAL = ContactPair(
-    timeconst_s=0.004, dampratio=0.6, friction=(0.3, 0.005, 0.0001),
-    note="polymer tip on steel sheet: softer, well damped")
+    timeconst_s=0.004,
+    dampratio=0.6,
+    friction=(0.3, 0.005, 0.0001),
+    note="polymer tip on steel sheet: softer, well damped",
+)
 
 PAIRS: dict[tuple[str, str], ContactPair] = {
     ("metal", "metal"): METAL_ON_METAL,
@@ -58,5 +64,6 @@ def contact_pair(tool_material: str, surface_material: str) -> ContactPair:
         return PAIRS[(tool_material, surface_material)]
     except KeyError:
         known = ", ".join(f"{a}-on-{b}" for a, b in PAIRS)
-        raise KeyError(f"no contact parameters for a {tool_material} tool on a {surface_material} "
-                       f"surface; known pairs: {known}") from None
+        raise KeyError(
+            f"no contact parameters for a {tool_material} tool on a {surface_material} surface; known pairs: {known}"
+        ) from None

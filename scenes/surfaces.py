@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from dm_control import mjcf
 
 from controllers.surfaces import Fender, Plane
+from scenes import mjcf
 
 
 def rpy_to_matrix(rpy_rad: np.ndarray) -> np.ndarray:
@@ -59,9 +59,14 @@ class SurfaceSpec:
         if self.kind == "plane":
             return Plane(p, rot[:, 2])
         if self.kind == "fender":
-            return Fender(p - self.radius_m * rot[:, 2], rot[:, 1], self.radius_m,
-                          half_length_m=self.half_length_m, half_angle_rad=np.deg2rad(self.half_angle_deg),
-                          up=rot[:, 2])
+            return Fender(
+                p - self.radius_m * rot[:, 2],
+                rot[:, 1],
+                self.radius_m,
+                half_length_m=self.half_length_m,
+                half_angle_rad=np.deg2rad(self.half_angle_deg),
+                up=rot[:, 2],
+            )
         raise ValueError(f"unknown surface kind {self.kind!r}; kinds: ['fender', 'plane']")
 
 
@@ -74,15 +79,27 @@ def add_surface(arena: mjcf.RootElement, spec: SurfaceSpec) -> mjcf.Element:
     if spec.kind == "plane":
         center = p - rot[:, 2] * spec.thickness_m / 2
         body = arena.worldbody.add("body", name="surface", pos=center, quat=matrix_to_quat_wxyz(rot))
-        return body.add("geom", name="surface", type="box",
-                        size=[spec.half_size_m[0], spec.half_size_m[1], spec.thickness_m / 2],
-                        rgba=METAL_RGBA, contype=0, conaffinity=1)
+        return body.add(
+            "geom",
+            name="surface",
+            type="box",
+            size=[spec.half_size_m[0], spec.half_size_m[1], spec.thickness_m / 2],
+            rgba=METAL_RGBA,
+            contype=0,
+            conaffinity=1,
+        )
     if spec.kind == "fender":
         gamma = spec.distance_function()
         # A MuJoCo cylinder's axis is its local z: map local z to the fender axis (world t2).
         cyl_rot = np.column_stack([rot[:, 0], -rot[:, 2], rot[:, 1]])
-        body = arena.worldbody.add("body", name="surface", pos=gamma.point_m,
-                                   quat=matrix_to_quat_wxyz(cyl_rot))
-        return body.add("geom", name="surface", type="cylinder", size=[spec.radius_m, spec.half_length_m],
-                        rgba=METAL_RGBA, contype=0, conaffinity=1)
+        body = arena.worldbody.add("body", name="surface", pos=gamma.point_m, quat=matrix_to_quat_wxyz(cyl_rot))
+        return body.add(
+            "geom",
+            name="surface",
+            type="cylinder",
+            size=[spec.radius_m, spec.half_length_m],
+            rgba=METAL_RGBA,
+            contype=0,
+            conaffinity=1,
+        )
     raise ValueError(f"unknown surface kind {spec.kind!r}; kinds: ['fender', 'plane']")

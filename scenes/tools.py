@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dm_control import mjcf
+from scenes import mjcf
 
 
 @dataclass(frozen=True)
@@ -39,13 +39,29 @@ class ToolSpec:
 
 
 # A steel wiping tool: aluminium mount, steel shaft, hardened steel ball tip.
-METAL_TOOL = ToolSpec(name="metal", material="metal", mount_mass_kg=0.15, shaft_mass_kg=0.45,
-                      tip_mass_kg=0.06, shaft_length_m=0.10, shaft_radius_m=0.012, tip_radius_m=0.012)
+METAL_TOOL = ToolSpec(
+    name="metal",
+    material="metal",
+    mount_mass_kg=0.15,
+    shaft_mass_kg=0.45,
+    tip_mass_kg=0.06,
+    shaft_length_m=0.10,
+    shaft_radius_m=0.012,
+    tip_radius_m=0.012,
+)
 
 # A polymer (POM) tool of the same length: lighter and with a larger, softer tip.
-PLASTIC_TOOL = ToolSpec(name="plastic", material="plastic", mount_mass_kg=0.15, shaft_mass_kg=0.10,
-                        tip_mass_kg=0.02, shaft_length_m=0.10, shaft_radius_m=0.012, tip_radius_m=0.015,
-                        rgba=(0.15, 0.35, 0.8, 1.0))
+PLASTIC_TOOL = ToolSpec(
+    name="plastic",
+    material="plastic",
+    mount_mass_kg=0.15,
+    shaft_mass_kg=0.10,
+    tip_mass_kg=0.02,
+    shaft_length_m=0.10,
+    shaft_radius_m=0.012,
+    tip_radius_m=0.015,
+    rgba=(0.15, 0.35, 0.8, 1.0),
+)
 
 TOOLS = {t.name: t for t in (METAL_TOOL, PLASTIC_TOOL)}
 
@@ -64,12 +80,27 @@ def build_tool(spec: ToolSpec) -> mjcf.RootElement:
     z_mount = spec.mount_height_m
     z_tip = z_mount + spec.shaft_length_m
     common = dict(contype=0, conaffinity=0, rgba=list(spec.rgba), group=1)
-    body.add("geom", name="mount", type="cylinder", size=[spec.mount_radius_m, z_mount / 2],
-             pos=[0, 0, z_mount / 2], mass=spec.mount_mass_kg, **common)
-    body.add("geom", name="shaft", type="cylinder", size=[spec.shaft_radius_m, spec.shaft_length_m / 2],
-             pos=[0, 0, z_mount + spec.shaft_length_m / 2], mass=spec.shaft_mass_kg, **common)
-    body.add("geom", name="tip", type="sphere", size=[spec.tip_radius_m], pos=[0, 0, z_tip],
-             mass=spec.tip_mass_kg, **common)
+    body.add(
+        "geom",
+        name="mount",
+        type="cylinder",
+        size=[spec.mount_radius_m, z_mount / 2],
+        pos=[0, 0, z_mount / 2],
+        mass=spec.mount_mass_kg,
+        **common,
+    )
+    body.add(
+        "geom",
+        name="shaft",
+        type="cylinder",
+        size=[spec.shaft_radius_m, spec.shaft_length_m / 2],
+        pos=[0, 0, z_mount + spec.shaft_length_m / 2],
+        mass=spec.shaft_mass_kg,
+        **common,
+    )
+    body.add(
+        "geom", name="tip", type="sphere", size=[spec.tip_radius_m], pos=[0, 0, z_tip], mass=spec.tip_mass_kg, **common
+    )
     body.add("site", name="tip", pos=[0, 0, spec.tip_offset_m], size=[0.004], rgba=[0, 1, 0, 1])
     root.sensor.add("force", name="wrist_force", site="ft")
     root.sensor.add("torque", name="wrist_torque", site="ft")

@@ -40,9 +40,16 @@ class ModulationConfig(Strict):
         return self
 
     def params(self) -> ModulationParams:
-        return ModulationParams(rho_m=self.rho_m, sigma_m=self.sigma_m, law=self.law, delta_mps=self.delta_mps,
-                                nu_mps=self.nu_mps, omega_hz=self.omega_hz, omega_rule=self.omega_rule,
-                                eta_bar_m=self.eta_bar_m)
+        return ModulationParams(
+            rho_m=self.rho_m,
+            sigma_m=self.sigma_m,
+            law=self.law,
+            delta_mps=self.delta_mps,
+            nu_mps=self.nu_mps,
+            omega_hz=self.omega_hz,
+            omega_rule=self.omega_rule,
+            eta_bar_m=self.eta_bar_m,
+        )
 
 
 class StartRegion(Strict):
@@ -90,8 +97,10 @@ class TrialConfig(Strict):
     def _timesteps_divisible(self) -> TrialConfig:
         ratio = 1.0 / (self.control_rate_hz * self.physics_dt_s)
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-            raise ValueError(f"control period 1/{self.control_rate_hz} s must be a whole multiple of "
-                             f"physics_dt_s={self.physics_dt_s} s (got {ratio:.6g} steps)")
+            raise ValueError(
+                f"control period 1/{self.control_rate_hz} s must be a whole multiple of "
+                f"physics_dt_s={self.physics_dt_s} s (got {ratio:.6g} steps)"
+            )
         if abs(self.surface_error_m) >= self.modulation.rho_m:
             raise ValueError(f"|surface_error_m|={abs(self.surface_error_m)} must be < rho_m={self.modulation.rho_m}")
         if math.isfinite(self.max_time_s) and self.hold_after_contact_s > self.max_time_s:

@@ -9,18 +9,15 @@ separation.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
-os.environ.setdefault("MUJOCO_GL", "disable")
+import mujoco
+import numpy as np
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from dm_control import mjcf  # noqa: E402
-
-from scenes.materials import contact_pair  # noqa: E402
-from scenes.surfaces import SurfaceSpec, add_surface, matrix_to_quat_wxyz  # noqa: E402
-from scenes.tools import ToolSpec, build_tool  # noqa: E402
+from scenes import mjcf
+from scenes.materials import contact_pair
+from scenes.surfaces import SurfaceSpec, add_surface, matrix_to_quat_wxyz
+from scenes.tools import ToolSpec, build_tool
 
 
 @dataclass(frozen=True)
@@ -34,10 +31,8 @@ class DropResult:
     contact_duration_s: float
 
 
-def drop_test(tool: ToolSpec, surface: SurfaceSpec, speed_mps: float = 0.3, gap_m: float = 0.002,
-              dt_s: float = 0.00025, duration_s: float = 0.2) -> DropResult:
-    if not speed_mps > 0:
-        raise ValueError(f"speed_mps must be > 0, got {speed_mps}")
+def _drop_model(tool: ToolSpec, surface: SurfaceSpec, gap_m: float, dt_s: float) -> tuple[mujoco.MjModel, np.ndarray]:
+    """The tool alone on a free joint, tip first, gap_m above the surface's aim point."""
     arena = mjcf.RootElement(model="drop_test")
     arena.option.timestep = dt_s
     arena.option.integrator = "implicitfast"
@@ -57,11 +52,52 @@ def drop_test(tool: ToolSpec, surface: SurfaceSpec, speed_mps: float = 0.3, gap_
     holder.add("site", name="mount").attach(tool_model)
     pair = contact_pair(tool.material, surface.material)
     for g in ("tip", "shaft", "mount"):
-        arena.contact.add("pair", geom1=tool_model.find("geom", g), geom2=surface_geom, condim=3,
-                          friction=list(pair.friction) + [0, 0], solref=list(pair.solref),
-                          solimp=list(pair.solimp))
+        arena.contact.add(
+            "pair",
+            geom1=tool_model.find("geom", g),
+            geom2=surface_geom,
+            condim=3,
+            friction=list(pair.friction) + [0, 0],
+            solref=list(pair.solref),
+            solimp=list(pair.solimp),
+        )
     arena.sensor.add("framelinvel", name="tip_vel", objtype="site", objname=tool_model.find("site", "tip"))
-    model = mujoco.MjModel.from_xml_string(arena.to_xml_string(), arena.get_assets())
+    arena.sensor.add(
+        "contact", name="contact", subtree1=tool_model.find("body", "tool"), geom2=surface_geom, num=1, data="found"
+    )
+    return mujoco.MjModel.from_xml_string(arena.to_xml_string(), arena.get_assets()), normal
+
+
+def resting_contact_onsets(
+    tool: ToolSpec, surface: SurfaceSpec, settle_s: float = 0.5, watch_s: float = 1.0, dt_s: float = 0.00025
+) -> int:
+    """Contact onsets of the tool resting on the surface under its weight, after `settle_s`.
+
+    A contact model that comes to rest gives 0 (or 1, the run that was open when watching began);
+    MuJoCo's lightly damped contact with a uniform impedance keeps opening and closing forever.
+    """
+    model, _ = _drop_model(tool, surface, 0.0005, dt_s)
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data, nstep=int(round(settle_s / dt_s)))
+    found = np.empty(int(round(watch_s / dt_s)))
+    for i in range(found.size):
+        mujoco.mj_step(model, data)
+        found[i] = data.sensordata[3]
+    c = found > 0
+    return int(np.sum(c[1:] & ~c[:-1]))
+
+
+def drop_test(
+    tool: ToolSpec,
+    surface: SurfaceSpec,
+    speed_mps: float = 0.3,
+    gap_m: float = 0.002,
+    dt_s: float = 0.00025,
+    duration_s: float = 0.2,
+) -> DropResult:
+    if not speed_mps > 0:
+        raise ValueError(f"speed_mps must be > 0, got {speed_mps}")
+    model, normal = _drop_model(tool, surface, gap_m, dt_s)
     data = mujoco.MjData(model)
     # Start so that the tip meets the surface at speed_mps after falling gap_m under gravity.
     g_n = float(-model.opt.gravity @ normal)

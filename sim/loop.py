@@ -110,8 +110,16 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
     return scene, true_surface, controller_surface, controller, ik, q0, x0
 
 
-VEC_SIGNALS = (("q_meas", 7), ("q_cmd", 7), ("qd_cmd", 7), ("x_meas", 3), ("x_ref", 3), ("v_ref", 3), ("f", 3),
-               ("q1", 3))
+VEC_SIGNALS = (
+    ("q_meas", 7),
+    ("q_cmd", 7),
+    ("qd_cmd", 7),
+    ("x_meas", 3),
+    ("x_ref", 3),
+    ("v_ref", 3),
+    ("f", 3),
+    ("q1", 3),
+)
 SCALAR_SIGNALS = ("gamma_ref", "vn_ref", "n_accel", "region", "phase", "weight", "omega")
 
 
@@ -163,8 +171,18 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
 
             ctrl[0, :, :7] = ramp * qd + q_cmd
             ctrl[0, :, 7:] = qd
-            roller.rollout([m], [d], state[None], ctrl, control_spec=ctrl_spec, skip_checks=True, nstep=n_sub,
-                           initial_warmstart=warm, state=states, sensordata=sens[k:k + 1])
+            roller.rollout(
+                [m],
+                [d],
+                state[None],
+                ctrl,
+                control_spec=ctrl_spec,
+                skip_checks=True,
+                nstep=n_sub,
+                initial_warmstart=warm,
+                state=states,
+                sensordata=sens[k : k + 1],
+            )
             state = states[0, -1].copy()
             warm[0] = d.qacc_warmstart
             q_cmd = ctrl[0, -1, :7].copy()
@@ -175,8 +193,11 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
                 end_tick = min(max_ticks, k + 1 + int(round(cfg.hold_after_contact_s / dt)))
             if k + 1 >= end_tick:
                 break
-    bad = {w.name: d.warning[w].number for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-                                                 mujoco.mjtWarning.mjWARN_BADQVEL) if d.warning[w].number}
+    bad = {
+        w.name: d.warning[w].number
+        for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+        if d.warning[w].number
+    }
     if bad:  # MuJoCo resets the state after these, so the recording past that point is not physics
         raise TrialDiverged(f"physics diverged (MuJoCo warnings {bad}) by t={state[0]:.4f} s")
     n_ticks = k + 1
@@ -184,12 +205,16 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     sl = scene.sensor_slices
     physics = PhysicsRecord(
         time_s=np.arange(1, flat.shape[0] + 1) * cfg.physics_dt_s,
-        tip_pos_m=flat[:, sl["tip_pos"]], tip_vel_mps=flat[:, sl["tip_linvel"]],
-        contact_count=flat[:, contact_col], contact_force_n=flat[:, contact_col + 1:contact_col + 4],
-        wrist_force_n=flat[:, sl["wrist_force"]], wrist_torque_nm=flat[:, sl["wrist_torque"]])
+        tip_pos_m=flat[:, sl["tip_pos"]],
+        tip_vel_mps=flat[:, sl["tip_linvel"]],
+        contact_count=flat[:, contact_col],
+        contact_force_n=flat[:, contact_col + 1 : contact_col + 4],
+        wrist_force_n=flat[:, sl["wrist_force"]],
+        wrist_torque_nm=flat[:, sl["wrist_torque"]],
+    )
     columns, col = {}, 0
     for key, width in VEC_SIGNALS:
-        columns[key] = log[:n_ticks, col:col + width]
+        columns[key] = log[:n_ticks, col : col + width]
         col += width
     for key in SCALAR_SIGNALS:
         columns[key] = log[:n_ticks, col]
@@ -197,8 +222,9 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     columns["region"] = columns["region"].astype(np.int8)
     columns["phase"] = columns["phase"].astype(np.int8)
     control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
-    metrics = compute_metrics(physics, true_surface, controller_surface, cfg.modulation.rho_m, cfg.debounce_s,
-                              cfg.separation_gap_m)
+    metrics = compute_metrics(
+        physics, true_surface, controller_surface, cfg.modulation.rho_m, cfg.debounce_s, cfg.separation_gap_m
+    )
     mod = controller.modulator
     metrics.update(controller=cfg.controller, scene=cfg.scene, tool=cfg.tool, seed=cfg.seed)
     info = {

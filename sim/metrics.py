@@ -66,7 +66,9 @@ def separations(contact: np.ndarray, gap_m: np.ndarray) -> list[tuple[int, int, 
     including a trailing one."""
     starts, ends = contact_runs(contact)
     out = []
-    for a, b in zip(ends, list(starts[1:]) + [contact.size]):
+    if ends.size == 0:
+        return out
+    for a, b in zip(ends, list(starts[1:]) + [contact.size], strict=True):
         if b > a:
             out.append((int(a), int(b - a), float(np.max(gap_m[a:b]))))
     return out
@@ -76,8 +78,9 @@ def is_loss_of_contact(steps: int, gap: float, dt_s: float, debounce_s: float, s
     return steps * dt_s >= debounce_s - 1e-12 and gap >= separation_gap_m
 
 
-def count_impacts(contact: np.ndarray, gap_m: np.ndarray, dt_s: float, debounce_s: float,
-                  separation_gap_m: float) -> int:
+def count_impacts(
+    contact: np.ndarray, gap_m: np.ndarray, dt_s: float, debounce_s: float, separation_gap_m: float
+) -> int:
     starts, _ = contact_runs(contact)
     if starts.size == 0:
         return 0
@@ -85,8 +88,14 @@ def count_impacts(contact: np.ndarray, gap_m: np.ndarray, dt_s: float, debounce_
     return 1 + sum(is_loss_of_contact(n, g, dt_s, debounce_s, separation_gap_m) for _, n, g in interior)
 
 
-def compute_metrics(rec: PhysicsRecord, true_surface: Surface, controller_surface: Surface, rho_m: float,
-                    debounce_s: float, separation_gap_m: float) -> dict:
+def compute_metrics(
+    rec: PhysicsRecord,
+    true_surface: Surface,
+    controller_surface: Surface,
+    rho_m: float,
+    debounce_s: float,
+    separation_gap_m: float,
+) -> dict:
     contact = rec.contact_count > 0
     n = contact.size
     dt = float(rec.time_s[1] - rec.time_s[0]) if n > 1 else 0.0
@@ -108,17 +117,19 @@ def compute_metrics(rec: PhysicsRecord, true_surface: Surface, controller_surfac
     if below.size:
         i = below[0]
         out["pre_transition_normal_velocity"] = float(
-            normal_velocity(controller_surface, rec.tip_pos_m[i], rec.tip_vel_mps[i]))
+            normal_velocity(controller_surface, rec.tip_pos_m[i], rec.tip_vel_mps[i])
+        )
     on = np.flatnonzero(contact)
     if on.size:
         i0 = on[0]
-        out["pre_contact_normal_velocity"] = float(normal_velocity(true_surface, rec.tip_pos_m[i0], rec.tip_vel_mps[i0]))
+        out["pre_contact_normal_velocity"] = float(
+            normal_velocity(true_surface, rec.tip_pos_m[i0], rec.tip_vel_mps[i0])
+        )
         out["time_to_contact"] = float(rec.time_s[i0])
         out["contact_fraction_after_impact"] = float(np.mean(contact[i0:]))
         force = normal_force(true_surface, rec.tip_pos_m, rec.contact_force_n)
         out["peak_contact_force"] = float(np.max(np.where(contact, force, 0.0)))
         trailing = [sp for sp in seps if sp[0] + sp[1] == n]
-        kept = not trailing or not is_loss_of_contact(trailing[0][1], trailing[0][2], dt, debounce_s,
-                                                      separation_gap_m)
+        kept = not trailing or not is_loss_of_contact(trailing[0][1], trailing[0][2], dt, debounce_s, separation_gap_m)
         out["stable"] = bool(out["impacts"] == 1 and kept)
     return out

@@ -1,0 +1,142 @@
+"""The `wipe` command line."""
+
+from __future__ import annotations
+
+import json
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from experiments.configs import ConfigError, load_mapping, trial_config
+
+app = typer.Typer(
+    help="iiwa-wipe: a KUKA LBR iiwa makes contact with, and wipes, metal surfaces without bouncing "
+    "(Salehian & Billard's modulated dynamical system, in MuJoCo + Pinocchio).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+class SceneName(StrEnum):
+    plane = "plane"
+    fender = "fender"
+
+
+class ToolName(StrEnum):
+    metal = "metal"
+    plastic = "plastic"
+
+
+class ControllerName(StrEnum):
+    modulated = "modulated"
+    nominal = "nominal"
+
+
+def fail(message: str) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code=2)
+
+
+def _fmt_mps(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 1000:+.1f} mm/s"
+
+
+def summary_lines(result) -> list[str]:
+    m, cfg, info = result.metrics, result.config, result.info
+    verdict = "STABLE" if m["stable"] else ("no contact" if m["time_to_contact"] is None else "NOT stable")
+    start = ", ".join(f"{v:.3f}" for v in info["start_tip_m"])
+    lines = [
+        f"{cfg.scene} surface, {cfg.tool} tool, {cfg.controller} DS, seed {cfg.seed}",
+        f"  start tip ({start}) m; entered the transition region (rho = {cfg.modulation.rho_m} m) at "
+        f"{_fmt_mps(m['pre_transition_normal_velocity'])}",
+    ]
+    if m["time_to_contact"] is not None:
+        lines.append(
+            f"  contact at t = {m['time_to_contact']:.3f} s with normal velocity "
+            f"{_fmt_mps(m['pre_contact_normal_velocity'])} (delta = {_fmt_mps(cfg.modulation.delta_mps)})"
+        )
+    lines.append(
+        f"  impacts {m['impacts']} (physics-rate onsets {m['contact_onsets']}, largest separation "
+        f"{m['max_separation_m'] * 1e6:.1f} um) -> {verdict}"
+    )
+    lines.append(
+        f"  peak contact force {m['peak_contact_force']:.1f} N; in contact "
+        f"{100 * m['contact_fraction_after_impact']:.1f}% of the time after the first impact"
+    )
+    if info["condition_violations"]:
+        head = (
+            "  Proposition 1's nu = -delta and omega (eq. 10) do not meet Theorem 2's conditions at this entry "
+            "(expected when |v_n0| > e |delta|, see docs/modulation.md): "
+            if cfg.modulation.omega_rule == "proposition1"
+            else "  paper conditions not met at entry: "
+        )
+        lines.append(head + "; ".join(info["condition_violations"]))
+    return lines
+
+
+@app.command()
+def run(
+    scene: Annotated[SceneName, typer.Option(help="Surface: the metal plate or the convex fender.")] = SceneName.plane,
+    tool: Annotated[ToolName, typer.Option(help="Tool on the flange.")] = ToolName.metal,
+    controller: Annotated[
+        ControllerName,
+        typer.Option(
+            help="modulated: the paper's modulated DS (Theorem 2 with Proposition 1's omega); "
+            "nominal: the same DS without modulation."
+        ),
+    ] = ControllerName.modulated,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the random start state (same seed, same trial).")] = 0,
+    out: Annotated[Path | None, typer.Option(help="Directory for metrics.json and config.json.")] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option(help="TOML or JSON file with further trial settings (see sim/config.py); the options above win."),
+    ] = None,
+) -> None:
+    """Run one trial: the arm approaches the surface, makes contact and presses; prints a summary."""
+    try:
+        base = load_mapping(config) if config else {}
+        base.update(scene=scene.value, tool=tool.value, controller=controller.value, seed=seed)
+        cfg = trial_config(base, str(config) if config else "command-line options")
+    except ConfigError as exc:
+        fail(str(exc))
+    from sim.io import write_json
+    from sim.loop import run_trial
+
+    try:
+        result = run_trial(cfg)
+    except ValueError as exc:
+        fail(str(exc))
+    for line in summary_lines(result):
+        typer.echo(line)
+    if out is not None:
+        write_json(out / "config.json", json.loads(cfg.model_dump_json()))
+        write_json(out / "metrics.json", result.metrics)
+        write_json(out / "info.json", result.info)
+        typer.echo(f"  wrote {out / 'metrics.json'}")
+
+
+@app.command()
+def droptest(
+    speed: Annotated[float, typer.Option(min=0.001, max=5.0, help="Impact speed (m/s).")] = 0.3,
+) -> None:
+    """Coefficient of restitution of every tool on every surface (tool dropped alone, tip first)."""
+    from scenes.surfaces import SurfaceSpec
+    from scenes.tools import TOOLS
+    from sim.config import DEFAULT_AIM
+    from sim.drop_test import drop_test
+
+    typer.echo(f"{'tool':8} {'surface':8} {'v_in m/s':>9} {'v_out m/s':>10} {'e':>6} {'peak N':>8} {'contact ms':>10}")
+    for tool in TOOLS.values():
+        for kind, aim in DEFAULT_AIM.items():
+            r = drop_test(tool, SurfaceSpec(kind, aim), speed_mps=speed)
+            typer.echo(
+                f"{r.tool:8} {r.surface:8} {r.speed_in_mps:9.3f} {r.speed_out_mps:10.3f} {r.restitution:6.3f} "
+                f"{r.peak_force_n:8.1f} {r.contact_duration_s * 1000:10.2f}"
+            )
+
+
+if __name__ == "__main__":
+    app()

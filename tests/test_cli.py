@@ -1,0 +1,47 @@
+"""The `wipe` command line: the README's commands, and clear errors for bad input."""
+
+import json
+
+from typer.testing import CliRunner
+
+from experiments.cli import app
+
+runner = CliRunner()
+
+
+def test_help_explains_every_option():
+    result = runner.invoke(app, ["run", "--help"])
+    assert result.exit_code == 0
+    for option in ("--scene", "--tool", "--controller", "--seed", "--out", "--config"):
+        assert option in result.output
+
+
+def test_run_writes_metrics(tmp_path):
+    out = tmp_path / "trial"
+    result = runner.invoke(
+        app,
+        ["run", "--scene", "plane", "--tool", "metal", "--controller", "modulated", "--seed", "0", "--out", str(out)],
+    )
+    assert result.exit_code == 0, result.output
+    assert "STABLE" in result.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["stable"] is True and metrics["impacts"] == 1
+    assert metrics["seed"] == 0 and metrics["controller"] == "modulated"
+    config = json.loads((out / "config.json").read_text())
+    assert config["seed"] == 0 and config["modulation"]["delta_mps"] == -0.01
+    assert not list(out.glob("*.partial"))
+
+
+def test_unknown_options_and_bad_values_fail_clearly(tmp_path):
+    r = runner.invoke(app, ["run", "--sceen", "plane"])
+    assert r.exit_code == 2 and "No such option" in r.output
+    r = runner.invoke(app, ["run", "--scene", "torus"])
+    assert r.exit_code == 2 and "torus" in r.output
+    r = runner.invoke(app, ["run", "--seed", "-3"])
+    assert r.exit_code == 2 and "--seed" in r.output and "greater than or equal to 0" in r.output
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[modulation]\nrho_m = 0.05\neta_bar_m = 0.2\n")
+    r = runner.invoke(app, ["run", "--config", str(cfg)])
+    assert r.exit_code == 2 and "eta_bar" in r.output and str(cfg) in r.output
+    r = runner.invoke(app, ["run", "--config", str(tmp_path / "missing.toml")])
+    assert r.exit_code == 2 and "not found" in r.output

@@ -1,0 +1,79 @@
+"""Impact counting and the trial metrics on synthetic recordings with known answers."""
+
+import numpy as np
+import pytest
+
+from controllers.surfaces import Plane
+from sim.metrics import PhysicsRecord, compute_metrics, count_impacts, separations
+
+DT = 0.00025
+PLANE = Plane([0, 0, 0], [0, 0, 1])
+
+
+def contact_from(pattern):
+    """pattern: list of (in_contact, steps)."""
+    return np.concatenate([np.full(n, c, dtype=bool) for c, n in pattern])
+
+
+def test_short_or_shallow_separations_are_the_same_impact():
+    c = contact_from([(0, 100), (1, 40), (0, 4), (1, 40), (0, 40), (1, 100)])
+    gap = np.where(c, 0.0, 1e-4)  # 0.1 mm separations
+    # the 1 ms separation is below a 2 ms debounce; the 10 ms one is an impact
+    assert count_impacts(c, gap, DT, 0.002, 1e-5) == 2
+    assert count_impacts(c, gap, DT, 0.0005, 1e-5) == 3
+    shallow = np.where(c, 0.0, 2e-6)  # 2 um: below the separation gap, however long
+    assert count_impacts(c, shallow, DT, 0.002, 1e-5) == 1
+    assert count_impacts(c, shallow, DT, 0.002, 0.0) == 2
+    assert count_impacts(np.zeros(50, bool), np.ones(50), DT, 0.002, 1e-5) == 0
+
+
+def test_separations_include_the_trailing_one():
+    c = contact_from([(0, 10), (1, 5), (0, 3), (1, 5), (0, 7)])
+    gap = np.arange(c.size) * 1e-6
+    seps = separations(c, gap)
+    assert [(a, n) for a, n, _ in seps] == [(15, 3), (23, 7)]
+    assert seps[-1][2] == pytest.approx(29e-6)
+
+
+def _record(z, vz, contact, force=None):
+    n = z.size
+    pos = np.column_stack([np.zeros(n), np.zeros(n), z])
+    vel = np.column_stack([np.zeros(n), np.zeros(n), vz])
+    f = np.zeros((n, 3)) if force is None else np.column_stack([np.zeros(n), np.zeros(n), -force])
+    return PhysicsRecord(
+        np.arange(1, n + 1) * DT, pos, vel, contact.astype(float), f, np.zeros((n, 3)), np.zeros((n, 3))
+    )
+
+
+def test_metrics_of_a_known_approach():
+    # 0.1 m at -0.2 m/s to rho, then slow down to -5 mm/s, contact, press 10 N.
+    n = 4000
+    t = np.arange(1, n + 1) * DT
+    z = np.maximum(0.1 - 0.2 * t, 0.0)
+    vz = np.where(z > 0, -0.2, 0.0)
+    vz[np.argmax(z <= 0)] = -0.005
+    contact = z <= 0
+    rec = _record(z, vz, contact, force=np.where(contact, 10.0, 0.0))
+    m = compute_metrics(rec, PLANE, PLANE, rho_m=0.05, debounce_s=0.002, separation_gap_m=1e-5)
+    i_rho = np.argmax(z < 0.05)
+    assert m["pre_transition_normal_velocity"] == pytest.approx(-0.2)
+    assert rec.time_s[i_rho] == pytest.approx((0.1 - 0.05) / 0.2, abs=2 * DT)
+    assert m["pre_contact_normal_velocity"] == pytest.approx(-0.005)
+    assert m["time_to_contact"] == pytest.approx(0.5, abs=2 * DT)
+    assert m["impacts"] == 1 and m["stable"] is True
+    assert m["peak_contact_force"] == pytest.approx(10.0)
+    assert m["contact_fraction_after_impact"] == pytest.approx(1.0)
+
+
+def test_a_bounce_and_a_lost_contact_are_not_stable():
+    c = contact_from([(0, 100), (1, 40), (0, 80), (1, 100)])
+    z = np.where(c, 0.0, 1e-4)
+    m = compute_metrics(_record(z, np.zeros(c.size), c), PLANE, PLANE, 0.05, 0.002, 1e-5)
+    assert m["impacts"] == 2 and not m["stable"]
+    c2 = contact_from([(0, 100), (1, 400), (0, 80)])  # lifted off at the end
+    m2 = compute_metrics(_record(np.where(c2, 0.0, 1e-4), np.zeros(c2.size), c2), PLANE, PLANE, 0.05, 0.002, 1e-5)
+    assert m2["impacts"] == 1 and not m2["stable"]
+    m3 = compute_metrics(
+        _record(np.full(100, 0.2), np.zeros(100), np.zeros(100, bool)), PLANE, PLANE, 0.05, 0.002, 1e-5
+    )
+    assert m3["time_to_contact"] is None and m3["pre_contact_normal_velocity"] is None and not m3["stable"]

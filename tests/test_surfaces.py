@@ -1,0 +1,79 @@
+"""Distance functions: exact distances, gradients and Hessians against finite differences."""
+
+import numpy as np
+import pytest
+
+from controllers.surfaces import Cylinder, Fender, Plane, Sphere, normal_and_jacobian, tangent_plane_at
+
+SURFACES = {
+    "plane3": Plane([0.1, -0.2, 0.3], [0.2, 0.1, 1.0]),
+    "plane2": Plane([0.0, 1.0], [1.0, 2.0]),
+    "sphere3": Sphere([0.5, 0.0, -0.2], 0.3),
+    "circle2": Sphere([0.0, 0.0], 1.0),
+    "cylinder": Cylinder([0.6, 0.0, -0.2], [0.0, 1.0, 0.2], 0.45),
+    "fender": Fender([0.6, 0.0, -0.2], [0.0, 1.0, 0.0], 0.45),
+}
+
+
+def _points(surface, rng, n=20):
+    anchor = surface.center_m if isinstance(surface, Sphere) else surface.point_m
+    return [anchor + 0.5 * rng.normal(size=surface.dim) for _ in range(n)]
+
+
+@pytest.mark.parametrize("name", SURFACES)
+def test_gradient_and_hessian_match_finite_differences(name):
+    s = SURFACES[name]
+    rng = np.random.default_rng(1)
+    h = 1e-6
+    for x in _points(s, rng):
+        eye = np.eye(s.dim)
+        fd_grad = np.array([(s.gamma(x + h * e) - s.gamma(x - h * e)) / (2 * h) for e in eye])
+        np.testing.assert_allclose(s.gradient(x), fd_grad, atol=1e-7)
+        fd_hess = np.array([(s.gradient(x + h * e) - s.gradient(x - h * e)) / (2 * h) for e in eye])
+        np.testing.assert_allclose(s.hessian(x), fd_hess, atol=1e-5)
+
+
+@pytest.mark.parametrize("name", SURFACES)
+def test_gamma_is_a_signed_distance_and_normal_frame_agrees(name):
+    s = SURFACES[name]
+    rng = np.random.default_rng(2)
+    for x in _points(s, rng):
+        g = s.gradient(x)
+        assert np.linalg.norm(g) == pytest.approx(1.0, abs=1e-12)
+        gamma, q1, dq1 = s.normal_frame(x)
+        q1_ref, dq1_ref = normal_and_jacobian(s, x)
+        assert gamma == pytest.approx(float(s.gamma(x)))
+        np.testing.assert_allclose(q1, q1_ref, atol=1e-12)
+        np.testing.assert_allclose(np.zeros_like(dq1_ref) if dq1 is None else dq1, dq1_ref, atol=1e-12)
+        # the foot of the normal is on the surface
+        assert float(s.gamma(x - gamma * q1)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_batched_evaluation_matches_pointwise():
+    s = SURFACES["fender"]
+    xs = np.random.default_rng(3).normal(size=(7, 3))
+    np.testing.assert_allclose(s.gamma(xs), [s.gamma(x) for x in xs])
+    np.testing.assert_allclose(s.gradient(xs), [s.gradient(x) for x in xs])
+
+
+def test_offset_moves_the_surface_outward():
+    for s in (SURFACES["plane3"], SURFACES["sphere3"], SURFACES["fender"]):
+        x = np.array([0.3, 0.2, 0.5])
+        assert float(s.offset(0.01).gamma(x)) == pytest.approx(float(s.gamma(x)) - 0.01)
+
+
+def test_tangent_plane_touches_the_fender_at_its_crown():
+    f = SURFACES["fender"]
+    crown = f.crown_m()
+    assert float(f.gamma(crown)) == pytest.approx(0.0, abs=1e-12)
+    plane = tangent_plane_at(f, crown)
+    np.testing.assert_allclose(plane.normal, [0, 0, 1], atol=1e-12)
+    above = crown + np.array([0.0, 0.1, 0.05])  # along the axis the cylinder is flat: same distance
+    assert float(plane.gamma(above)) == pytest.approx(float(f.gamma(above)), abs=1e-12)
+
+
+def test_bad_surfaces_are_rejected_with_the_parameter_named():
+    with pytest.raises(ValueError, match="radius_m"):
+        Sphere([0, 0, 0], -1.0)
+    with pytest.raises(ValueError, match="Plane.normal"):
+        Plane([0, 0, 0], [0, 0, 0])
