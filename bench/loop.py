@@ -3,7 +3,8 @@
 Full loop: `sim.loop.run_trial` (DS + modulation + Pinocchio IK at 200 Hz, physics at 4 kHz with every
 step's sensors recorded), timed from the initial state to the end of the trial, scene build excluded.
 Bare physics: the same scene and initial state stepped by MuJoCo alone through the full loop's own
-recorded joint commands (so contacts and solver work are the same), one `mujoco.rollout` call in C.
+recorded joint commands (so contacts and solver work are the same), one `mujoco.rollout` call in C
+that also records every step's sensors.
 Each is timed `--repeats` times; the best of each is used. The ratio is full-loop wall time per
 simulated second over bare-physics wall time per simulated second.
 
@@ -38,16 +39,17 @@ def main() -> None:
         full_times.append(time.perf_counter() - t0)
     sim_s = float(result.physics.time_s[-1])
 
-    # The full loop's joint commands at every physics step (the ramp of each tick, and qd).
+    # The full loop's joint velocity commands at every physics step; the servo references integrate
+    # them from q0 exactly as in the loop (which also resets them to q_cmd at every tick).
     c = result.control
-    ramp = (np.arange(1, cfg.substeps + 1) * cfg.physics_dt_s)[None, :, None]
-    pos = (c.q_cmd[:, None, :] + c.qd_cmd[:, None, :] * ramp).reshape(-1, 7)
     vel = np.repeat(c.qd_cmd, cfg.substeps, axis=0)
-    controls = np.concatenate([pos, vel], axis=1)[None]
     m = scene.model
+    controls = np.zeros((1, vel.shape[0], m.nu))
+    controls[0][:, scene.pos_actuators] = vel
+    controls[0][:, scene.vel_actuators] = vel
     d = mujoco.MjData(m)
     d.qpos[scene.joint_qpos_adr] = q0
-    d.ctrl[:7] = q0
+    d.act[scene.pos_act_adr] = q0
     mujoco.mj_forward(m, d)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.empty(mujoco.mj_stateSize(m, spec))

@@ -54,6 +54,9 @@ class Scene:
     joint_qpos_adr: np.ndarray
     joint_dof_adr: np.ndarray
     qd_max_radps: np.ndarray
+    pos_actuators: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    vel_actuators: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    pos_act_adr: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     sensor_slices: dict[str, slice] = field(default_factory=dict)
     surface_geom: int = -1
     tool_geoms: tuple[int, ...] = ()
@@ -101,8 +104,15 @@ def build_pinocchio(tool: ToolSpec) -> tuple[pin.Model, str]:
 
 
 def build_scene(
-    tool: ToolSpec, surface: SurfaceSpec, servo: ServoSpec | None = None, physics_dt_s: float = 0.00025
+    tool: ToolSpec,
+    surface: SurfaceSpec,
+    servo: ServoSpec | None = None,
+    physics_dt_s: float = 0.00025,
+    history_samples: int = 20,
 ) -> Scene:
+    """`history_samples`: how many past physics steps every recorded sensor keeps in MuJoCo's sensor
+    history (mjData.history); the loop sets it to the physics steps per control tick, so one
+    mj_step(nstep=...) call per tick still yields every step's sensor values."""
     servo = servo or ServoSpec()
     if not (0 < physics_dt_s <= 0.001):
         raise ValueError(f"physics_dt_s must be in (0, 0.001] (1 kHz or finer), got {physics_dt_s}")
@@ -117,7 +127,9 @@ def build_scene(
 
     robot = mjcf.from_path(str(IIWA14_XML))
     for i, joint in enumerate(IIWA14_JOINTS):
-        robot.find("actuator", f"{joint}_pos").kp = servo.kp_nm_per_rad[i]
+        kp = servo.kp_nm_per_rad[i]
+        position = robot.find("actuator", f"{joint}_pos")
+        position.gainprm, position.biasprm = [kp], [0.0, -kp, 0.0]
         robot.find("actuator", f"{joint}_vel").kv = servo.kv_nms_per_rad[i]
     tool_model = build_tool(tool)
     # The tool's load data are configured on the controller, as on the real robot: its weight is
@@ -154,6 +166,11 @@ def build_scene(
         reduce="netforce",
     )
 
+    if history_samples < 1:
+        raise ValueError(f"history_samples must be >= 1, got {history_samples}")
+    for sensor in arena.sensor.all_children() + tool_model.sensor.all_children():
+        sensor.nsample = history_samples
+
     xml = arena.to_xml_string()
     model = mujoco.MjModel.from_xml_string(xml, arena.get_assets())
 
@@ -166,6 +183,7 @@ def build_scene(
             raise RuntimeError(f"sensor {full!r} has width {model.sensor_dim[sid]}, expected {width}")
         slices[name] = slice(a, a + width)
     joint_ids = [_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ROBOT_PREFIX + j) for j in IIWA14_JOINTS]
+    pos_act = [_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, ROBOT_PREFIX + j + "_pos") for j in IIWA14_JOINTS]
     vel_act = [_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, ROBOT_PREFIX + j + "_vel") for j in IIWA14_JOINTS]
     pin_model, tip_frame = build_pinocchio(tool)
     return Scene(
@@ -179,6 +197,9 @@ def build_scene(
         joint_qpos_adr=np.array([model.jnt_qposadr[j] for j in joint_ids]),
         joint_dof_adr=np.array([model.jnt_dofadr[j] for j in joint_ids]),
         qd_max_radps=np.array([model.actuator_ctrlrange[a][1] for a in vel_act]),
+        pos_actuators=np.array(pos_act),
+        vel_actuators=np.array(vel_act),
+        pos_act_adr=np.array([model.actuator_actadr[a] for a in pos_act]),
         sensor_slices=slices,
         surface_geom=_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "surface"),
         tool_geoms=tuple(_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TOOL_PREFIX + g) for g in ("tip", "shaft", "mount")),

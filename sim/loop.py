@@ -1,15 +1,16 @@
 """One trial: MuJoCo physics at physics_dt_s, the task controller and the IK at control_rate_hz.
 
 Per control tick:
-1. read the measured joint state and compute the measured tip state with Pinocchio;
+1. read the measured joint state and compute the measured tip position with Pinocchio (logged);
 2. the DS runs as a reference model on the commanded path: its state is the tip pose and velocity of
    the last joint command (Pinocchio FK and Jacobian at q_cmd), so the DS state is always one the arm
    was asked to follow, and joint-velocity saturation in the IK feeds back into the DS;
 3. the controller (modulated or nominal DS, then the press) gives x_ddot; v_des = v + x_ddot dt;
 4. the DLS IK turns v_des and the tool-axis task into joint velocities qd within the limits;
-5. the servo receives q_cmd + qd tau (tau: time since the tick) and qd at every physics step, so the
-   joint reference ramps smoothly, like the real robot's interpolating position interface.
-Contact, tip state and forces are recorded at every physics step from the scene's sensors.
+5. the servo reference is set to q_cmd and ramps at qd through the tick (MuJoCo integrates it at
+   physics rate, like the real robot's interpolating position interface); q_cmd += qd dt.
+The tick's physics steps run in one mj_step(nstep) call; contact, tip state and forces of every
+physics step are read back from MuJoCo's sensor history.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from mujoco import rollout
 
 from controllers.ik import DampedLeastSquaresIK
 from controllers.modulation import modulation_matrix
@@ -90,7 +90,7 @@ def _surface_frame(surface, aim: np.ndarray, rot: np.ndarray) -> np.ndarray:
 def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
     """Everything a trial needs, drawn from its config and seed (no physics run yet)."""
     spec = cfg.surface_spec()
-    scene = scene or build_scene(get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s)
+    scene = scene or build_scene(get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps)
     true_surface = spec.distance_function()
     aim = np.asarray(spec.position_m, dtype=float)
     frame = _surface_frame(true_surface, aim, spec.rotation)
@@ -123,88 +123,94 @@ VEC_SIGNALS = (
 SCALAR_SIGNALS = ("gamma_ref", "vn_ref", "n_accel", "region", "phase", "weight", "omega")
 
 
+def history_index(model: mujoco.MjModel, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where the last n samples of every sensor sit in mjData.history, oldest first, for each of the n
+    possible ring-buffer cursors: (values (n, n, nsensordata), times (n, n)) index arrays.
+
+    MuJoCo keeps, per sensor, [_, cursor, n times, n x dim values] with the cursor on the newest slot.
+    """
+    if model.nsensor == 0 or np.any(model.sensor_history[:, 0] != n):
+        raise ValueError(f"every sensor must keep a history of {n} samples (nsample={n})")
+    values = np.empty((n, n, model.nsensordata), dtype=np.intp)
+    times = np.empty((n, n), dtype=np.intp)
+    slots = np.arange(n)
+    for cursor in range(n):
+        order = (cursor + 1 + slots) % n
+        for s in range(model.nsensor):
+            h, adr, dim = model.sensor_historyadr[s], model.sensor_adr[s], model.sensor_dim[s]
+            values[cursor, :, adr : adr + dim] = h + 2 + n + order[:, None] * dim + np.arange(dim)[None, :]
+        times[cursor] = model.sensor_historyadr[0] + 2 + order
+    return values, times
+
+
 def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     scene, true_surface, controller_surface, controller, ik, q0, x0 = setup_trial(cfg, scene)
     m = scene.model
     d = mujoco.MjData(m)
-    qadr = scene.joint_qpos_adr
-    d.qpos[qadr] = q0
-    d.ctrl[:7] = q0
+    n_sub, dt = cfg.substeps, cfg.control_dt_s
+    qpos = slice(int(scene.joint_qpos_adr[0]), int(scene.joint_qpos_adr[-1]) + 1)
+    if not np.array_equal(scene.joint_qpos_adr, np.arange(qpos.start, qpos.stop)):
+        raise RuntimeError(f"the arm's qpos addresses {scene.joint_qpos_adr.tolist()} are not contiguous")
+    pos_act, vel_act, act_adr = scene.pos_actuators, scene.vel_actuators, scene.pos_act_adr
+    d.qpos[qpos] = q0
+    d.act[act_adr] = q0
     mujoco.mj_forward(m, d)
 
-    n_sub, dt = cfg.substeps, cfg.control_dt_s
     max_ticks = int(np.ceil(cfg.max_time_s / dt))
-    # Physics substeps run in C through mujoco.rollout (one call per tick), which records every step's
-    # state and sensors; the warmstart is carried across calls, so this is exactly mj_step in a loop.
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state = np.empty(mujoco.mj_stateSize(m, spec))
-    mujoco.mj_getState(m, d, state, spec)
-    ctrl_spec = int(mujoco.mjtState.mjSTATE_CTRL)
-    states = np.empty((1, n_sub, state.size))
+    # One mj_step(nstep=n_sub) call per tick; every recorded sensor keeps its last n_sub samples in
+    # MuJoCo's sensor history, so each physics step's values are read back without a Python step loop.
+    values_at, times_at = history_index(m, n_sub)
+    cursor_adr = int(m.sensor_historyadr[0]) + 1
     sens = np.empty((max_ticks, n_sub, m.nsensordata))
-    ctrl = np.empty((1, n_sub, m.nu))
-    warm = np.zeros((1, m.nv))
-    qpos_in_state = slice(1 + int(qadr[0]), 2 + int(qadr[-1]))  # FULLPHYSICS: time, then qpos
-    if not np.array_equal(qadr, np.arange(qadr[0], qadr[-1] + 1)):
-        raise RuntimeError(f"the arm's qpos addresses {qadr.tolist()} are not contiguous")
+    sens_t = np.empty((max_ticks, n_sub))
     log = np.empty((max_ticks, sum(w for _, w in VEC_SIGNALS) + len(SCALAR_SIGNALS)))
     contact_col = scene.sensor_slices["tool_contact"].start
-    ramp = (np.arange(1, n_sub + 1) * cfg.physics_dt_s)[:, None]
 
     q_cmd = q0.copy()
     qd = np.zeros(7)
     contact_seen = False
     end_tick = max_ticks
-    with rollout.Rollout(nthread=0) as roller:
-        for k in range(max_ticks):
-            q_meas = state[qpos_in_state]
-            kin = ik.kinematics(q_cmd)
-            x_ref = kin.position_m
-            v_ref = kin.jacobian[:3] @ qd
-            out = controller.step(x_ref, v_ref, contact_seen)
-            s = out.state
-            qd = ik.velocity(q_cmd, kin, v_ref + s.accel * dt, x_ref, -s.q1, dt)
-            row = log[k]
-            row[0:7], row[7:14], row[14:21], row[21:24] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
-            row[24:27], row[27:30], row[30:33], row[33:36] = x_ref, v_ref, out.f, s.q1
-            row[36:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega)
+    for k in range(max_ticks):
+        q_meas = d.qpos[qpos].copy()
+        kin = ik.kinematics(q_cmd)
+        x_ref = kin.position_m
+        v_ref = kin.jacobian[:3] @ qd
+        out = controller.step(x_ref, v_ref, contact_seen)
+        s = out.state
+        qd = ik.velocity(q_cmd, kin, v_ref + s.accel * dt, x_ref, -s.q1, dt)
+        row = log[k]
+        row[0:7], row[7:14], row[14:21], row[21:24] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
+        row[24:27], row[27:30], row[30:33], row[33:36] = x_ref, v_ref, out.f, s.q1
+        row[36:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega)
 
-            ctrl[0, :, :7] = ramp * qd + q_cmd
-            ctrl[0, :, 7:] = qd
-            roller.rollout(
-                [m],
-                [d],
-                state[None],
-                ctrl,
-                control_spec=ctrl_spec,
-                skip_checks=True,
-                nstep=n_sub,
-                initial_warmstart=warm,
-                state=states,
-                sensordata=sens[k : k + 1],
-            )
-            state = states[0, -1].copy()
-            warm[0] = d.qacc_warmstart
-            q_cmd = ctrl[0, -1, :7].copy()
-            if not np.isfinite(state.sum()):
-                raise TrialDiverged(f"physics diverged at t={state[0]:.4f} s (non-finite state)")
-            if not contact_seen and np.any(sens[k, :, contact_col] > 0):
-                contact_seen = True
-                end_tick = min(max_ticks, k + 1 + int(round(cfg.hold_after_contact_s / dt)))
-            if k + 1 >= end_tick:
-                break
+        # The servo reference starts the tick at q_cmd and ramps at qd (see robots/iiwa14/iiwa14.xml).
+        d.act[act_adr] = q_cmd
+        d.ctrl[pos_act] = qd
+        d.ctrl[vel_act] = qd
+        mujoco.mj_step(m, d, nstep=n_sub)
+        cursor = int(d.history[cursor_adr])
+        sens[k] = d.history[values_at[cursor]]
+        sens_t[k] = d.history[times_at[cursor]]
+        q_cmd = q_cmd + qd * dt
+        if not np.isfinite(d.qpos[qpos].sum()):
+            raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
+        if not contact_seen and np.any(sens[k, :, contact_col] > 0):
+            contact_seen = True
+            end_tick = min(max_ticks, k + 1 + int(round(cfg.hold_after_contact_s / dt)))
+        if k + 1 >= end_tick:
+            break
     bad = {
         w.name: d.warning[w].number
         for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
         if d.warning[w].number
     }
     if bad:  # MuJoCo resets the state after these, so the recording past that point is not physics
-        raise TrialDiverged(f"physics diverged (MuJoCo warnings {bad}) by t={state[0]:.4f} s")
+        raise TrialDiverged(f"physics diverged (MuJoCo warnings {bad}) by t={d.time:.4f} s")
     n_ticks = k + 1
     flat = sens[:n_ticks].reshape(n_ticks * n_sub, -1)
     sl = scene.sensor_slices
     physics = PhysicsRecord(
-        time_s=np.arange(1, flat.shape[0] + 1) * cfg.physics_dt_s,
+        time_s=sens_t[:n_ticks].reshape(-1),
         tip_pos_m=flat[:, sl["tip_pos"]],
         tip_vel_mps=flat[:, sl["tip_linvel"]],
         contact_count=flat[:, contact_col],

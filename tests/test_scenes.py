@@ -22,8 +22,8 @@ def test_scene_loads_and_steps_with_noise_without_warnings(tool, kind):
     d.qpos[scene.joint_qpos_adr] = HOME_Q
     rng = np.random.default_rng(0)
     for _ in range(400):
-        d.ctrl[:7] = HOME_Q + rng.normal(scale=0.01, size=7)
-        d.ctrl[7:] = 0.0
+        d.act[scene.pos_act_adr] = HOME_Q + rng.normal(scale=0.01, size=7)  # servo references
+        d.ctrl[:] = 0.0
         mujoco.mj_step(m, d)
     assert np.all(np.isfinite(d.qpos))
     assert sum(w.number for w in d.warning) == 0

@@ -84,27 +84,33 @@ def test_ds_state_is_the_commanded_tip(plate_trials):
         np.testing.assert_allclose(c.x_meas[k], ik.kinematics(c.q_meas[k]).position_m, atol=1e-12)
 
 
-def test_rollout_stepping_is_plain_mujoco_stepping(plate_trials):
-    """The loop steps physics through mujoco.rollout; replaying its commands with mj_step gives the
-    same recording."""
+def test_sensor_history_gives_every_physics_step(plate_trials):
+    """The loop steps n_sub physics steps per call and reads them back from MuJoCo's sensor history;
+    replaying its commands one mj_step at a time and reading mjData.sensordata gives the same record."""
     r = plate_trials["modulated"]
     scene, _, _, _, _, q0, _ = setup_trial(r.config)
     m, d = scene.model, mujoco.MjData(scene.model)
     d.qpos[scene.joint_qpos_adr] = q0
-    d.ctrl[:7] = q0
+    d.act[scene.pos_act_adr] = q0
     mujoco.mj_forward(m, d)
-    c, n_sub, dt = r.control, r.config.substeps, r.config.physics_dt_s
-    tip = scene.sensor_slices["tip_pos"]
-    out = np.empty((len(c.time_s) * n_sub, 3))
+    c, n_sub = r.control, r.config.substeps
+    n = len(c.time_s) * n_sub
+    sens, times = np.empty((n, m.nsensordata)), np.empty(n)
     j = 0
     for k in range(len(c.time_s)):
-        d.ctrl[7:] = c.qd_cmd[k]
-        for i in range(n_sub):
-            d.ctrl[:7] = c.q_cmd[k] + c.qd_cmd[k] * (i + 1) * dt
+        d.act[scene.pos_act_adr] = c.q_cmd[k]
+        d.ctrl[scene.pos_actuators] = c.qd_cmd[k]
+        d.ctrl[scene.vel_actuators] = c.qd_cmd[k]
+        for _ in range(n_sub):
+            times[j] = d.time
             mujoco.mj_step(m, d)
-            out[j] = d.sensordata[tip]
+            sens[j] = d.sensordata
             j += 1
-    np.testing.assert_allclose(out, r.physics.tip_pos_m, atol=1e-9)
+    np.testing.assert_array_equal(times, r.physics.time_s)
+    np.testing.assert_array_equal(sens[:, scene.sensor_slices["tip_pos"]], r.physics.tip_pos_m)
+    np.testing.assert_array_equal(sens[:, scene.sensor_slices["tool_contact"]][:, 0], r.physics.contact_count)
+    np.testing.assert_array_equal(sens[:, scene.sensor_slices["wrist_force"]], r.physics.wrist_force_n)
+    assert np.all(np.diff(r.physics.time_s) > 0)
 
 
 def test_same_seed_same_result_and_seeds_differ():

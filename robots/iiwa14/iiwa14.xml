@@ -31,6 +31,10 @@
         <joint armature="0.05"/>
       </default>
     </default>
+    <default class="servo">
+      <general dyntype="integrator" gaintype="fixed" biastype="affine" actearly="true" actlimited="true"
+               ctrllimited="false"/>
+    </default>
   </default>
 
   <worldbody>
@@ -86,17 +90,21 @@
 
   <actuator>
     <!-- The joint position interface: a stiff PD servo per axis, gravity compensated through
-         actuatorgravcomp (the gravity torque counts against the torque limits, as on the real drive).
-         The position actuators take the commanded angle (rad); the velocity actuators take the
-         commanded joint velocity (rad/s), so the pair is kp (q_cmd - q) + kv (qdot_cmd - qdot).
-         Gains are set by the scene builder (scenes/robot.py) from the servo config. -->
-    <position name="joint1_pos" joint="joint1" kp="3000" inheritrange="1"/>
-    <position name="joint2_pos" joint="joint2" kp="3000" inheritrange="1"/>
-    <position name="joint3_pos" joint="joint3" kp="3000" inheritrange="1"/>
-    <position name="joint4_pos" joint="joint4" kp="3000" inheritrange="1"/>
-    <position name="joint5_pos" joint="joint5" kp="3000" inheritrange="1"/>
-    <position name="joint6_pos" joint="joint6" kp="3000" inheritrange="1"/>
-    <position name="joint7_pos" joint="joint7" kp="3000" inheritrange="1"/>
+         actuatorgravcomp (the gravity torque counts against the torque limits, as on the real drive):
+             tau = kp (q_ref - q) + kv (qd_cmd - qd).
+         q_ref is the activation of the *_pos actuators: the control loop sets it to the commanded joint
+         position at every 200 Hz tick and sets ctrl to the commanded joint velocity, so MuJoCo ramps
+         the reference at physics rate (dyntype integrator, actearly: step i of a tick servoes on
+         q_cmd + (i+1) dt qd_cmd), like the robot's interpolating position interface. actrange keeps
+         the reference inside the joint range. The *_vel actuators add kv (qd_cmd - qd); their ctrlrange
+         is the axis velocity limit [K2]. Gains here are placeholders: scenes/builder.py sets them. -->
+    <general name="joint1_pos" class="servo" joint="joint1" gainprm="3000" biasprm="0 -3000 0" actrange="-2.96705972839 2.96705972839"/>
+    <general name="joint2_pos" class="servo" joint="joint2" gainprm="3000" biasprm="0 -3000 0" actrange="-2.09439510239 2.09439510239"/>
+    <general name="joint3_pos" class="servo" joint="joint3" gainprm="3000" biasprm="0 -3000 0" actrange="-2.96705972839 2.96705972839"/>
+    <general name="joint4_pos" class="servo" joint="joint4" gainprm="3000" biasprm="0 -3000 0" actrange="-2.09439510239 2.09439510239"/>
+    <general name="joint5_pos" class="servo" joint="joint5" gainprm="3000" biasprm="0 -3000 0" actrange="-2.96705972839 2.96705972839"/>
+    <general name="joint6_pos" class="servo" joint="joint6" gainprm="3000" biasprm="0 -3000 0" actrange="-2.09439510239 2.09439510239"/>
+    <general name="joint7_pos" class="servo" joint="joint7" gainprm="3000" biasprm="0 -3000 0" actrange="-3.05432619099 3.05432619099"/>
     <velocity name="joint1_vel" joint="joint1" kv="100" ctrlrange="-1.48352986419518 1.48352986419518"/>
     <velocity name="joint2_vel" joint="joint2" kv="100" ctrlrange="-1.48352986419518 1.48352986419518"/>
     <velocity name="joint3_vel" joint="joint3" kv="100" ctrlrange="-1.74532925199433 1.74532925199433"/>
