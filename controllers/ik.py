@@ -18,7 +18,11 @@ from scipy.linalg import lapack
 
 @dataclass(frozen=True)
 class IKParams:
-    damping: float = 0.02  # lambda in J^T (J J^T + lambda^2 I)^-1
+    # lambda in J^T (J J^T + lambda^2 I)^-1. Kept small: the loop's DS state is the commanded path, so
+    # any bias of the IK acts on the DS. With lambda = 0.02 the damped null-space projection leaked the
+    # posture pull into the task (lambda^2 (J J^T + lambda^2)^-1 J z) and stalled the approach to a
+    # tilted plate 0.2 mm above it; 1e-3 removes that, and the velocity scaling bounds joint rates.
+    damping: float = 1e-3
     position_gain_hz: float = 20.0  # pulls the commanded tip back onto the DS position
     orientation_gain_hz: float = 10.0  # tool-axis alignment rate
     posture_gain_hz: float = 2.0  # null-space pull toward the posture

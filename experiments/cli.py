@@ -79,16 +79,20 @@ def summary_lines(result) -> list[str]:
 
 @app.command()
 def run(
-    scene: Annotated[SceneName, typer.Option(help="Surface: the metal plate or the convex fender.")] = SceneName.plane,
-    tool: Annotated[ToolName, typer.Option(help="Tool on the flange.")] = ToolName.metal,
+    scene: Annotated[
+        SceneName | None, typer.Option(help="Surface: the metal plate or the convex fender. [default: plane]")
+    ] = None,
+    tool: Annotated[ToolName | None, typer.Option(help="Tool on the flange. [default: metal]")] = None,
     controller: Annotated[
-        ControllerName,
+        ControllerName | None,
         typer.Option(
             help="modulated: the paper's modulated DS (Theorem 2 with Proposition 1's omega); "
-            "nominal: the same DS without modulation."
+            "nominal: the same DS without modulation. [default: modulated]"
         ),
-    ] = ControllerName.modulated,
-    seed: Annotated[int, typer.Option(min=0, help="Seed of the random start state (same seed, same trial).")] = 0,
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(min=0, help="Seed of the random start state (same seed, same trial). [default: 0]")
+    ] = None,
     out: Annotated[Path | None, typer.Option(help="Directory for metrics.json and config.json.")] = None,
     config: Annotated[
         Path | None,
@@ -98,7 +102,8 @@ def run(
     """Run one trial: the arm approaches the surface, makes contact and presses; prints a summary."""
     try:
         base = load_mapping(config) if config else {}
-        base.update(scene=scene.value, tool=tool.value, controller=controller.value, seed=seed)
+        given = {"scene": scene, "tool": tool, "controller": controller, "seed": seed}
+        base.update({key: getattr(value, "value", value) for key, value in given.items() if value is not None})
         cfg = trial_config(base, str(config) if config else "command-line options")
     except ConfigError as exc:
         fail(str(exc))

@@ -22,7 +22,8 @@ def format_validation_error(err: ValidationError, source: str) -> str:
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
-        lines.append(f"  {loc}: {msg}" + (f" (got {e['input']!r})" if e["type"] != "extra_forbidden" else ""))
+        shown = e["type"] != "extra_forbidden" and not isinstance(e["input"], dict)
+        lines.append(f"  {loc}: {msg}" + (f" (got {e['input']!r})" if shown else ""))
     return "\n".join(lines)
 
 

@@ -4,7 +4,6 @@ the field). Units are in the field names. Everything a trial does follows from t
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -103,8 +102,6 @@ class TrialConfig(Strict):
             )
         if abs(self.surface_error_m) >= self.modulation.rho_m:
             raise ValueError(f"|surface_error_m|={abs(self.surface_error_m)} must be < rho_m={self.modulation.rho_m}")
-        if math.isfinite(self.max_time_s) and self.hold_after_contact_s > self.max_time_s:
-            raise ValueError(f"hold_after_contact_s={self.hold_after_contact_s} > max_time_s={self.max_time_s}")
         return self
 
     @property

@@ -32,6 +32,18 @@ def test_run_writes_metrics(tmp_path):
     assert not list(out.glob("*.partial"))
 
 
+def test_config_file_settings_hold_unless_an_option_overrides_them(tmp_path):
+    cfg = tmp_path / "trial.toml"
+    cfg.write_text('scene = "fender"\ntool = "plastic"\nseed = 4\nmax_time_s = 0.2\n')
+    out = tmp_path / "a"
+    assert runner.invoke(app, ["run", "--config", str(cfg), "--out", str(out)]).exit_code == 0
+    written = json.loads((out / "config.json").read_text())
+    assert (written["scene"], written["tool"], written["seed"]) == ("fender", "plastic", 4)
+    out = tmp_path / "b"
+    assert runner.invoke(app, ["run", "--config", str(cfg), "--seed", "7", "--out", str(out)]).exit_code == 0
+    assert json.loads((out / "config.json").read_text())["seed"] == 7
+
+
 def test_unknown_options_and_bad_values_fail_clearly(tmp_path):
     r = runner.invoke(app, ["run", "--sceen", "plane"])
     assert r.exit_code == 2 and "No such option" in r.output

@@ -127,3 +127,16 @@ def test_other_scenes_make_stable_slow_contact(scene, tool):
     r = run_trial(TrialConfig(scene=scene, tool=tool, seed=0))
     assert r.metrics["stable"], r.metrics
     assert r.config.modulation.delta_mps - 0.002 <= r.metrics["pre_contact_normal_velocity"] < 0
+
+
+@pytest.mark.parametrize(
+    "scene, rpy", [("plane", (0.0, -15.0, 30.0)), ("plane", (20.0, 10.0, 0.0)), ("fender", (-10.0, 10.0, 45.0))]
+)
+def test_tilted_surfaces(scene, rpy):
+    """Regression: with IK damping 0.02 the damped null-space projection leaked the posture pull into
+    the task and the DS stalled 0.2 mm above the (0, -15, 30) deg plate, or hit a (20, 10, 0) deg plate
+    at -20 mm/s; the surface pose comes from config and any tilt must work like the level plate."""
+    r = run_trial(TrialConfig(scene=scene, surface_rpy_deg=rpy, seed=1))
+    m = r.metrics
+    assert m["stable"], m
+    assert r.config.modulation.delta_mps <= m["pre_contact_normal_velocity"] < 0
