@@ -1,18 +1,26 @@
-"""The task-space controller of a trial: nominal DS, modulated near the surface, then a press.
+"""The task-space controller of a trial: nominal DS, modulated near the surface, then press and wipe.
 
-Phases: APPROACH (x_ddot = M f, or plain f for the unmodulated baseline) until the loop reports the
-first contact, then PRESS: the normal acceleration regulates the reference to `press_depth_m` below
-the surface with a critically damped law of rate `press_omega_hz`,
-    N = -kappa - 2 w v_n - w^2 (Gamma + press_depth),
-while the tangential components of the nominal DS pass unchanged (the same first-row-only Lambda as
-the modulation, with this N and weight 1). After contact the normal motion therefore never depends on
-the nominal DS's normal row, whose cross-coupling gains (4000 in the paper's A) would otherwise push
-the tool in or out with every tangential error.
+Phases:
+- APPROACH: x_ddot = M f (modulated) or f (the unmodulated baseline) until the loop reports the first
+  contact;
+- PRESS (for `settle_s`), then WIPE: the normal acceleration regulates the reference to a depth d below
+  the surface with a critically damped law of rate w,
+      N = -kappa - 2 w v_n - w^2 (Gamma + d),
+  and d integrates the normal-force error (an admittance on the wrist force sensor),
+      d_dot = k_f (F_target - F_measured), 0 <= d <= depth_max,
+  so the tool keeps a moderate force where the controller's surface model and the real one differ
+  (the fender under its tangent-plane approximation). The tangential components of the nominal DS
+  pass unchanged (the same first-row-only Lambda as the modulation, with this N and weight 1); in WIPE
+  the DS target slides along the wiping pattern.
+After contact the normal motion never depends on the nominal DS's normal row, whose cross-coupling
+gains (4000 in the paper's A) would otherwise push the tool in or out with every tangential error.
+Both the modulated and the unmodulated controller use the same contact phases: they differ only in
+how they approach.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -20,21 +28,41 @@ import numpy as np
 from controllers.modulation import ModulationParams, ModulationState, Modulator, modulated_acceleration, region_of
 from controllers.nominal_ds import LinearDS
 from controllers.surfaces import Surface
+from controllers.wipe import WipePattern
 
-APPROACH, PRESS = 0, 1
+APPROACH, PRESS, WIPE = 0, 1, 2
+PHASE_NAMES = ("approach", "press", "wipe")
 ControllerKind = Literal["modulated", "nominal"]
 
 
 @dataclass(frozen=True)
-class PressParams:
+class ContactParams:
+    """After contact. press_depth_m: initial depth of the reference below the surface (m);
+    press_omega_hz: rate of the normal regulation (1/s); force_target_n: normal force to hold (N), None
+    for a fixed depth; force_gain_m_per_ns: k_f; depth_max_m: bound on d; settle_s: press before wiping."""
+
     press_depth_m: float = 0.003
     press_omega_hz: float = 15.0
+    force_target_n: float | None = 15.0
+    force_gain_m_per_ns: float = 5e-4
+    depth_max_m: float = 0.02
+    settle_s: float = 0.3
+    wipe: WipePattern = field(default_factory=WipePattern)
+    wipe_s: float = 2.0
 
     def __post_init__(self) -> None:
-        if not (0 <= self.press_depth_m < 0.05):
-            raise ValueError(f"press_depth_m must be in [0, 0.05) m, got {self.press_depth_m}")
+        if not (0 <= self.press_depth_m <= self.depth_max_m < 0.05):
+            raise ValueError(
+                f"need 0 <= press_depth_m ({self.press_depth_m}) <= depth_max_m ({self.depth_max_m}) < 0.05 m"
+            )
         if not self.press_omega_hz > 0:
             raise ValueError(f"press_omega_hz must be > 0, got {self.press_omega_hz}")
+        if self.force_target_n is not None and not (0 < self.force_target_n <= 200):
+            raise ValueError(f"force_target_n must be in (0, 200] N, got {self.force_target_n}")
+        if not self.force_gain_m_per_ns >= 0:
+            raise ValueError(f"force_gain_m_per_ns must be >= 0, got {self.force_gain_m_per_ns}")
+        if not (self.settle_s >= 0 and self.wipe_s >= 0):
+            raise ValueError(f"settle_s and wipe_s must be >= 0, got {self.settle_s}, {self.wipe_s}")
 
 
 @dataclass
@@ -42,6 +70,7 @@ class ControlOutput:
     state: ModulationState  # accel, Gamma, v_n, region, weight, omega, N, q1 at the DS state
     f: np.ndarray  # the nominal DS's acceleration
     phase: int
+    depth_m: float  # the press depth d (0 before contact)
 
 
 class TransitionController:
@@ -51,27 +80,48 @@ class TransitionController:
         ds: LinearDS,
         surface: Surface,
         modulation: ModulationParams,
-        press: PressParams | None = None,
+        contact: ContactParams | None = None,
+        frame: np.ndarray | None = None,
     ) -> None:
+        """`frame`: columns [t1, t2, n] of the surface frame at the aim point (wiping directions)."""
         if kind not in ("modulated", "nominal"):
             raise ValueError(f"controller must be 'modulated' or 'nominal', got {kind!r}")
         self.kind = kind
         self.ds = ds
+        self.anchor_m = ds.target_m.copy()
         self.surface = surface
         self.modulation = modulation
-        self.press = press or PressParams()
+        self.contact = contact or ContactParams()
+        self.frame = np.eye(ds.target_m.size) if frame is None else np.asarray(frame, dtype=float)
         self.modulator = Modulator(modulation, surface)
         self.phase = APPROACH
+        self.t_contact: float | None = None
+        self.depth_m = 0.0
 
-    def step(self, x: np.ndarray, v: np.ndarray, contact: bool) -> ControlOutput:
+    def step(
+        self, x: np.ndarray, v: np.ndarray, contact: bool, t_s: float = 0.0, force_n: float = 0.0, dt_s: float = 0.0
+    ) -> ControlOutput:
+        """One control tick at DS state (x, v), time t_s; `contact` and `force_n` (normal force from
+        the wrist sensor) are the loop's measurements; dt_s is the tick for the force integrator."""
+        c = self.contact
         if contact and self.phase == APPROACH:
-            self.phase = PRESS
-        f = self.ds(x, v)
-        if self.kind == "nominal":
-            return ControlOutput(self._plain(x, v, f), f, self.phase)
+            self.phase, self.t_contact, self.depth_m = PRESS, t_s, c.press_depth_m
         if self.phase == APPROACH:
-            return ControlOutput(self.modulator(x, v, f), f, APPROACH)
-        return ControlOutput(self._press(x, v, f), f, PRESS)
+            f = self.ds(x, v)
+            s = self.modulator(x, v, f) if self.kind == "modulated" else self._plain(x, v, f)
+            return ControlOutput(s, f, APPROACH, 0.0)
+        since = t_s - self.t_contact
+        if self.phase == PRESS and since >= c.settle_s and c.wipe.kind != "none":
+            self.phase = WIPE
+        if self.phase == WIPE:
+            tangential = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
+            self.ds = self.ds.with_target(self.anchor_m + tangential)
+        if c.force_target_n is not None:
+            self.depth_m = min(
+                max(self.depth_m + dt_s * c.force_gain_m_per_ns * (c.force_target_n - force_n), 0.0), c.depth_max_m
+            )
+        f = self.ds(x, v)
+        return ControlOutput(self._press(x, v, f), f, self.phase, self.depth_m)
 
     def _plain(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         gamma, q1, _ = self.surface.normal_frame(x)
@@ -82,9 +132,9 @@ class TransitionController:
     def _press(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         gamma, q1, dq1 = self.surface.normal_frame(x)
         vn = float(q1 @ v)
-        w = self.press.press_omega_hz
+        w = self.contact.press_omega_hz
         kappa = 0.0 if dq1 is None else float(v @ dq1 @ v)
-        n_accel = -kappa - 2.0 * w * vn - w * w * (gamma + self.press.press_depth_m)
+        n_accel = -kappa - 2.0 * w * vn - w * w * (gamma + self.depth_m)
         return ModulationState(
             modulated_acceleration(q1, f, n_accel, 1.0),
             gamma,

@@ -4,12 +4,14 @@ the field). Units are in the field names. Everything a trial does follows from t
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from controllers.modulation import ModulationParams
-from controllers.transition import PressParams
+from controllers.transition import ContactParams
+from controllers.wipe import WipePattern
 from scenes.surfaces import SurfaceSpec
 
 Vec3 = tuple[float, float, float]
@@ -71,6 +73,29 @@ class StartRegion(Strict):
         return self
 
 
+class WipeConfig(Strict):
+    """After the press, the DS target slides along this pattern in the tangent plane (surface frame at
+    the aim point; direction_deg from t1)."""
+
+    pattern: Literal["none", "strokes", "circle"] = "strokes"
+    amplitude_m: float = Field(0.04, gt=0, le=0.3)
+    speed_mps: float = Field(0.05, gt=0, le=0.5)
+    direction_deg: float = 0.0
+    duration_s: float = Field(2.0, ge=0, le=120)
+
+
+class ContactConfig(Strict):
+    """After the first contact: press, then wipe, holding force_target_n with the wrist force sensor
+    (None: hold press_depth_m instead). See controllers/transition.py."""
+
+    press_depth_m: float = Field(0.003, ge=0, lt=0.05)
+    press_omega_hz: float = Field(15.0, gt=0, le=200)
+    force_target_n: float | None = Field(15.0, gt=0, le=200)
+    force_gain_m_per_ns: float = Field(5e-4, ge=0, le=0.1)
+    depth_max_m: float = Field(0.02, gt=0, lt=0.05)
+    settle_s: float = Field(0.3, ge=0, le=60)
+
+
 class TrialConfig(Strict):
     scene: Literal["plane", "fender"] = "plane"
     tool: Literal["metal", "plastic"] = "metal"
@@ -83,12 +108,11 @@ class TrialConfig(Strict):
     physics_dt_s: float = Field(0.00025, gt=0, le=0.001)
     control_rate_hz: float = Field(200.0, gt=0, le=1000)
     modulation: ModulationConfig = ModulationConfig()
-    press_depth_m: float = Field(0.003, ge=0, lt=0.05)
-    press_omega_hz: float = Field(15.0, gt=0)
+    contact: ContactConfig = ContactConfig()
+    wipe: WipeConfig = WipeConfig()
     target_lateral_m: tuple[float, float] = (0.0, 0.0)
     start: StartRegion = StartRegion()
-    max_time_s: float = Field(5.0, gt=0, le=120)
-    hold_after_contact_s: float = Field(1.0, ge=0, le=120)
+    approach_timeout_s: float = Field(5.0, gt=0, le=120)  # no contact by then: the trial ends
     debounce_s: float = Field(0.002, ge=0, le=0.1)  # see sim/metrics.py: impacts
     separation_gap_m: float = Field(1e-5, ge=0, le=0.01)
 
@@ -99,6 +123,10 @@ class TrialConfig(Strict):
             raise ValueError(
                 f"control period 1/{self.control_rate_hz} s must be a whole multiple of "
                 f"physics_dt_s={self.physics_dt_s} s (got {ratio:.6g} steps)"
+            )
+        if self.contact.press_depth_m > self.contact.depth_max_m:
+            raise ValueError(
+                f"contact.press_depth_m={self.contact.press_depth_m} > depth_max_m={self.contact.depth_max_m}"
             )
         if abs(self.surface_error_m) >= self.modulation.rho_m:
             raise ValueError(f"|surface_error_m|={abs(self.surface_error_m)} must be < rho_m={self.modulation.rho_m}")
@@ -116,5 +144,21 @@ class TrialConfig(Strict):
         pos = self.surface_position_m or DEFAULT_AIM[self.scene]
         return SurfaceSpec(kind=self.scene, position_m=tuple(pos), rpy_deg=tuple(self.surface_rpy_deg))
 
-    def press(self) -> PressParams:
-        return PressParams(self.press_depth_m, self.press_omega_hz)
+    @property
+    def after_contact_s(self) -> float:
+        """How long a trial runs after its first contact: the press, then the wipe."""
+        return self.contact.settle_s + (self.wipe.duration_s if self.wipe.pattern != "none" else 0.0)
+
+    def contact_params(self) -> ContactParams:
+        c, w = self.contact, self.wipe
+        pattern = WipePattern(w.pattern, w.amplitude_m, w.speed_mps, math.radians(w.direction_deg))
+        return ContactParams(
+            press_depth_m=c.press_depth_m,
+            press_omega_hz=c.press_omega_hz,
+            force_target_n=c.force_target_n,
+            force_gain_m_per_ns=c.force_gain_m_per_ns,
+            depth_max_m=c.depth_max_m,
+            settle_s=c.settle_s,
+            wipe=pattern,
+            wipe_s=w.duration_s,
+        )

@@ -24,7 +24,7 @@ from controllers.ik import DampedLeastSquaresIK
 from controllers.modulation import modulation_matrix
 from controllers.nominal_ds import paper_iiwa_ds
 from controllers.surfaces import tangent_plane_at
-from controllers.transition import PRESS, TransitionController
+from controllers.transition import APPROACH, TransitionController
 from scenes.builder import Scene, build_scene
 from scenes.tools import get_tool
 from sim.config import TrialConfig
@@ -54,9 +54,11 @@ class ControlRecord:
     vn_ref: np.ndarray  # (K,)
     n_accel: np.ndarray  # (K,) the normal acceleration N imposed
     region: np.ndarray  # (K,) 0 free, 1 transition, 2 contact
-    phase: np.ndarray  # (K,) 0 approach, 1 press
+    phase: np.ndarray  # (K,) 0 approach, 1 press, 2 wipe
     weight: np.ndarray  # (K,) eq. (3) blend weight (0: unmodulated)
     omega: np.ndarray  # (K,)
+    depth: np.ndarray  # (K,) press depth d of the contact phase (m)
+    force_meas: np.ndarray  # (K,) wrist-sensor normal force the controller used (N)
 
     def lam_rows(self) -> np.ndarray:
         """Lambda's first row at every tick (eqs. 3-8), rebuilt from the stored f, q1, N and weight."""
@@ -100,9 +102,11 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
     lat = rng.uniform(-1.0, 1.0, size=2) * np.asarray(cfg.start.lateral_m)
     height = rng.uniform(cfg.start.height_min_m, cfg.start.height_max_m)
     x0 = aim + frame @ np.array([lat[0], lat[1], height])
-    target = aim + frame @ np.array([cfg.target_lateral_m[0], cfg.target_lateral_m[1], -cfg.press_depth_m])
+    target = aim + frame @ np.array([cfg.target_lateral_m[0], cfg.target_lateral_m[1], -cfg.contact.press_depth_m])
     ds = paper_iiwa_ds(target, frame)
-    controller = TransitionController(cfg.controller, ds, controller_surface, cfg.modulation.params(), cfg.press())
+    controller = TransitionController(
+        cfg.controller, ds, controller_surface, cfg.modulation.params(), cfg.contact_params(), frame
+    )
     ik = DampedLeastSquaresIK(scene.pin_model, scene.tip_frame, scene.qd_max_radps, HOME_Q)
     q0, err = ik.solve_pose(HOME_Q, x0, -frame[:, 2])
     if err > 1e-4:
@@ -120,7 +124,7 @@ VEC_SIGNALS = (
     ("f", 3),
     ("q1", 3),
 )
-SCALAR_SIGNALS = ("gamma_ref", "vn_ref", "n_accel", "region", "phase", "weight", "omega")
+SCALAR_SIGNALS = ("gamma_ref", "vn_ref", "n_accel", "region", "phase", "weight", "omega", "depth", "force_meas")
 
 
 def history_index(model: mujoco.MjModel, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -156,7 +160,8 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     d.act[act_adr] = q0
     mujoco.mj_forward(m, d)
 
-    max_ticks = int(np.ceil(cfg.max_time_s / dt))
+    max_ticks = int(np.ceil((cfg.approach_timeout_s + cfg.after_contact_s) / dt)) + 1
+    approach_ticks = int(np.ceil(cfg.approach_timeout_s / dt))
     # One mj_step(nstep=n_sub) call per tick; every recorded sensor keeps its last n_sub samples in
     # MuJoCo's sensor history, so each physics step's values are read back without a Python step loop.
     values_at, times_at = history_index(m, n_sub)
@@ -165,23 +170,29 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     sens_t = np.empty((max_ticks, n_sub))
     log = np.empty((max_ticks, sum(w for _, w in VEC_SIGNALS) + len(SCALAR_SIGNALS)))
     contact_col = scene.sensor_slices["tool_contact"].start
+    # The wrist sensor's z axis is the tool axis; it reads the push of the surface as +z (N), minus the
+    # tool's weight along that axis (the joints, not the sensor, compensate gravity): tare it, as the
+    # robot's configured load data do.
+    wrist_z = scene.sensor_slices["wrist_force"].start + 2
+    tool_weight = scene.tool.mass_kg * np.asarray(m.opt.gravity)
 
     q_cmd = q0.copy()
     qd = np.zeros(7)
     contact_seen = False
-    end_tick = max_ticks
+    force_n = 0.0
+    end_tick = approach_ticks
     for k in range(max_ticks):
         q_meas = d.qpos[qpos].copy()
         kin = ik.kinematics(q_cmd)
         x_ref = kin.position_m
         v_ref = kin.jacobian[:3] @ qd
-        out = controller.step(x_ref, v_ref, contact_seen)
+        out = controller.step(x_ref, v_ref, contact_seen, k * dt, force_n, dt)
         s = out.state
         qd = ik.velocity(q_cmd, kin, v_ref + s.accel * dt, x_ref, -s.q1, dt)
         row = log[k]
         row[0:7], row[7:14], row[14:21], row[21:24] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
         row[24:27], row[27:30], row[30:33], row[33:36] = x_ref, v_ref, out.f, s.q1
-        row[36:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega)
+        row[36:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n)
 
         # The servo reference starts the tick at q_cmd and ramps at qd (see robots/iiwa14/iiwa14.xml).
         d.act[act_adr] = q_cmd
@@ -192,11 +203,12 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         sens[k] = d.history[values_at[cursor]]
         sens_t[k] = d.history[times_at[cursor]]
         q_cmd = q_cmd + qd * dt
+        force_n = float(sens[k, :, wrist_z].mean() + tool_weight @ kin.axis)
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
         if not contact_seen and np.any(sens[k, :, contact_col] > 0):
             contact_seen = True
-            end_tick = min(max_ticks, k + 1 + int(round(cfg.hold_after_contact_s / dt)))
+            end_tick = k + 1 + int(round(cfg.after_contact_s / dt))
         if k + 1 >= end_tick:
             break
     bad = {
@@ -238,6 +250,6 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         "entry_state": None if mod.entry is None else {"gamma_m": mod.entry[0], "vn_mps": mod.entry[1]},
         "entry_omega_hz": mod.omega,
         "condition_violations": list(mod.violations),
-        "pressed": bool(np.any(control.phase == PRESS)),
+        "reached_contact_phase": bool(np.any(control.phase != APPROACH)),
     }
     return TrialResult(cfg, metrics, physics, control, info)

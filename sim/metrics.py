@@ -19,6 +19,8 @@ numbers. Conventions: SI units; normal velocities are signed, negative toward th
 - peak_contact_force: the largest tool-surface normal force (N).
 - time_to_contact: time of the first contact from the trial start (s).
 - contact_fraction_after_impact: fraction of physics steps in contact from the first contact on.
+- mean_wipe_force, wipe_force_std: the true normal contact force (N) over the wipe, from `settle_s`
+  after the first contact to the end (0 where out of contact).
 """
 
 from __future__ import annotations
@@ -95,6 +97,7 @@ def compute_metrics(
     rho_m: float,
     debounce_s: float,
     separation_gap_m: float,
+    settle_s: float = 0.0,
 ) -> dict:
     contact = rec.contact_count > 0
     n = contact.size
@@ -109,6 +112,8 @@ def compute_metrics(
         "peak_contact_force": 0.0,
         "time_to_contact": None,
         "contact_fraction_after_impact": 0.0,
+        "mean_wipe_force": None,
+        "wipe_force_std": None,
         "contact_onsets": int(contact_runs(contact)[0].size),
         "max_separation_m": max((g for _, _, g in seps), default=0.0),
     }
@@ -127,8 +132,12 @@ def compute_metrics(
         )
         out["time_to_contact"] = float(rec.time_s[i0])
         out["contact_fraction_after_impact"] = float(np.mean(contact[i0:]))
-        force = normal_force(true_surface, rec.tip_pos_m, rec.contact_force_n)
-        out["peak_contact_force"] = float(np.max(np.where(contact, force, 0.0)))
+        force = np.where(contact, normal_force(true_surface, rec.tip_pos_m, rec.contact_force_n), 0.0)
+        out["peak_contact_force"] = float(np.max(force))
+        wipe = rec.time_s >= rec.time_s[i0] + settle_s
+        if np.any(wipe):
+            out["mean_wipe_force"] = float(np.mean(force[wipe]))
+            out["wipe_force_std"] = float(np.std(force[wipe]))
         trailing = [sp for sp in seps if sp[0] + sp[1] == n]
         kept = not trailing or not is_loss_of_contact(trailing[0][1], trailing[0][2], dt, debounce_s, separation_gap_m)
         out["stable"] = bool(out["impacts"] == 1 and kept)

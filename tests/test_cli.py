@@ -34,7 +34,7 @@ def test_run_writes_metrics(tmp_path):
 
 def test_config_file_settings_hold_unless_an_option_overrides_them(tmp_path):
     cfg = tmp_path / "trial.toml"
-    cfg.write_text('scene = "fender"\ntool = "plastic"\nseed = 4\nmax_time_s = 0.2\n')
+    cfg.write_text('scene = "fender"\ntool = "plastic"\nseed = 4\napproach_timeout_s = 0.2\n')
     out = tmp_path / "a"
     assert runner.invoke(app, ["run", "--config", str(cfg), "--out", str(out)]).exit_code == 0
     written = json.loads((out / "config.json").read_text())

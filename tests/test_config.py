@@ -23,7 +23,9 @@ def test_defaults_validate():
         ({"control_rate_hz": 300.0}, "whole multiple"),
         ({"physics_dt_s": 0.002}, "physics_dt_s"),
         ({"scene": "torus"}, "scene"),
-        ({"press_depth_m": 0.5}, "press_depth_m"),
+        ({"contact": {"press_depth_m": 0.5}}, "press_depth_m"),
+        ({"contact": {"force_target_n": -1.0}}, "force_target_n"),
+        ({"wipe": {"pattern": "zigzag"}}, "wipe.pattern"),
     ],
 )
 def test_bad_values_name_the_field(override, needle):

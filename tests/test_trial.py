@@ -114,9 +114,9 @@ def test_sensor_history_gives_every_physics_step(plate_trials):
 
 
 def test_same_seed_same_result_and_seeds_differ():
-    a = run_trial(TrialConfig(seed=5, max_time_s=1.0))
-    b = run_trial(TrialConfig(seed=5, max_time_s=1.0))
-    c = run_trial(TrialConfig(seed=6, max_time_s=1.0))
+    a = run_trial(TrialConfig(seed=5, approach_timeout_s=1.0))
+    b = run_trial(TrialConfig(seed=5, approach_timeout_s=1.0))
+    c = run_trial(TrialConfig(seed=6, approach_timeout_s=1.0))
     assert a.metrics == b.metrics
     np.testing.assert_array_equal(a.physics.tip_pos_m, b.physics.tip_pos_m)
     assert a.info["start_tip_m"] != c.info["start_tip_m"]
