@@ -1,13 +1,13 @@
 # Two commands do all the set-up on a fresh machine with Python >= 3.11 and make:
-#   make run    creates .venv, installs the pinned dependencies, runs one trial
+#   make run    creates .venv, installs the pinned dependencies, runs the Table I campaign
 #   make test   creates .venv if needed, runs the test suite
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
-OUT ?= logs/trial-plane-metal-seed0
+OUT ?= logs/table1
 
-.PHONY: run test lint bench clean
+.PHONY: run trial test lint bench clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "iiwa-wipe needs Python >= 3.11; set PYTHON=python3.11")'
@@ -15,8 +15,12 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
 	@touch $(STAMP)
 
+# --resume: a run that was stopped picks up where it stopped (and a finished one just prints its table).
 run: $(STAMP)
-	$(BIN)/wipe run --scene plane --tool metal --controller modulated --seed 0 --out $(OUT)
+	$(BIN)/wipe campaign experiments/table1.toml --out $(OUT) --resume
+
+trial: $(STAMP)
+	$(BIN)/wipe run --scene plane --tool metal --controller modulated --seed 0 --out logs/trial-plane-metal-seed0
 
 # pytest exits 5 when it collects no tests: report it instead of failing on make's own exit code.
 test: $(STAMP)
@@ -28,6 +32,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/loop.py
+	$(BIN)/python bench/campaign.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

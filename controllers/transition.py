@@ -7,11 +7,12 @@ Phases:
   the surface with a critically damped law of rate w,
       N = -kappa - 2 w v_n - w^2 (Gamma + d),
   and d integrates the normal-force error (an admittance on the wrist force sensor),
-      d_dot = k_f (F_target - F_measured), 0 <= d <= depth_max,
+      d_dot = k_f (F_target - F_measured), -depth_max <= d <= depth_max,
   so the tool keeps a moderate force where the controller's surface model and the real one differ
-  (the fender under its tangent-plane approximation). The tangential components of the nominal DS
-  pass unchanged (the same first-row-only Lambda as the modulation, with this N and weight 1); in WIPE
-  the DS target slides along the wiping pattern.
+  (the fender under its tangent-plane approximation; a surface that is not where the controller
+  believes, where d < 0 holds the reference above the believed surface). The tangential components of
+  the nominal DS pass unchanged (the same first-row-only Lambda as the modulation, with this N and
+  weight 1); in WIPE the DS target slides along the wiping pattern.
 After contact the normal motion never depends on the nominal DS's normal row, whose cross-coupling
 gains (4000 in the paper's A) would otherwise push the tool in or out with every tangential error.
 Both the modulated and the unmodulated controller use the same contact phases: they differ only in
@@ -44,7 +45,7 @@ class ContactParams:
     press_depth_m: float = 0.003
     press_omega_hz: float = 15.0
     force_target_n: float | None = 15.0
-    force_gain_m_per_ns: float = 5e-4
+    force_gain_m_per_ns: float = 2e-3
     depth_max_m: float = 0.02
     settle_s: float = 0.3
     wipe: WipePattern = field(default_factory=WipePattern)
@@ -117,9 +118,8 @@ class TransitionController:
             tangential = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
             self.ds = self.ds.with_target(self.anchor_m + tangential)
         if c.force_target_n is not None:
-            self.depth_m = min(
-                max(self.depth_m + dt_s * c.force_gain_m_per_ns * (c.force_target_n - force_n), 0.0), c.depth_max_m
-            )
+            d = self.depth_m + dt_s * c.force_gain_m_per_ns * (c.force_target_n - force_n)
+            self.depth_m = min(max(d, -c.depth_max_m), c.depth_max_m)
         f = self.ds(x, v)
         return ControlOutput(self._press(x, v, f), f, self.phase, self.depth_m)
 

@@ -123,6 +123,75 @@ def run(
         typer.echo(f"  wrote {out / 'metrics.json'}")
 
 
+class ExecutorName(StrEnum):
+    process = "process"
+    ray = "ray"
+
+
+@app.command()
+def campaign(
+    config: Annotated[Path, typer.Argument(help="Campaign file (TOML), e.g. experiments/table1.toml.")],
+    out: Annotated[Path, typer.Option(help="Output directory (trials/, summary.json, summary.md).")],
+    workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. [default: all cores]")] = None,
+    trials: Annotated[int | None, typer.Option(min=1, help="Trials per set-up (overrides the file).")] = None,
+    resume: Annotated[bool, typer.Option(help="Keep finished trials in OUT and run only the rest.")] = False,
+    executor: Annotated[
+        ExecutorName, typer.Option(help="process: a local process pool; ray: a Ray cluster (needs the 'ray' extra).")
+    ] = ExecutorName.process,
+    address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
+    trace: Annotated[bool, typer.Option(help="Write each trial's trace.npz (for `wipe report`).")] = True,
+) -> None:
+    """Run a campaign of seeded trials in parallel; writes per-trial results and the summary."""
+    from tqdm import tqdm
+
+    from experiments.campaign import default_workers, load_campaign, plan, run_jobs
+    from experiments.summary import write_summary
+
+    try:
+        cfg = load_campaign(config)
+        todo, done = plan(cfg, out, trials, resume, trace)
+    except ConfigError as exc:
+        fail(str(exc))
+    n_total = len(todo) + len(done)
+    n_workers = workers or default_workers()
+    counts = {"stable": sum(bool(r.get("stable")) for r in done), "failed": sum(r["status"] == "failed" for r in done)}
+    if done:
+        typer.echo(f"resuming: {len(done)} of {n_total} trials already finished, {len(todo)} to run")
+    bar = tqdm(total=n_total, initial=len(done), desc=cfg.name[:40], unit="trial", dynamic_ncols=True)
+    bar.set_postfix(counts)
+
+    def progress(record: dict) -> None:
+        counts["stable"] += bool(record.get("stable"))
+        counts["failed"] += record["status"] == "failed"
+        bar.set_postfix(counts)
+        bar.update()
+
+    try:
+        run_jobs(todo, n_workers, executor.value, address, on_result=progress)
+    except ConfigError as exc:
+        bar.close()
+        fail(str(exc))
+    bar.close()
+    write_summary(cfg, out, trials or cfg.trials)
+    typer.echo((out / "summary.md").read_text())
+    typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")
+
+
+@app.command()
+def report(
+    directory: Annotated[Path, typer.Argument(help="A campaign's output directory.")],
+) -> None:
+    """PNG plots of a campaign: normal velocity against time and Gamma, speed histograms, wipe force."""
+    from experiments.report import write_report
+
+    try:
+        paths = write_report(directory)
+    except ConfigError as exc:
+        fail(str(exc))
+    for p in paths:
+        typer.echo(f"wrote {p}")
+
+
 @app.command()
 def droptest(
     speed: Annotated[float, typer.Option(min=0.001, max=5.0, help="Impact speed (m/s).")] = 0.3,

@@ -91,7 +91,7 @@ class ContactConfig(Strict):
     press_depth_m: float = Field(0.003, ge=0, lt=0.05)
     press_omega_hz: float = Field(15.0, gt=0, le=200)
     force_target_n: float | None = Field(15.0, gt=0, le=200)
-    force_gain_m_per_ns: float = Field(5e-4, ge=0, le=0.1)
+    force_gain_m_per_ns: float = Field(2e-3, ge=0, le=0.1)
     depth_max_m: float = Field(0.02, gt=0, lt=0.05)
     settle_s: float = Field(0.3, ge=0, le=60)
 

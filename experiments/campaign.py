@@ -1,0 +1,302 @@
+"""Campaigns: many seeded trials of several set-ups, in worker processes or on Ray, resumable.
+
+A campaign file (TOML) holds `trials`, `base_seed`, `[defaults]` (any TrialConfig field) and one
+`[setups.NAME]` table per set-up (fields merged over the defaults); trial i of every set-up uses seed
+base_seed + i, so set-ups that share a scene share their start states. Optional `[paper.NAME]` tables
+give the paper's values for the summary. Each trial writes, atomically,
+`OUT/trials/NAME/INDEX/{config.json, metrics.json, info.json, trace.npz}`; a trial that raises is
+recorded with status "failed" and its reason, and the others go on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from experiments.configs import ConfigError, format_validation_error, load_mapping
+from sim.config import TrialConfig
+from sim.io import write_atomic, write_json
+
+
+class PaperValues(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    label: str | None = None
+    pre_contact_speed: tuple[float, float] | None = None  # mean, std (m/s)
+    pre_transition_speed: tuple[float, float] | None = None
+
+
+class CampaignConfig(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    name: str
+    description: str = ""
+    trials: int = Field(60, ge=1, le=100_000)
+    base_seed: int = Field(0, ge=0)
+    defaults: dict = {}
+    setups: dict[str, dict]
+    paper: dict[str, PaperValues] = {}
+
+    @field_validator("setups")
+    @classmethod
+    def _names(cls, v: dict[str, dict]) -> dict[str, dict]:
+        if not v:
+            raise ValueError("a campaign needs at least one [setups.NAME] table")
+        for name in v:
+            if not name.replace("_", "").replace("-", "").isalnum():
+                raise ValueError(f"set-up name {name!r} must be letters, digits, '_' or '-'")
+        return v
+
+    def trial_config(self, setup: str, index: int) -> TrialConfig:
+        merged = _merge(self.defaults, self.setups[setup])
+        merged["seed"] = self.base_seed + index
+        try:
+            return TrialConfig.model_validate(merged)
+        except ValidationError as err:
+            raise ConfigError(format_validation_error(err, f"campaign {self.name!r}, set-up {setup!r}")) from None
+
+    def validate_setups(self) -> None:
+        for setup in self.setups:
+            self.trial_config(setup, 0)
+        for name in self.paper:
+            if name not in self.setups:
+                raise ConfigError(f"[paper.{name}] names no set-up; set-ups: {sorted(self.setups)}")
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def load_campaign(path: str | Path) -> CampaignConfig:
+    data = load_mapping(path)
+    try:
+        cfg = CampaignConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(err, str(path))) from None
+    cfg.validate_setups()
+    return cfg
+
+
+@dataclass(frozen=True)
+class Job:
+    setup: str
+    index: int
+    config_json: str  # TrialConfig as JSON: plain data, so the job pickles small and runs anywhere
+    out_dir: str
+    write_trace: bool = True
+
+
+def trial_dir(out: Path, setup: str, index: int) -> Path:
+    return Path(out) / "trials" / setup / f"{index:04d}"
+
+
+_SCENES: dict = {}
+
+
+def _scene_for(cfg: TrialConfig):
+    from scenes.builder import build_scene
+    from scenes.tools import get_tool
+
+    spec = cfg.surface_spec()
+    key = (cfg.tool, spec, cfg.physics_dt_s, cfg.substeps)
+    if key not in _SCENES:
+        _SCENES[key] = build_scene(
+            get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps
+        )
+    return _SCENES[key]
+
+
+def write_trace(path: Path, result) -> None:
+    """Physics-rate signals the report plots (float32): time, true Gamma, normal velocity, force."""
+    import io
+
+    from sim.metrics import normal_force, normal_velocity
+
+    p = result.physics
+    surface = result.config.surface_spec().distance_function()
+    contact = p.contact_count > 0
+    force = np.where(contact, normal_force(surface, p.tip_pos_m, p.contact_force_n), 0.0)
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf,
+        time_s=p.time_s.astype(np.float32),
+        gamma_m=surface.gamma(p.tip_pos_m).astype(np.float32),
+        vn_mps=normal_velocity(surface, p.tip_pos_m, p.tip_vel_mps).astype(np.float32),
+        force_n=force.astype(np.float32),
+        contact=contact,
+        ctrl_time_s=result.control.time_s.astype(np.float32),
+        phase=result.control.phase,
+    )
+    write_atomic(path, buf.getvalue())
+
+
+def run_job(job: Job) -> dict:
+    """Run one trial and write its files; never raises for a trial's own failure."""
+    from sim.loop import run_trial
+
+    out = Path(job.out_dir)
+    cfg = TrialConfig.model_validate_json(job.config_json)
+    base = {
+        "setup": job.setup,
+        "trial": job.index,
+        "seed": cfg.seed,
+        "controller": cfg.controller,
+        "scene": cfg.scene,
+        "tool": cfg.tool,
+    }
+    write_json(out / "config.json", json.loads(job.config_json))
+    try:
+        result = run_trial(cfg, _scene_for(cfg))
+    except Exception as exc:  # noqa: BLE001 - a failed trial is data, the campaign goes on
+        record = {
+            **base,
+            "status": "failed",
+            "reason": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(limit=5),
+        }
+        write_json(out / "metrics.json", record)
+        return record
+    if job.write_trace:
+        write_trace(out / "trace.npz", result)
+    write_json(out / "info.json", result.info)
+    record = {**result.metrics, "setup": job.setup, "trial": job.index, "status": "ok"}
+    write_json(out / "metrics.json", record)
+    return record
+
+
+def read_record(directory: Path) -> dict | None:
+    """A finished trial's metrics, or None if it has none (never started, or killed before the end)."""
+    path = directory / "metrics.json"
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path} is not valid JSON ({exc}); delete it to run that trial again") from None
+    return record if record.get("status") in ("ok", "failed") else None
+
+
+Executor = Literal["process", "ray"]
+
+
+def plan(
+    cfg: CampaignConfig, out: Path, trials: int | None = None, resume: bool = False, write_trace_files: bool = True
+) -> tuple[list[Job], list[dict]]:
+    """The jobs still to run and the records already finished (with --resume)."""
+    n = cfg.trials if trials is None else trials
+    todo, done = [], []
+    existing = (out / "trials").is_dir() and any((out / "trials").rglob("metrics.json"))
+    if existing and not resume:
+        raise ConfigError(
+            f"{out} already holds trial results: pass --resume to finish that campaign, or choose another --out"
+        )
+    for setup in cfg.setups:
+        for i in range(n):
+            tcfg = cfg.trial_config(setup, i)
+            directory = trial_dir(out, setup, i)
+            config_json = tcfg.model_dump_json()
+            record = read_record(directory) if resume else None
+            if record is not None:
+                saved = json.loads((directory / "config.json").read_text())
+                if saved != json.loads(config_json):
+                    raise ConfigError(
+                        f"{directory} was run with a different configuration than {cfg.name!r} "
+                        "gives now; resume with the same campaign file or use another --out"
+                    )
+                done.append(record)
+                continue
+            for stale in directory.glob("*.partial"):
+                stale.unlink()
+            todo.append(Job(setup, i, config_json, str(directory), write_trace_files))
+    return todo, done
+
+
+def run_jobs(
+    jobs: list[Job],
+    workers: int,
+    executor: Executor = "process",
+    address: str | None = None,
+    on_result: Callable[[dict], None] | None = None,
+) -> list[dict]:
+    results = []
+    if not jobs:
+        return results
+    if executor == "ray":
+        iterator = _run_ray(jobs, workers, address)
+    elif workers <= 1:
+        iterator = (run_job(job) for job in jobs)
+    else:
+        iterator = _run_pool(jobs, workers)
+    for record in iterator:
+        results.append(record)
+        if on_result is not None:
+            on_result(record)
+    return results
+
+
+def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(run_job, job): job for job in jobs}
+        for fut in as_completed(futures):
+            job = futures[fut]
+            try:
+                yield fut.result()
+            except Exception as exc:  # noqa: BLE001 - the worker process itself died
+                record = {
+                    "setup": job.setup,
+                    "trial": job.index,
+                    "status": "failed",
+                    "reason": f"worker process failed: {type(exc).__name__}: {exc}",
+                }
+                write_json(Path(job.out_dir) / "metrics.json", record)
+                yield record
+
+
+def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dict]:
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("--executor ray needs the optional extra: pip install 'iiwa-wipe[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1)(run_job)
+        pending = {remote.remote(job): job for job in jobs}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                job = pending.pop(ref)
+                try:
+                    yield ray.get(ref)
+                except Exception as exc:  # noqa: BLE001
+                    record = {
+                        "setup": job.setup,
+                        "trial": job.index,
+                        "status": "failed",
+                        "reason": f"ray task failed: {type(exc).__name__}: {exc}",
+                    }
+                    write_json(Path(job.out_dir) / "metrics.json", record)
+                    yield record
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))

@@ -1,0 +1,125 @@
+"""Campaign summaries: summary.json (per set-up statistics) and summary.md (Table I's layout)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from experiments.campaign import CampaignConfig, read_record
+from sim.io import write_atomic, write_json
+
+
+def _stats(values: list[float]) -> dict:
+    if not values:
+        return {"mean": None, "std": None, "min": None, "max": None}
+    a = np.asarray(values, dtype=float)
+    return {
+        "mean": float(a.mean()),
+        "std": float(a.std(ddof=1)) if a.size > 1 else 0.0,
+        "min": float(a.min()),
+        "max": float(a.max()),
+    }
+
+
+def summarize(records: list[dict], deltas: dict[str, float]) -> dict:
+    """Per set-up: n, stable, failed, below_delta, speed statistics (magnitudes, m/s, sample std) and
+    the contact figures behind them."""
+    out = {}
+    for setup, delta in deltas.items():
+        rows = [r for r in records if r.get("setup") == setup]
+        ok = [r for r in rows if r.get("status") == "ok"]
+        contact = [r for r in ok if r.get("pre_contact_normal_velocity") is not None]
+        entered = [r for r in ok if r.get("pre_transition_normal_velocity") is not None]
+        wipe = [r["mean_wipe_force"] for r in ok if r.get("mean_wipe_force") is not None]
+        out[setup] = {
+            "n": len(rows),
+            "stable": sum(bool(r.get("stable")) for r in ok),
+            "failed": len(rows) - len(ok),
+            "no_contact": len(ok) - len(contact),
+            "below_delta": sum(r["pre_contact_normal_velocity"] < delta for r in contact),
+            "delta_mps": delta,
+            "pre_contact_speed": _stats([abs(r["pre_contact_normal_velocity"]) for r in contact]),
+            "pre_transition_speed": _stats([abs(r["pre_transition_normal_velocity"]) for r in entered]),
+            "impacts": _stats([r["impacts"] for r in ok]),
+            "peak_contact_force": _stats([r["peak_contact_force"] for r in contact]),
+            "time_to_contact": _stats([r["time_to_contact"] for r in contact]),
+            "contact_fraction_after_impact": _stats([r["contact_fraction_after_impact"] for r in contact]),
+            "mean_wipe_force": _stats(wipe),
+            "failures": [{"trial": r.get("trial"), "reason": r.get("reason")} for r in rows if r not in ok],
+        }
+    return out
+
+
+def _pm(stats: dict, digits: int = 3) -> str:
+    if stats["mean"] is None:
+        return "n/a"
+    return f"{stats['mean']:.{digits}f} ± {stats['std']:.{digits}f}"
+
+
+def summary_markdown(cfg: CampaignConfig, summary: dict) -> str:
+    setups = list(summary)
+    lines = [f"# {cfg.name}", ""]
+    if cfg.description:
+        lines += [cfg.description.strip(), ""]
+    if cfg.paper:
+        header = "| normal velocity (m/s) |"
+        rule = "|---|"
+        for s in setups:
+            label = cfg.paper[s].label if s in cfg.paper and cfg.paper[s].label else s
+            header += f" {label}: ours | paper |"
+            rule += "---|---|"
+        lines += ["Table I layout: mean ± std (sample) of the speed entering each region.", "", header, rule]
+        for key, title in (
+            ("pre_contact_speed", "Pre-contact velocity"),
+            ("pre_transition_speed", "Pre-transition velocity"),
+        ):
+            row = f"| {title} |"
+            for s in setups:
+                paper = cfg.paper.get(s)
+                ref = getattr(paper, key) if paper else None
+                row += f" {_pm(summary[s][key])} | {'n/a' if ref is None else f'{ref[0]} ± {ref[1]}'} |"
+            lines.append(row)
+        lines.append("")
+    lines += [
+        "| set-up | trials | stable | failed | no contact | below δ | mean impacts | pre-contact speed (m/s) | "
+        "max pre-contact speed | peak force (N) | time to contact (s) | wipe force (N) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in setups:
+        r = summary[s]
+        mx = r["pre_contact_speed"]["max"]
+        impacts = "n/a" if r["impacts"]["mean"] is None else f"{r['impacts']['mean']:.2f}"
+        fastest = "n/a" if mx is None else f"{mx:.4f}"
+        lines.append(
+            f"| {s} | {r['n']} | {r['stable']} | {r['failed']} | {r['no_contact']} | {r['below_delta']} | {impacts} | "
+            f"{_pm(r['pre_contact_speed'], 4)} | {fastest} | {_pm(r['peak_contact_force'], 1)} | "
+            f"{_pm(r['time_to_contact'], 2)} | {_pm(r['mean_wipe_force'], 1)} |"
+        )
+    failures = [(s, f) for s in setups for f in summary[s]["failures"]]
+    if failures:
+        lines += ["", "Failed trials:", ""] + [f"- {s} #{f['trial']}: {f['reason']}" for s, f in failures]
+    return "\n".join(lines) + "\n"
+
+
+def collect_records(cfg: CampaignConfig, out: Path, trials: int) -> list[dict]:
+    from experiments.campaign import trial_dir
+
+    records = []
+    for setup in cfg.setups:
+        for i in range(trials):
+            r = read_record(trial_dir(out, setup, i))
+            if r is not None:
+                records.append(r)
+    return records
+
+
+def write_summary(cfg: CampaignConfig, out: Path, trials: int) -> dict:
+    records = collect_records(cfg, out, trials)
+    deltas = {s: cfg.trial_config(s, 0).modulation.delta_mps for s in cfg.setups}
+    summary = summarize(records, deltas)
+    write_json(out / "summary.json", summary)
+    write_atomic(out / "summary.md", summary_markdown(cfg, summary).encode())
+    write_json(out / "campaign.json", {"name": cfg.name, "trials": trials, "config": json.loads(cfg.model_dump_json())})
+    return summary

@@ -1,0 +1,230 @@
+"""Campaigns: files, summary, failure isolation, resume after a kill, the Ray path."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from experiments.campaign import load_campaign, plan, run_jobs, trial_dir
+from experiments.cli import app
+from experiments.configs import ConfigError
+from experiments.summary import summarize, write_summary
+
+ROOT = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+
+SMALL = """
+name = "small"
+trials = 2
+base_seed = 3
+[defaults]
+approach_timeout_s = 3.0
+[defaults.start]
+lateral_m = [0.01, 0.01]
+height_min_m = 0.052
+height_max_m = 0.062
+[defaults.contact]
+settle_s = 0.1
+[defaults.wipe]
+duration_s = 0.2
+[setups.plate]
+scene = "plane"
+tool = "metal"
+[setups.fender]
+scene = "fender"
+tool = "plastic"
+controller_surface = "tangent_plane"
+[paper.plate]
+pre_contact_speed = [0.006, 0.0]
+"""
+
+
+def write(tmp_path, text=SMALL, name="c.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def run(cfg_path, out, *extra):
+    return runner.invoke(app, ["campaign", str(cfg_path), "--out", str(out), "--workers", "1", *extra])
+
+
+def test_the_shipped_campaign_files_validate():
+    t1 = load_campaign(ROOT / "experiments" / "table1.toml")
+    assert set(t1.setups) == {"plastic_tool_on_fender", "metal_tool_on_plate"} and t1.trials == 60
+    fender = t1.trial_config("plastic_tool_on_fender", 0)
+    assert (fender.scene, fender.tool, fender.controller_surface) == ("fender", "plastic", "tangent_plane")
+    assert fender.modulation.delta_mps == -0.01 and fender.modulation.law == "inelastic"
+    ab = load_campaign(ROOT / "experiments" / "ablation.toml")
+    assert {ab.trial_config(s, 7).seed for s in ab.setups} == {7}  # the same start states
+    assert ab.trial_config("proposition1_eta5mm", 0).surface_error_m == 0.005
+
+
+def test_campaign_writes_trials_and_summary(tmp_path):
+    out = tmp_path / "out"
+    result = run(write(tmp_path), out)
+    assert result.exit_code == 0, result.output
+    for setup in ("plate", "fender"):
+        for i in range(2):
+            d = trial_dir(out, setup, i)
+            m = json.loads((d / "metrics.json").read_text())
+            assert m["status"] == "ok" and m["setup"] == setup and m["trial"] == i and m["seed"] == 3 + i
+            assert {"pre_contact_normal_velocity", "impacts", "stable", "mean_wipe_force"} <= set(m)
+            assert (d / "trace.npz").is_file() and (d / "config.json").is_file()
+    summary = json.loads((out / "summary.json").read_text())
+    for setup in ("plate", "fender"):
+        s = summary[setup]
+        assert s["n"] == 2 and s["failed"] == 0 and s["stable"] == 2 and s["below_delta"] == 0
+        for key in ("pre_contact_speed", "pre_transition_speed"):
+            assert set(s[key]) == {"mean", "std", "min", "max"}
+    md = (out / "summary.md").read_text()
+    assert "Pre-contact velocity" in md and "0.006 ± 0.0" in md
+    assert not list(out.rglob("*.partial"))
+
+
+def test_a_failing_trial_is_recorded_and_the_others_finish(tmp_path):
+    unreachable = '[setups.unreachable]\nscene = "plane"\n[setups.unreachable.start]\nheight_min_m = 3.0\n'
+    text = SMALL + "\n" + unreachable + "height_max_m = 3.0\n"
+    out = tmp_path / "out"
+    result = run(write(tmp_path, text), out)
+    assert result.exit_code == 0, result.output
+    m = json.loads((trial_dir(out, "unreachable", 0) / "metrics.json").read_text())
+    assert m["status"] == "failed" and "not reachable" in m["reason"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["unreachable"]["failed"] == 2 and summary["plate"]["stable"] == 2
+    assert "not reachable" in (out / "summary.md").read_text()
+
+
+def test_resume_keeps_finished_trials_and_runs_the_rest(tmp_path):
+    cfg_path = write(tmp_path)
+    out = tmp_path / "out"
+    assert run(cfg_path, out).exit_code == 0
+    kept = trial_dir(out, "plate", 0) / "metrics.json"
+    kept_bytes, kept_mtime = kept.read_bytes(), kept.stat().st_mtime_ns
+    redo = trial_dir(out, "fender", 1)
+    reference = json.loads((redo / "metrics.json").read_text())
+    (redo / "metrics.json").unlink()  # as if killed before the trial finished
+    (redo / "trace.npz.partial").write_bytes(b"torn")
+    again = run(cfg_path, out)
+    assert again.exit_code == 2 and "--resume" in again.output
+    resumed = run(cfg_path, out, "--resume")
+    assert resumed.exit_code == 0, resumed.output
+    assert "1 to run" in resumed.output
+    assert kept.read_bytes() == kept_bytes and kept.stat().st_mtime_ns == kept_mtime
+    assert json.loads((redo / "metrics.json").read_text()) == reference  # same seed, same result
+    assert not (redo / "trace.npz.partial").exists()
+
+
+def test_resume_refuses_a_changed_campaign(tmp_path):
+    out = tmp_path / "out"
+    assert run(write(tmp_path), out).exit_code == 0
+    changed = write(tmp_path, SMALL.replace("duration_s = 0.2", "duration_s = 0.3"), "d.toml")
+    result = run(changed, out, "--resume")
+    assert result.exit_code == 2 and "different configuration" in result.output
+
+
+def test_killed_campaign_resumes(tmp_path):
+    cfg_path = write(tmp_path, SMALL.replace("trials = 2", "trials = 6"))
+    out = tmp_path / "out"
+    env = {**os.environ, "MUJOCO_GL": "disable"}
+    cmd = [sys.executable, "-m", "experiments.cli", "campaign", str(cfg_path), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.rglob("metrics.json"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = {p: p.read_bytes() for p in out.rglob("metrics.json")}
+    assert 2 <= len(finished) < 12
+    assert not (out / "summary.json").exists()
+    resumed = run(cfg_path, out, "--resume")
+    assert resumed.exit_code == 0, resumed.output
+    assert len(list(out.rglob("metrics.json"))) == 12
+    for path, content in finished.items():
+        assert path.read_bytes() == content
+    assert json.loads((out / "summary.json").read_text())["plate"]["n"] == 6
+
+
+def test_bad_campaign_files_name_the_problem(tmp_path):
+    bad_key = SMALL.replace('tool = "metal"', 'tool = "metal"\nno_such_field = 1')
+    with pytest.raises(ConfigError, match=r"set-up 'plate'(.|\n)*no_such_field: unknown key"):
+        load_campaign(write(tmp_path, bad_key, "x.toml"))
+    with pytest.raises(ConfigError, match="trial_count: unknown key"):
+        load_campaign(write(tmp_path, "trial_count = 3\n" + SMALL, "y.toml"))
+    with pytest.raises(ConfigError, match=r"\[paper.nope\]"):
+        load_campaign(write(tmp_path, SMALL + "\n[paper.nope]\nlabel = 'x'\n", "z.toml"))
+    r = runner.invoke(app, ["campaign", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "not found" in r.output
+
+
+def test_summary_statistics_and_below_delta():
+    recs = [
+        {
+            "setup": "a",
+            "status": "ok",
+            "stable": True,
+            "impacts": 1,
+            "pre_contact_normal_velocity": v,
+            "pre_transition_normal_velocity": -0.3,
+            "peak_contact_force": 10.0,
+            "time_to_contact": 1.0,
+            "contact_fraction_after_impact": 1.0,
+            "mean_wipe_force": 15.0,
+        }
+        for v in (-0.004, -0.012, -0.006)
+    ]
+    recs.append({"setup": "a", "status": "failed", "reason": "boom", "trial": 9})
+    s = summarize(recs, {"a": -0.01})["a"]
+    assert (s["n"], s["stable"], s["failed"], s["below_delta"]) == (4, 3, 1, 1)
+    speeds = np.array([0.004, 0.012, 0.006])
+    assert s["pre_contact_speed"]["mean"] == pytest.approx(speeds.mean())
+    assert s["pre_contact_speed"]["std"] == pytest.approx(speeds.std(ddof=1))
+    assert s["pre_contact_speed"]["max"] == pytest.approx(0.012)
+    assert s["failures"] == [{"trial": 9, "reason": "boom"}]
+
+
+def test_process_pool_gives_the_in_process_results(tmp_path):
+    cfg = load_campaign(write(tmp_path))
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_jobs(plan(cfg, a, 1)[0], workers=1)
+    run_jobs(plan(cfg, b, 1)[0], workers=2)
+    for setup in cfg.setups:
+        ma = json.loads((trial_dir(a, setup, 0) / "metrics.json").read_text())
+        mb = json.loads((trial_dir(b, setup, 0) / "metrics.json").read_text())
+        assert ma == mb
+
+
+def test_ray_executor_matches_the_process_pool(tmp_path):
+    pytest.importorskip("ray")
+    cfg = load_campaign(write(tmp_path))
+    a, b = tmp_path / "pool", tmp_path / "ray"
+    run_jobs(plan(cfg, a)[0], workers=2)
+    run_jobs(plan(cfg, b)[0], workers=2, executor="ray")
+    write_summary(cfg, a, cfg.trials)
+    write_summary(cfg, b, cfg.trials)
+    for setup in cfg.setups:
+        for i in range(cfg.trials):
+            ma = json.loads((trial_dir(a, setup, i) / "metrics.json").read_text())
+            mb = json.loads((trial_dir(b, setup, i) / "metrics.json").read_text())
+            assert ma == mb
+    assert json.loads((a / "summary.json").read_text()) == json.loads((b / "summary.json").read_text())
+
+
+def test_report_writes_the_plots(tmp_path):
+    out = tmp_path / "out"
+    assert run(write(tmp_path), out).exit_code == 0
+    r = runner.invoke(app, ["report", str(out)])
+    assert r.exit_code == 0, r.output
+    for name in ("normal_velocity.png", "speeds.png", "wipe_force.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = runner.invoke(app, ["report", str(tmp_path / "nothing")])
+    assert bad.exit_code == 2 and "no campaign" in bad.output
