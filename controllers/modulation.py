@@ -154,6 +154,24 @@ def modulation_matrix(q1: np.ndarray, f: np.ndarray, n_accel: float, weight: flo
     return q @ lam @ q.T, lam
 
 
+def lambda_first_rows(f: np.ndarray, q1: np.ndarray, n_accel: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Lambda's first row for K states at once ((K, d) f and q1, (K,) N and weight): `lambda_matrix` in
+    `householder_basis(q1)`, row by row. Rows with f^T f below the guard, or weight 0, are the identity's."""
+    u = -q1.copy()
+    u[:, 0] += 1.0
+    uu = np.sum(u * u, axis=1)
+    scale = np.divide(2.0 * np.sum(f * u, axis=1), uu, out=np.zeros_like(uu), where=uu > 1e-24)
+    fq = f - scale[:, None] * u  # f^T Q with Q = I - 2 u u^T / u^T u
+    ff = np.sum(f * f, axis=1)
+    ok = (ff >= F_NORM2_GUARD) & (weight > 0)
+    rows = np.zeros_like(f)
+    rows[:, 0] = 1.0
+    coef = np.divide(weight * n_accel, ff, out=np.zeros_like(ff), where=ok)
+    rows[ok] = coef[ok, None] * fq[ok]
+    rows[ok, 0] += 1.0 - weight[ok]
+    return rows
+
+
 def modulated_acceleration(q1: np.ndarray, f: np.ndarray, n_accel: float, weight: float) -> np.ndarray:
     """M f without forming M: since only Lambda's first row differs from I and q1^T M f = the blended
     first row times Q^T f, M f = f + weight q1 (N - q1^T f). Equal to modulation_matrix(...)[0] @ f for

@@ -94,6 +94,8 @@ class Job:
     config_json: str  # TrialConfig as JSON: plain data, so the job pickles small and runs anywhere
     out_dir: str
     write_trace: bool = True
+    write_mcap: bool = True
+    write_rrd: bool = False
 
 
 def trial_dir(out: Path, setup: str, index: int) -> Path:
@@ -168,6 +170,14 @@ def run_job(job: Job) -> dict:
         return record
     if job.write_trace:
         write_trace(out / "trace.npz", result)
+    if job.write_mcap:
+        from sim.mcap_log import write_trial_mcap
+
+        write_trial_mcap(out / "trial.mcap", result, _scene_for(cfg), {"setup": job.setup, "trial": job.index})
+    if job.write_rrd:
+        from sim.rerun_log import RerunTarget, record_trial
+
+        record_trial(RerunTarget("save", str(out / "trial.rrd")), result, _scene_for(cfg), f"{job.setup}-{job.index}")
     write_json(out / "info.json", result.info)
     record = {**result.metrics, "setup": job.setup, "trial": job.index, "status": "ok"}
     write_json(out / "metrics.json", record)
@@ -190,7 +200,13 @@ Executor = Literal["process", "ray"]
 
 
 def plan(
-    cfg: CampaignConfig, out: Path, trials: int | None = None, resume: bool = False, write_trace_files: bool = True
+    cfg: CampaignConfig,
+    out: Path,
+    trials: int | None = None,
+    resume: bool = False,
+    write_trace_files: bool = True,
+    write_mcap: bool = True,
+    write_rrd: bool = False,
 ) -> tuple[list[Job], list[dict]]:
     """The jobs still to run and the records already finished (with --resume)."""
     n = cfg.trials if trials is None else trials
@@ -217,7 +233,7 @@ def plan(
                 continue
             for stale in directory.glob("*.partial"):
                 stale.unlink()
-            todo.append(Job(setup, i, config_json, str(directory), write_trace_files))
+            todo.append(Job(setup, i, config_json, str(directory), write_trace_files, write_mcap, write_rrd))
     return todo, done
 
 

@@ -35,6 +35,22 @@ class ControllerName(StrEnum):
     nominal = "nominal"
 
 
+RERUN_OPTION = typer.Option(
+    "--rerun", help="Send the trial to Rerun: spawn (a new viewer), connect[=URL] (a running one), or save=FILE.rrd."
+)
+
+
+def _rerun_target(text: str | None):
+    if text is None:
+        return None
+    from sim.rerun_log import RerunTarget
+
+    try:
+        return RerunTarget.parse(text)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
 def fail(message: str) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code=2)
@@ -98,9 +114,12 @@ def run(
         Path | None,
         typer.Option(help="TOML or JSON file with further trial settings (see sim/config.py); the options above win."),
     ] = None,
+    rerun: Annotated[str | None, RERUN_OPTION] = None,
+    mcap: Annotated[bool, typer.Option(help="With --out: also write trial.mcap.")] = True,
 ) -> None:
     """Run one trial: the arm approaches the surface, makes contact and presses; prints a summary."""
     try:
+        target = _rerun_target(rerun)
         base = load_mapping(config) if config else {}
         given = {"scene": scene, "tool": tool, "controller": controller, "seed": seed}
         base.update({key: getattr(value, "value", value) for key, value in given.items() if value is not None})
@@ -116,11 +135,24 @@ def run(
         fail(str(exc))
     for line in summary_lines(result):
         typer.echo(line)
+    scene = None
+    if rerun is not None or (out is not None and mcap):
+        from experiments.campaign import _scene_for
+
+        scene = _scene_for(cfg)
+    if rerun is not None:
+        from sim.rerun_log import record_trial
+
+        record_trial(target, result, scene, f"{cfg.scene}-{cfg.tool}-{cfg.controller}-{cfg.seed}")
     if out is not None:
         write_json(out / "config.json", json.loads(cfg.model_dump_json()))
         write_json(out / "metrics.json", result.metrics)
         write_json(out / "info.json", result.info)
-        typer.echo(f"  wrote {out / 'metrics.json'}")
+        if mcap:
+            from sim.mcap_log import write_trial_mcap
+
+            write_trial_mcap(out / "trial.mcap", result, scene)
+        typer.echo(f"  wrote {out / 'metrics.json'}" + (f" and {out / 'trial.mcap'}" if mcap else ""))
 
 
 class ExecutorName(StrEnum):
@@ -140,6 +172,8 @@ def campaign(
     ] = ExecutorName.process,
     address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
     trace: Annotated[bool, typer.Option(help="Write each trial's trace.npz (for `wipe report`).")] = True,
+    mcap: Annotated[bool, typer.Option(help="Write each trial's trial.mcap (for `wipe replay`).")] = True,
+    rrd: Annotated[bool, typer.Option(help="Also save each trial's Rerun recording, trial.rrd.")] = False,
 ) -> None:
     """Run a campaign of seeded trials in parallel; writes per-trial results and the summary."""
     from tqdm import tqdm
@@ -149,7 +183,7 @@ def campaign(
 
     try:
         cfg = load_campaign(config)
-        todo, done = plan(cfg, out, trials, resume, trace)
+        todo, done = plan(cfg, out, trials, resume, trace, mcap, rrd)
     except ConfigError as exc:
         fail(str(exc))
     n_total = len(todo) + len(done)
@@ -190,6 +224,51 @@ def report(
         fail(str(exc))
     for p in paths:
         typer.echo(f"wrote {p}")
+
+
+@app.command()
+def replay(
+    path: Annotated[Path, typer.Argument(help="A trial.mcap file, or a campaign directory.")],
+    rerun: Annotated[str | None, RERUN_OPTION] = None,
+) -> None:
+    """Recompute a trial's metrics (or a campaign's summary) from MCAP files alone; replay into Rerun."""
+    from sim.replay import replay_campaign, replay_file
+
+    try:
+        target = _rerun_target(rerun)
+    except ConfigError as exc:
+        fail(str(exc))
+    if path.is_dir():
+        try:
+            summary, problems = replay_campaign(path)
+        except ValueError as exc:
+            fail(str(exc))
+        typer.echo(json.dumps(summary, indent=2))
+        stored = path / "summary.json"
+        if stored.is_file():
+            same = json.loads(stored.read_text()) == json.loads(json.dumps(summary))
+            typer.echo(f"{'matches' if same else 'DIFFERS FROM'} {stored}", err=True)
+        for p in problems:
+            typer.echo(f"error: {p}", err=True)
+        raise typer.Exit(code=1 if problems else 0)
+    if not path.is_file():
+        fail(f"no such file or directory: {path}")
+    try:
+        metrics, damage = replay_file(path)
+    except ValueError as exc:
+        fail(str(exc))
+    typer.echo(json.dumps(metrics, indent=2))
+    if target is not None and damage is None:
+        from experiments.campaign import _scene_for
+        from sim.mcap_log import read_trial_mcap
+        from sim.replay import control_record
+        from sim.rerun_log import record
+
+        trial = read_trial_mcap(path)
+        record(target, path.stem, trial.config, _scene_for(trial.config), trial.physics, control_record(trial))
+    if damage is not None:
+        typer.echo(f"error: {damage}", err=True)
+        raise typer.Exit(code=1)
 
 
 @app.command()

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from controllers.ik import DampedLeastSquaresIK
-from controllers.modulation import modulation_matrix
+from controllers.modulation import lambda_first_rows
 from controllers.nominal_ds import paper_iiwa_ds
 from controllers.surfaces import tangent_plane_at
 from controllers.transition import APPROACH, TransitionController
@@ -50,6 +50,7 @@ class ControlRecord:
     v_ref: np.ndarray  # (K, 3)
     f: np.ndarray  # (K, 3) nominal DS acceleration at the DS state
     q1: np.ndarray  # (K, 3) controller's surface normal at the DS state
+    target: np.ndarray  # (K, 3) the nominal DS's target (it slides along the wiping pattern)
     gamma_ref: np.ndarray  # (K,) controller's Gamma at the DS state
     vn_ref: np.ndarray  # (K,)
     n_accel: np.ndarray  # (K,) the normal acceleration N imposed
@@ -62,13 +63,7 @@ class ControlRecord:
 
     def lam_rows(self) -> np.ndarray:
         """Lambda's first row at every tick (eqs. 3-8), rebuilt from the stored f, q1, N and weight."""
-        out = np.zeros_like(self.f)
-        for k in range(self.f.shape[0]):
-            if self.weight[k] > 0:
-                out[k] = modulation_matrix(self.q1[k], self.f[k], self.n_accel[k], self.weight[k])[1][0]
-            else:
-                out[k, 0] = 1.0
-        return out
+        return lambda_first_rows(self.f, self.q1, self.n_accel, self.weight)
 
 
 @dataclass
@@ -89,15 +84,40 @@ def _surface_frame(surface, aim: np.ndarray, rot: np.ndarray) -> np.ndarray:
     return np.column_stack([t1, np.cross(n, t1), n])
 
 
+def trial_surfaces(cfg: TrialConfig):
+    """(true surface, controller's surface model): the model is the true one or its tangent plane at
+    the aim point, moved `surface_error_m` away from the robot (the true surface lies that far closer)."""
+    spec = cfg.surface_spec()
+    true_surface = spec.distance_function()
+    aim = np.asarray(spec.position_m, dtype=float)
+    model = tangent_plane_at(true_surface, aim) if cfg.controller_surface == "tangent_plane" else true_surface
+    return true_surface, model.offset(-cfg.surface_error_m)
+
+
+def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord) -> dict:
+    """The trial's metrics from its config and physics record alone: what `wipe run` writes live and
+    what `wipe replay` recomputes from an MCAP file."""
+    true_surface, controller_surface = trial_surfaces(cfg)
+    metrics = compute_metrics(
+        physics,
+        true_surface,
+        controller_surface,
+        cfg.modulation.rho_m,
+        cfg.debounce_s,
+        cfg.separation_gap_m,
+        cfg.contact.settle_s,
+    )
+    metrics.update(controller=cfg.controller, scene=cfg.scene, tool=cfg.tool, seed=cfg.seed)
+    return metrics
+
+
 def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
     """Everything a trial needs, drawn from its config and seed (no physics run yet)."""
     spec = cfg.surface_spec()
     scene = scene or build_scene(get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps)
-    true_surface = spec.distance_function()
+    true_surface, controller_surface = trial_surfaces(cfg)
     aim = np.asarray(spec.position_m, dtype=float)
     frame = _surface_frame(true_surface, aim, spec.rotation)
-    model_surface = tangent_plane_at(true_surface, aim) if cfg.controller_surface == "tangent_plane" else true_surface
-    controller_surface = model_surface.offset(-cfg.surface_error_m)
     rng = np.random.default_rng(cfg.seed)
     lat = rng.uniform(-1.0, 1.0, size=2) * np.asarray(cfg.start.lateral_m)
     height = rng.uniform(cfg.start.height_min_m, cfg.start.height_max_m)
@@ -123,6 +143,7 @@ VEC_SIGNALS = (
     ("v_ref", 3),
     ("f", 3),
     ("q1", 3),
+    ("target", 3),
 )
 SCALAR_SIGNALS = ("gamma_ref", "vn_ref", "n_accel", "region", "phase", "weight", "omega", "depth", "force_meas")
 
@@ -192,7 +213,8 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         row = log[k]
         row[0:7], row[7:14], row[14:21], row[21:24] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
         row[24:27], row[27:30], row[30:33], row[33:36] = x_ref, v_ref, out.f, s.q1
-        row[36:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n)
+        row[36:39] = controller.ds.target_m
+        row[39:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n)
 
         # The servo reference starts the tick at q_cmd and ramps at qd (see robots/iiwa14/iiwa14.xml).
         d.act[act_adr] = q_cmd
@@ -240,11 +262,8 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     columns["region"] = columns["region"].astype(np.int8)
     columns["phase"] = columns["phase"].astype(np.int8)
     control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
-    metrics = compute_metrics(
-        physics, true_surface, controller_surface, cfg.modulation.rho_m, cfg.debounce_s, cfg.separation_gap_m
-    )
+    metrics = trial_metrics(cfg, physics)
     mod = controller.modulator
-    metrics.update(controller=cfg.controller, scene=cfg.scene, tool=cfg.tool, seed=cfg.seed)
     info = {
         "start_tip_m": x0.tolist(),
         "entry_state": None if mod.entry is None else {"gamma_m": mod.entry[0], "vn_mps": mod.entry[1]},

@@ -80,14 +80,25 @@ def is_loss_of_contact(steps: int, gap: float, dt_s: float, debounce_s: float, s
     return steps * dt_s >= debounce_s - 1e-12 and gap >= separation_gap_m
 
 
+def impact_onsets(
+    contact: np.ndarray, gap_m: np.ndarray, dt_s: float, debounce_s: float, separation_gap_m: float
+) -> list[int]:
+    """Physics-step indices of the contact onsets that count as impacts (see `count_impacts`)."""
+    starts, _ = contact_runs(contact)
+    if starts.size == 0:
+        return []
+    onsets = [int(starts[0])]
+    interior = [s for s in separations(contact, gap_m) if s[0] + s[1] < contact.size]
+    for a, n, g in interior:
+        if is_loss_of_contact(n, g, dt_s, debounce_s, separation_gap_m):
+            onsets.append(a + n)
+    return onsets
+
+
 def count_impacts(
     contact: np.ndarray, gap_m: np.ndarray, dt_s: float, debounce_s: float, separation_gap_m: float
 ) -> int:
-    starts, _ = contact_runs(contact)
-    if starts.size == 0:
-        return 0
-    interior = [s for s in separations(contact, gap_m) if s[0] + s[1] < contact.size]
-    return 1 + sum(is_loss_of_contact(n, g, dt_s, debounce_s, separation_gap_m) for _, n, g in interior)
+    return len(impact_onsets(contact, gap_m, dt_s, debounce_s, separation_gap_m))
 
 
 def compute_metrics(

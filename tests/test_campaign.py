@@ -228,3 +228,20 @@ def test_report_writes_the_plots(tmp_path):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     bad = runner.invoke(app, ["report", str(tmp_path / "nothing")])
     assert bad.exit_code == 2 and "no campaign" in bad.output
+
+
+def test_replay_recomputes_the_campaign_summary_from_the_mcap_files(tmp_path):
+    from sim.replay import replay_campaign
+
+    text = SMALL + '\n[setups.unreachable]\nscene = "plane"\n[setups.unreachable.start]\nheight_min_m = 3.0\n'
+    out = tmp_path / "out"
+    assert run(write(tmp_path, text + "height_max_m = 3.0\n"), out).exit_code == 0
+    assert (trial_dir(out, "plate", 0) / "trial.mcap").is_file()
+    summary, problems = replay_campaign(out)
+    assert problems == []
+    assert summary == json.loads((out / "summary.json").read_text())
+    r = runner.invoke(app, ["replay", str(out)])
+    assert r.exit_code == 0 and "matches" in r.output
+    (trial_dir(out, "plate", 1) / "trial.mcap").write_bytes(b"\x89MCAP0\r\n broken")
+    r = runner.invoke(app, ["replay", str(out)])
+    assert r.exit_code == 1 and "plate/0001/trial.mcap" in r.output

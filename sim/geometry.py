@@ -1,0 +1,98 @@
+"""Scene geometry for the viewers: the arm's and tool's geoms (in their body frames) and the surface
+and transition shell as meshes (in the world frame). One source for the Rerun and MCAP sinks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from sim.config import TrialConfig
+
+ROBOT_PREFIX = "iiwa14/"
+
+
+def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    """MuJoCo's (and Foxglove's field order w, x, y, z) quaternions to Rerun's x, y, z, w: the one
+    place the convention is converted. Works on (4,) or (N, 4)."""
+    q = np.asarray(q, dtype=float)
+    return q[..., [1, 2, 3, 0]]
+
+
+@dataclass
+class Primitive:
+    name: str
+    frame: str  # body name, or "world"
+    kind: str  # box | sphere | cylinder | mesh
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    quat: np.ndarray = field(default_factory=lambda: np.array([1.0, 0, 0, 0]))  # wxyz
+    size: np.ndarray = field(default_factory=lambda: np.zeros(3))  # full extents (diameters, length)
+    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
+    vertices: np.ndarray | None = None
+    triangles: np.ndarray | None = None
+
+
+def robot_primitives(model: mujoco.MjModel) -> list[Primitive]:
+    """Robot and tool geoms; a capsule becomes a cylinder and two spheres."""
+    out = []
+    for g in range(model.ngeom):
+        body = model.geom_bodyid[g]
+        bname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)
+        if not bname or not bname.startswith(ROBOT_PREFIX):
+            continue
+        gname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
+        pos, quat, size = model.geom_pos[g].copy(), model.geom_quat[g].copy(), model.geom_size[g]
+        rgba = tuple(float(c) for c in model.geom_rgba[g])
+        kind = int(model.geom_type[g])
+        if kind == mujoco.mjtGeom.mjGEOM_BOX:
+            out.append(Primitive(gname, bname, "box", pos, quat, 2 * size.copy(), rgba))
+        elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+            out.append(Primitive(gname, bname, "sphere", pos, quat, np.full(3, 2 * size[0]), rgba))
+        elif kind in (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE)):
+            out.append(
+                Primitive(gname, bname, "cylinder", pos, quat, np.array([2 * size[0], 2 * size[0], 2 * size[1]]), rgba)
+            )
+            if kind == int(mujoco.mjtGeom.mjGEOM_CAPSULE):
+                axis = np.zeros(3)
+                mujoco.mju_rotVecQuat(axis, np.array([0.0, 0.0, size[1]]), quat)
+                for sign, end in ((1, "a"), (-1, "b")):
+                    out.append(
+                        Primitive(
+                            f"{gname}_{end}", bname, "sphere", pos + sign * axis, quat, np.full(3, 2 * size[0]), rgba
+                        )
+                    )
+    return out
+
+
+def surface_mesh(cfg: TrialConfig, offset_m: float = 0.0, n: int = 48) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) and triangles (T, 3) of the physical surface moved `offset_m` along its normal
+    (offset rho gives the transition-region boundary Gamma = rho)."""
+    spec = cfg.surface_spec()
+    rot, aim = spec.rotation, np.asarray(spec.position_m, dtype=float)
+    if spec.kind == "plane":
+        hx, hy = spec.half_size_m
+        corners = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
+        verts = np.array([aim + rot @ np.array([x, y, offset_m]) for x, y in corners])
+        return verts, np.array([[0, 1, 2], [0, 2, 3]])
+    fender = spec.distance_function()
+    r = fender.radius_m + offset_m
+    angles = np.linspace(-fender.half_angle_rad, fender.half_angle_rad, n)
+    verts = []
+    for y in (-fender.half_length_m, fender.half_length_m):
+        for a in angles:
+            radial = np.cos(a) * rot[:, 2] + np.sin(a) * rot[:, 0]
+            verts.append(fender.point_m + r * radial + y * fender.axis)
+    tris = []
+    for i in range(n - 1):
+        tris += [[i, i + 1, n + i + 1], [i, n + i + 1, n + i]]
+    return np.array(verts), np.array(tris)
+
+
+def scene_primitives(scene, cfg: TrialConfig) -> list[Primitive]:
+    items = robot_primitives(scene.model)
+    v, t = surface_mesh(cfg)
+    items.append(Primitive("surface", "world", "mesh", rgba=(0.62, 0.64, 0.68, 1.0), vertices=v, triangles=t))
+    v, t = surface_mesh(cfg, cfg.modulation.rho_m)
+    items.append(Primitive("transition_boundary", "world", "mesh", rgba=(0.2, 0.6, 1.0, 0.15), vertices=v, triangles=t))
+    return items

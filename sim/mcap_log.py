@@ -1,0 +1,486 @@
+"""MCAP trial logs: write a trial to `trial.mcap`, read it back (also when truncated).
+
+Channels (log time = simulated time in ns; encoding, schema, rate: content):
+- /scene (protobuf foxglove.SceneUpdate, once): link and tool geoms frame-locked to their bodies, the
+  surface and the transition-region boundary Γ = ρ as meshes;
+- /tf (protobuf foxglove.FrameTransforms, 50 Hz): world -> every moving body of the arm and the tool
+  (all bodies in the first message), from the measured joints;
+- /joints/measured, /joints/commanded (protobuf foxglove.JointStates, 50 Hz): positions; commanded
+  also velocities;
+- /tool/tip (json iiwa_wipe.ToolTip, 50 Hz): measured tip position, orientation (wxyz), velocity;
+- /contact (json iiwa_wipe.Contact, physics rate within 10 ms of every contact change, control rate
+  otherwise): contact count, normal force, force vector, surface normal, contact point;
+- /events/impact (json iiwa_wipe.Impact, one per impact): onset time and normal velocity;
+- /control/ticks (protobuf iiwa_wipe.ControlTicks, every control tick, 4 per message): the whole
+  control record of sim/loop.py (joints measured and commanded, DS state, Γ, v_n, N, region, phase,
+  blend weight, ω, Λ's first row, press depth, wrist force);
+- /physics/samples (protobuf iiwa_wipe.PhysicsSamples, every physics step, 4 ticks per message): the
+  recorded sensors, from which `wipe replay` recomputes the metrics.
+Metadata `trial`: the trial's config (JSON), set-up, trial index, seed and package versions, written
+first so that a truncated file still says what it holds. JSON Schemas are in `SCHEMAS`, the packed
+protobuf messages' fields in `PACKED`; Rerun's and Foxglove's MCAP loaders read the foxglove channels
+as a 3-D scene and transforms.
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+import json
+import os
+import struct
+from dataclasses import dataclass, field
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, IndexType, Writer
+from mcap_protobuf.schema import register_schema
+
+from robots import IIWA14_JOINTS
+from sim.config import TrialConfig
+from sim.loop import SCALAR_SIGNALS, VEC_SIGNALS
+from sim.metrics import PhysicsRecord, impact_onsets
+
+CONTACT_WINDOW_S = 0.01  # /contact is at physics rate this long before and after every contact change
+BLOCK_TICKS = 4  # /tf, /joints/*, /tool/tip every 4th control tick (50 Hz); 4 ticks per packed message
+PACKAGES = ("iiwa-wipe", "mujoco", "pin", "numpy", "dm-control", "rerun-sdk", "mcap")
+
+
+def _obj(props: dict, required: list[str] | None = None, title: str = "") -> dict:
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "type": "object",
+        "properties": props,
+        "required": required or list(props),
+    }
+
+
+_VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+_NUM = {"type": "number"}
+_ARR = {"type": "array", "items": {"type": "number"}}
+SCHEMAS: dict[str, dict] = {
+    "iiwa_wipe.ToolTip": _obj(
+        {"t": _NUM, "position_m": _VEC3, "orientation_wxyz": _ARR, "velocity_mps": _VEC3},
+        title="Measured tool tip (world frame)",
+    ),
+    "iiwa_wipe.Contact": _obj(
+        {"t": _NUM, "count": _NUM, "normal_force_n": _NUM, "force_n": _VEC3, "normal": _VEC3, "point_m": _VEC3},
+        title="Tool-surface contact (true surface)",
+    ),
+    "iiwa_wipe.Impact": _obj(
+        {"t": _NUM, "onset": {"type": "integer"}, "normal_velocity_mps": _NUM},
+        title="An impact: a contact onset after a loss of contact (sim/metrics.py)",
+    ),
+}
+
+# Two channels carry whole records as protobuf messages of packed repeated doubles (3-vectors and joint
+# vectors row-major), several samples per message. They are encoded and decoded by hand (a packed
+# repeated double is one length-delimited field of little-endian float64s), so the full-rate record
+# costs a numpy tobytes per field instead of a Python float per value.
+# /physics/samples, iiwa_wipe.PhysicsSamples: every physics step.
+PHYSICS_FIELDS = (
+    ("t", 1),
+    ("tip_pos_m", 3),
+    ("tip_vel_mps", 3),
+    ("contact_count", 1),
+    ("contact_force_n", 3),
+    ("wrist_force_n", 3),
+    ("wrist_torque_nm", 3),
+)
+# /control/ticks, iiwa_wipe.ControlTicks: every control tick (sim/loop.py's ControlRecord + Lambda's row).
+CONTROL_FIELDS = (("t", 1), *VEC_SIGNALS, *((name, 1) for name in SCALAR_SIGNALS), ("lambda_row", 3))
+PACKED = {"iiwa_wipe.PhysicsSamples": PHYSICS_FIELDS, "iiwa_wipe.ControlTicks": CONTROL_FIELDS}
+
+
+def packed_descriptor(name: str) -> bytes:
+    """FileDescriptorSet of one PACKED message, so Foxglove and Rerun can decode the channel."""
+    from google.protobuf import descriptor_pb2
+
+    package, message = name.split(".")
+    fds = descriptor_pb2.FileDescriptorSet()
+    f = fds.file.add(name=f"{package}/{message}.proto", package=package, syntax="proto3")
+    msg = f.message_type.add(name=message)
+    for number, (field_name, _) in enumerate(PACKED[name], start=1):
+        msg.field.add(
+            name=field_name,
+            number=number,
+            type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+            label=descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED,
+        )
+    return fds.SerializeToString()
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while True:
+        b = n & 0x7F
+        n >>= 7
+        if not n:
+            out.append(b)
+            return bytes(out)
+        out.append(b | 0x80)
+
+
+def _read_varint(data: bytes, i: int) -> tuple[int, int]:
+    shift = n = 0
+    while True:
+        if i >= len(data):
+            raise ValueError("truncated varint in a packed message")
+        b = data[i]
+        i += 1
+        n |= (b & 0x7F) << shift
+        if not b & 0x80:
+            return n, i
+        shift += 7
+
+
+def encode_packed(arrays: list[np.ndarray]) -> bytes:
+    parts = []
+    for number, a in enumerate(arrays, start=1):
+        raw = np.ascontiguousarray(a, dtype="<f8").tobytes()
+        parts += [_varint((number << 3) | 2), _varint(len(raw)), raw]
+    return b"".join(parts)
+
+
+def decode_packed(data: bytes, fields: tuple) -> dict[str, np.ndarray]:
+    out, i = {}, 0
+    while i < len(data):
+        key, i = _read_varint(data, i)
+        length, i = _read_varint(data, i)
+        number = key >> 3
+        if key & 7 != 2 or not 1 <= number <= len(fields) or i + length > len(data) or length % 8:
+            raise ValueError(f"malformed packed message (field {number}, wire type {key & 7}, {length} bytes)")
+        name, width = fields[number - 1]
+        values = np.frombuffer(data[i : i + length], dtype="<f8")
+        out[name] = values.reshape(-1, width) if width > 1 else values
+        i += length
+    return out
+
+
+@functools.cache
+def package_versions() -> dict[str, str]:
+    out = {}
+    for name in PACKAGES:
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def body_poses(scene, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """World poses (positions (K, B, 3), wxyz quaternions (K, B, 4)) of the robot's and tool's bodies,
+    and the tool tip's quaternion (K, 4), at each row of joint positions q (K, 7)."""
+    m = scene.model
+    d = mujoco.MjData(m)
+    bodies = [b for b in range(1, m.nbody) if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b).startswith("iiwa14/")]
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in bodies]
+    tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "iiwa14/tool/tip")
+    pos = np.empty((q.shape[0], len(bodies), 3))
+    quat = np.empty((q.shape[0], len(bodies), 4))
+    tip_quat = np.empty((q.shape[0], 4))
+    for k in range(q.shape[0]):
+        d.qpos[scene.joint_qpos_adr] = q[k]
+        mujoco.mj_kinematics(m, d)
+        pos[k] = d.xpos[bodies]
+        quat[k] = d.xquat[bodies]
+        mujoco.mju_mat2Quat(tip_quat[k], d.site_xmat[tip])
+    return names, pos, quat, tip_quat
+
+
+def _scene_update(scene, cfg: TrialConfig) -> SceneUpdate:
+    from sim.geometry import scene_primitives
+
+    update = SceneUpdate()
+    for item in scene_primitives(scene, cfg):
+        entity = update.entities.add()
+        entity.id, entity.frame_id, entity.frame_locked = item.name, item.frame, True
+        kind = {"box": entity.cubes, "sphere": entity.spheres, "cylinder": entity.cylinders}
+        if item.kind == "mesh":
+            tri = entity.triangles.add()
+            tri.pose.orientation.w = 1.0
+            for v in item.vertices[item.triangles.reshape(-1)]:
+                p = tri.points.add()
+                p.x, p.y, p.z = map(float, v)
+            tri.color.r, tri.color.g, tri.color.b, tri.color.a = item.rgba
+            continue
+        prim = kind[item.kind].add()
+        prim.pose.position.x, prim.pose.position.y, prim.pose.position.z = map(float, item.pos)
+        w, x, y, z = map(float, item.quat)
+        prim.pose.orientation.w, prim.pose.orientation.x, prim.pose.orientation.y, prim.pose.orientation.z = w, x, y, z
+        sx, sy, sz = map(float, item.size)
+        prim.size.x, prim.size.y, prim.size.z = sx, sy, sz
+        prim.color.r, prim.color.g, prim.color.b, prim.color.a = item.rgba
+    return update
+
+
+def contact_sample_indices(contact: np.ndarray, n_sub: int, window: int) -> np.ndarray:
+    """Physics-step indices of the /contact channel: every step within `window` steps of a change of the
+    contact state, and every n_sub-th step otherwise."""
+    keep = np.zeros(contact.size, dtype=bool)
+    keep[::n_sub] = True
+    changes = np.flatnonzero(contact[1:] != contact[:-1]) + 1
+    for c in changes:
+        keep[max(0, c - window) : c + window] = True
+    return np.flatnonzero(keep)
+
+
+def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None = None) -> Path:
+    """Write the trial to `path` atomically (`path.partial` until it is finished)."""
+    from sim.metrics import normal_force, normal_velocity
+
+    cfg, phys, ctrl = result.config, result.physics, result.control
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    with open(partial, "wb") as fh:
+        # 256 kB chunks: a truncated file loses only its last chunk (about 0.3 s of a trial).
+        # No per-message index records (chunk, attachment and metadata indexes are kept): readers seek by
+        # chunk, and the message indexes cost about a tenth of the writing time.
+        writer = Writer(
+            fh,
+            compression=CompressionType.LZ4,
+            chunk_size=256 * 1024,
+            index_types=IndexType.CHUNK | IndexType.ATTACHMENT | IndexType.METADATA,
+        )
+        writer.start(profile="", library="iiwa-wipe")
+        # Metadata first, so that a truncated file still says what trial it holds.
+        writer.add_metadata(
+            "trial",
+            {
+                "config": cfg.model_dump_json(),
+                "seed": str(cfg.seed),
+                "versions": json.dumps(package_versions()),
+                **{k: str(v) for k, v in (extra or {}).items()},
+            },
+        )
+        ids = {}
+        for topic, schema in (
+            ("/tool/tip", "iiwa_wipe.ToolTip"),
+            ("/contact", "iiwa_wipe.Contact"),
+            ("/events/impact", "iiwa_wipe.Impact"),
+        ):
+            sid = writer.register_schema(schema, "jsonschema", json.dumps(SCHEMAS[schema]).encode())
+            ids[topic] = writer.register_channel(topic, "json", sid)
+        for topic, msg_type in (
+            ("/scene", SceneUpdate),
+            ("/tf", FrameTransforms),
+            ("/joints/measured", JointStates),
+            ("/joints/commanded", JointStates),
+        ):
+            ids[topic] = writer.register_channel(topic, "protobuf", register_schema(writer, msg_type))
+        for topic, name in (
+            ("/physics/samples", "iiwa_wipe.PhysicsSamples"),
+            ("/control/ticks", "iiwa_wipe.ControlTicks"),
+        ):
+            sid = writer.register_schema(name, "protobuf", packed_descriptor(name))
+            ids[topic] = writer.register_channel(topic, "protobuf", sid)
+        put = writer.add_message
+
+        t0 = _ns(float(ctrl.time_s[0]))
+        put(ids["/scene"], t0, _scene_update(scene, cfg).SerializeToString(), t0)
+        n_sub = cfg.substeps
+        names, pos, quat, tip_quat = body_poses(scene, ctrl.q_meas[::BLOCK_TICKS])  # row k // BLOCK_TICKS
+        moving = [
+            b for b in range(len(names)) if np.ptp(pos[:, b], axis=0).max() > 0 or np.ptp(quat[:, b], axis=0).max() > 0
+        ]
+        q_meas, q_cmd, qd_cmd = ctrl.q_meas.tolist(), ctrl.q_cmd.tolist(), ctrl.qd_cmd.tolist()
+        tip_pos = phys.tip_pos_m[:: n_sub * BLOCK_TICKS].tolist()
+        tip_vel = phys.tip_vel_mps[:: n_sub * BLOCK_TICKS].tolist()
+        tip_q = tip_quat.tolist()
+        lam = ctrl.lam_rows()
+        control_arrays = [
+            lam if name == "lambda_row" else getattr(ctrl, "time_s" if name == "t" else name)
+            for name, _ in CONTROL_FIELDS
+        ]
+        physics_arrays = [
+            phys.time_s,
+            phys.tip_pos_m,
+            phys.tip_vel_mps,
+            phys.contact_count,
+            phys.contact_force_n,
+            phys.wrist_force_n,
+            phys.wrist_torque_nm,
+        ]
+
+        surface = cfg.surface_spec().distance_function()
+        contact = phys.contact_count > 0
+        idx = contact_sample_indices(contact, n_sub, int(round(CONTACT_WINDOW_S / cfg.physics_dt_s)))
+        normals = surface.gradient(phys.tip_pos_m[idx])
+        force = np.where(contact[idx], normal_force(surface, phys.tip_pos_m[idx], phys.contact_force_n[idx]), 0.0)
+        points = phys.tip_pos_m[idx] - surface.gamma(phys.tip_pos_m[idx])[:, None] * normals
+        contact_rows = list(
+            zip(
+                phys.time_s[idx].tolist(),
+                phys.contact_count[idx].tolist(),
+                force.tolist(),
+                phys.contact_force_n[idx].tolist(),
+                normals.tolist(),
+                points.tolist(),
+                strict=True,
+            )
+        )
+        gap = surface.gamma(phys.tip_pos_m)
+        onsets = impact_onsets(contact, gap, cfg.physics_dt_s, cfg.debounce_s, cfg.separation_gap_m)
+        next_contact = next_impact = 0
+
+        # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps
+        # every channel up to the damage.
+        for row, k in enumerate(range(0, ctrl.time_s.size, BLOCK_TICKS)):
+            t = float(ctrl.time_s[k])
+            ns = _ns(t)
+            sec, nanos = divmod(ns, 1_000_000_000)
+            tfs = FrameTransforms()
+            for b in range(len(names)) if row == 0 else moving:
+                tf = tfs.transforms.add(parent_frame_id="world", child_frame_id=names[b])
+                tf.timestamp.seconds, tf.timestamp.nanos = sec, nanos
+                tf.translation.x, tf.translation.y, tf.translation.z = pos[row, b].tolist()
+                tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = quat[row, b].tolist()
+            put(ids["/tf"], ns, tfs.SerializeToString(), ns)
+            for topic, positions, velocities in (
+                ("/joints/measured", q_meas[k], None),
+                ("/joints/commanded", q_cmd[k], qd_cmd[k]),
+            ):
+                js = JointStates()
+                js.timestamp.seconds, js.timestamp.nanos = sec, nanos
+                for j, value in enumerate(positions):
+                    joint = js.joints.add(name=IIWA14_JOINTS[j], position=value)
+                    if velocities is not None:
+                        joint.velocity = velocities[j]
+                put(ids[topic], ns, js.SerializeToString(), ns)
+            tip = {"t": t, "position_m": tip_pos[row], "orientation_wxyz": tip_q[row], "velocity_mps": tip_vel[row]}
+            put(ids["/tool/tip"], ns, json.dumps(tip).encode(), ns)
+            put(ids["/control/ticks"], ns, encode_packed([a[k : k + BLOCK_TICKS] for a in control_arrays]), ns)
+            s0, s1 = k * n_sub, (k + BLOCK_TICKS) * n_sub
+            first = _ns(float(phys.time_s[s0]))
+            put(ids["/physics/samples"], first, encode_packed([a[s0:s1] for a in physics_arrays]), first)
+            end = float(phys.time_s[min(s1, phys.time_s.size) - 1])
+            while next_contact < len(contact_rows) and contact_rows[next_contact][0] <= end:
+                tc, count, fn, fvec, normal, point = contact_rows[next_contact]
+                msg = {
+                    "t": tc,
+                    "count": count,
+                    "normal_force_n": fn,
+                    "force_n": fvec,
+                    "normal": normal,
+                    "point_m": point,
+                }
+                put(ids["/contact"], _ns(tc), json.dumps(msg).encode(), _ns(tc))
+                next_contact += 1
+            while next_impact < len(onsets) and phys.time_s[onsets[next_impact]] <= end:
+                i = onsets[next_impact]
+                ti = float(phys.time_s[i])
+                vn = float(normal_velocity(surface, phys.tip_pos_m[i], phys.tip_vel_mps[i]))
+                put(
+                    ids["/events/impact"],
+                    _ns(ti),
+                    json.dumps({"t": ti, "onset": next_impact, "normal_velocity_mps": vn}).encode(),
+                    _ns(ti),
+                )
+                next_impact += 1
+        writer.finish()
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(partial, path)
+    return path
+
+
+class McapDamaged(RuntimeError):
+    """The file is truncated or corrupt; `trial` holds what was read before the damage."""
+
+    def __init__(self, message: str, trial: McapTrial) -> None:
+        super().__init__(message)
+        self.trial = trial
+
+
+@dataclass
+class McapTrial:
+    path: Path
+    meta: dict
+    config: TrialConfig | None
+    physics: PhysicsRecord | None
+    control: dict[str, np.ndarray] | None = None
+    joints: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    times: dict[str, list[float]] = field(default_factory=dict)
+    damage: str | None = None
+
+
+def read_trial_mcap(path: str | os.PathLike) -> McapTrial:
+    """Read a trial log. A truncated or corrupt file raises McapDamaged naming the file and the damage,
+    carrying every message read before it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no such MCAP file: {path}")
+    from foxglove_schemas_protobuf.JointStates_pb2 import JointStates as _JS
+
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    meta: dict = {}
+    samples: list[dict] = []
+    ticks: list[dict] = []
+    trial = McapTrial(path, meta, None, None)
+    damage = None
+    with open(path, "rb") as fh:
+        data = fh.read()
+    try:
+        for record in StreamReader(io.BytesIO(data), skip_magic=False, emit_chunks=False).records:
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Metadata) and record.name == "trial":
+                meta.update(record.metadata)
+            elif isinstance(record, Message):
+                topic = channels[record.channel_id].topic
+                trial.counts[topic] = trial.counts.get(topic, 0) + 1
+                trial.times.setdefault(topic, []).append(record.log_time / 1e9)
+                if topic == "/physics/samples":
+                    samples.append(decode_packed(record.data, PHYSICS_FIELDS))
+                elif topic == "/control/ticks":
+                    ticks.append(decode_packed(record.data, CONTROL_FIELDS))
+                elif topic.startswith("/joints/"):
+                    js = _JS()
+                    js.ParseFromString(record.data)
+                    trial.joints.setdefault(topic, []).append(np.array([j.position for j in js.joints]))
+    except EndOfFile:
+        damage = "truncated: the file ends inside a record"
+    except InvalidMagic:
+        damage = "not an MCAP file (bad magic bytes)"
+    except (McapError, ValueError, KeyError, EOFError, struct.error, json.JSONDecodeError) as exc:
+        damage = f"corrupt: {type(exc).__name__}: {exc}" if str(exc) else f"corrupt: {type(exc).__name__}"
+    if "config" in meta:
+        trial.config = TrialConfig.model_validate_json(meta["config"])
+    if samples:
+        cat = {k: np.concatenate([s[k] for s in samples]) for k, _ in PHYSICS_FIELDS}
+        trial.physics = PhysicsRecord(
+            cat["t"],
+            cat["tip_pos_m"],
+            cat["tip_vel_mps"],
+            cat["contact_count"],
+            cat["contact_force_n"],
+            cat["wrist_force_n"],
+            cat["wrist_torque_nm"],
+        )
+    if ticks:
+        trial.control = {k: np.concatenate([t[k] for t in ticks]) for k, _ in CONTROL_FIELDS}
+    if damage is not None:
+        trial.damage = damage
+        got = ", ".join(f"{k}: {v}" for k, v in sorted(trial.counts.items())) or "no messages"
+        raise McapDamaged(f"{path}: {damage}; read before the damage: {got}", trial)
+    if trial.config is None:
+        raise McapDamaged(f"{path}: no 'trial' metadata (not an iiwa-wipe trial log?)", trial)
+    return trial

@@ -1,0 +1,235 @@
+"""MCAP and Rerun files read back: channels, schemas, counts, timestamps, replay, damage, atomicity."""
+
+import json
+from pathlib import Path
+
+import mcap.reader
+import numpy as np
+import pytest
+from rerun.chunk import McapReader, RrdReader
+from typer.testing import CliRunner
+
+import sim.mcap_log as mcap_log
+from experiments.cli import app
+from sim.config import TrialConfig
+from sim.loop import run_trial, setup_trial
+from sim.mcap_log import BLOCK_TICKS, McapDamaged, contact_sample_indices, read_trial_mcap, write_trial_mcap
+from sim.replay import control_record, replay_file
+from sim.rerun_log import RerunTarget, record, record_trial
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def trials(tmp_path_factory):
+    """(config, result, scene, mcap path) for a stable modulated trial and a bouncing nominal one."""
+    out = {}
+    for name, controller in (("modulated", "modulated"), ("nominal", "nominal")):
+        cfg = TrialConfig(controller=controller, seed=0)
+        scene = setup_trial(cfg)[0]
+        result = run_trial(cfg, scene)
+        path = write_trial_mcap(
+            tmp_path_factory.mktemp(name) / "trial.mcap", result, scene, {"setup": name, "trial": 0}
+        )
+        out[name] = (cfg, result, scene, path)
+    assert out["nominal"][1].metrics["impacts"] >= 2  # the replay test covers a bounce
+    return out
+
+
+def _messages(path):
+    with open(path, "rb") as fh:
+        reader = mcap.reader.make_reader(fh)
+        summary = reader.get_summary()
+        msgs = [(ch.topic, sc, m.log_time, m.data) for sc, ch, m in reader.iter_messages(log_time_order=False)]
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    return summary, msgs, meta
+
+
+def test_channels_schemas_and_metadata(trials):
+    cfg, result, _, path = trials["modulated"]
+    summary, msgs, meta = _messages(path)
+    by_topic = {ch.topic: (ch.message_encoding, summary.schemas[ch.schema_id]) for ch in summary.channels.values()}
+    expected = {
+        "/scene": "foxglove.SceneUpdate",
+        "/tf": "foxglove.FrameTransforms",
+        "/joints/measured": "foxglove.JointStates",
+        "/joints/commanded": "foxglove.JointStates",
+        "/tool/tip": "iiwa_wipe.ToolTip",
+        "/contact": "iiwa_wipe.Contact",
+        "/events/impact": "iiwa_wipe.Impact",
+        "/control/ticks": "iiwa_wipe.ControlTicks",
+        "/physics/samples": "iiwa_wipe.PhysicsSamples",
+    }
+    assert {t: s.name for t, (_, s) in by_topic.items()} == expected
+    for topic, (encoding, schema) in by_topic.items():
+        assert encoding == ("json" if schema.encoding == "jsonschema" else "protobuf"), topic
+        if schema.encoding == "jsonschema":
+            assert json.loads(schema.data)["type"] == "object"
+    trial = meta["trial"]
+    assert TrialConfig.model_validate_json(trial["config"]) == cfg
+    assert trial["seed"] == "0" and "mujoco" in json.loads(trial["versions"])
+    assert (trial["setup"], trial["trial"]) == ("modulated", "0")
+
+
+def test_message_counts_match_duration_and_rates_and_times_are_monotonic(trials):
+    cfg, result, _, path = trials["modulated"]
+    _, msgs, _ = _messages(path)
+    counts, times = {}, {}
+    for topic, _, t, _ in msgs:
+        counts[topic] = counts.get(topic, 0) + 1
+        times.setdefault(topic, []).append(t)
+    ticks, steps = result.control.time_s.size, result.physics.time_s.size
+    blocks = -(-ticks // BLOCK_TICKS)
+    assert steps == ticks * cfg.substeps
+    for topic in ("/tf", "/joints/measured", "/joints/commanded", "/tool/tip", "/control/ticks", "/physics/samples"):
+        assert counts[topic] == blocks, topic
+    contact = result.physics.contact_count > 0
+    assert counts["/contact"] == contact_sample_indices(contact, cfg.substeps, 40).size
+    assert counts["/contact"] > ticks  # physics rate around the contact changes, control rate elsewhere
+    assert counts["/events/impact"] == result.metrics["impacts"]
+    assert counts["/scene"] == 1
+    for topic, ts in times.items():
+        assert np.all(np.diff(ts) > 0), topic
+    duration = (max(max(ts) for ts in times.values()) - min(min(ts) for ts in times.values())) / 1e9
+    assert duration == pytest.approx(result.physics.time_s[-1] - result.physics.time_s[0], abs=cfg.control_dt_s)
+    back = read_trial_mcap(path)
+    np.testing.assert_array_equal(back.physics.contact_force_n, result.physics.contact_force_n)
+    np.testing.assert_array_equal(back.control["q_cmd"], result.control.q_cmd)
+    np.testing.assert_allclose(back.control["lambda_row"], result.control.lam_rows())
+
+
+def test_rerun_mcap_loader_finds_the_transforms(trials):
+    _, _, _, path = trials["modulated"]
+    frames, rows = set(), 0
+    for chunk in McapReader(path, timeline_type="duration_ns").stream():
+        if chunk.entity_path == "/tf":
+            batch = chunk.to_record_batch()
+            if "Transform3D:translation" in batch.schema.names:
+                rows += chunk.num_rows
+                for value in batch.column("Transform3D:child_frame").to_pylist():
+                    frames.update(value if isinstance(value, list) else [value])
+    assert rows > 0
+    assert {"iiwa14/link1", "iiwa14/link7", "iiwa14/tool/tool"} <= frames
+
+
+@pytest.mark.parametrize("name", ["modulated", "nominal"])
+def test_replay_recomputes_the_live_metrics(trials, name):
+    _, result, _, path = trials[name]
+    metrics, damage = replay_file(path)
+    assert damage is None
+    expected = {**result.metrics, "setup": name, "trial": 0, "status": "ok"}
+    assert metrics == json.loads(json.dumps(expected))
+
+
+def test_replay_cli_prints_the_metrics(trials):
+    _, result, _, path = trials["modulated"]
+    r = runner.invoke(app, ["replay", str(path)])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.output)["pre_contact_normal_velocity"] == result.metrics["pre_contact_normal_velocity"]
+
+
+def test_truncated_and_corrupt_files(trials, tmp_path):
+    _, result, _, path = trials["modulated"]
+    data = Path(path).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(McapDamaged, match=r"cut\.mcap: truncated") as err:
+        read_trial_mcap(cut)
+    partial = err.value.trial.physics
+    assert 0 < partial.time_s.size < result.physics.time_s.size
+    np.testing.assert_array_equal(partial.tip_pos_m, result.physics.tip_pos_m[: partial.time_s.size])
+    metrics, damage = replay_file(cut)
+    assert metrics["partial"] is True and "truncated" in damage
+    r = runner.invoke(app, ["replay", str(cut)])
+    assert r.exit_code == 1 and "cut.mcap" in r.output and "truncated" in r.output
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    r = runner.invoke(app, ["replay", str(bad)])
+    assert r.exit_code == 2 and "bad.mcap" in r.output and "not an MCAP file" in r.output
+    r = runner.invoke(app, ["replay", str(tmp_path / "missing.mcap")])
+    assert r.exit_code == 2 and "missing.mcap" in r.output
+
+
+def test_a_crash_while_writing_leaves_a_partial_file(trials, tmp_path, monkeypatch):
+    _, result, scene, _ = trials["modulated"]
+    calls = {"n": 0}
+    real = mcap_log.encode_packed
+
+    def failing(arrays):
+        calls["n"] += 1
+        if calls["n"] > 20:
+            raise RuntimeError("simulated crash")
+        return real(arrays)
+
+    monkeypatch.setattr(mcap_log, "encode_packed", failing)
+    target = tmp_path / "trial.mcap"
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        write_trial_mcap(target, result, scene)
+    assert not target.exists() and (tmp_path / "trial.mcap.partial").exists()
+
+
+EXPECTED_ENTITIES = {
+    "/world/robot/link1",
+    "/world/robot/link7",
+    "/world/robot/tool/tool",
+    "/world/surface",
+    "/world/transition_boundary",
+    "/world/ds_target",
+    "/world/tip_path",
+    "/world/contact",
+    "/world/impacts",
+    "/events",
+    "/plots/normal_velocity/measured",
+    "/plots/normal_velocity/delta",
+    "/plots/gamma/measured",
+    "/plots/gamma/rho",
+    "/plots/force/normal",
+    "/plots/state/region",
+    "/plots/joints/joint1/measured",
+    "/plots/joints/joint1/commanded",
+}
+
+
+def _rrd_entities(path):
+    rows, times, entities = 0, [], set()
+    reader = RrdReader(path)
+    for chunk in reader.stream():
+        entities.add(chunk.entity_path)
+        if chunk.entity_path == "/plots/normal_velocity/measured":
+            rows += chunk.num_rows
+            column = chunk.to_record_batch().column("sim_time")
+            times += column.cast("int64").to_pylist()  # durations in ns
+    return entities, rows, times, reader
+
+
+def test_rrd_holds_the_scene_the_plots_and_a_blueprint(trials, tmp_path):
+    _, result, scene, _ = trials["modulated"]
+    rrd = tmp_path / "trial.rrd"
+    record_trial(RerunTarget.parse(f"save={rrd}"), result, scene)
+    assert not (tmp_path / "trial.rrd.partial").exists()
+    entities, rows, times, reader = _rrd_entities(rrd)
+    assert EXPECTED_ENTITIES <= entities
+    assert any(e.startswith("/world/robot/link3/") for e in entities)  # the links' shapes
+    assert rows == result.physics.time_s.size
+    assert all(b > a for a, b in zip(times, times[1:], strict=False))
+    assert reader.blueprints(), "the recording carries its layout"
+
+
+def test_replay_into_rerun_has_the_live_layout(trials, tmp_path):
+    cfg, result, scene, path = trials["modulated"]
+    live, replayed = tmp_path / "live.rrd", tmp_path / "replay.rrd"
+    record_trial(RerunTarget("save", str(live)), result, scene)
+    trial = read_trial_mcap(path)
+    record(RerunTarget("save", str(replayed)), "replay", trial.config, scene, trial.physics, control_record(trial))
+    a, b = _rrd_entities(live), _rrd_entities(replayed)
+    assert a[0] == b[0] and a[1] == b[1] and a[2] == b[2]
+    r = runner.invoke(app, ["replay", str(path), "--rerun", f"save={tmp_path / 'cli.rrd'}"])
+    assert r.exit_code == 0 and (tmp_path / "cli.rrd").is_file()
+
+
+def test_bad_rerun_targets_are_rejected():
+    for bad in ("show", "save", "save="):
+        with pytest.raises(ValueError, match="--rerun"):
+            RerunTarget.parse(bad)
+    r = runner.invoke(app, ["run", "--rerun", "tv"])
+    assert r.exit_code == 2 and "--rerun" in r.output
