@@ -89,7 +89,8 @@ class TransitionController:
             raise ValueError(f"controller must be 'modulated' or 'nominal', got {kind!r}")
         self.kind = kind
         self.ds = ds
-        self.anchor_m = ds.target_m.copy()
+        self.target_m = ds.target_m.copy()  # where the DS pulls now: ds.target_m plus the wiping offset
+        self._offset = np.zeros_like(self.target_m)
         self.surface = surface
         self.modulation = modulation
         self.contact = contact or ContactParams()
@@ -115,12 +116,13 @@ class TransitionController:
         if self.phase == PRESS and since >= c.settle_s and c.wipe.kind != "none":
             self.phase = WIPE
         if self.phase == WIPE:
-            tangential = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
-            self.ds = self.ds.with_target(self.anchor_m + tangential)
+            # f with the target moved by the offset is the DS at x - offset: no new DS per tick.
+            self._offset = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
+            self.target_m = self.ds.target_m + self._offset
         if c.force_target_n is not None:
             d = self.depth_m + dt_s * c.force_gain_m_per_ns * (c.force_target_n - force_n)
             self.depth_m = min(max(d, -c.depth_max_m), c.depth_max_m)
-        f = self.ds(x, v)
+        f = self.ds(x - self._offset, v)
         return ControlOutput(self._press(x, v, f), f, self.phase, self.depth_m)
 
     def _plain(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:

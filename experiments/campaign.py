@@ -260,6 +260,13 @@ def run_jobs(
     return results
 
 
+def _record_failure(job: Job, reason: str) -> dict:
+    """A trial whose worker died (its own exceptions are caught in run_job): recorded as failed."""
+    record = {"setup": job.setup, "trial": job.index, "status": "failed", "reason": reason}
+    write_json(Path(job.out_dir) / "metrics.json", record)
+    return record
+
+
 def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
     import multiprocessing as mp
 
@@ -270,14 +277,7 @@ def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
             try:
                 yield fut.result()
             except Exception as exc:  # noqa: BLE001 - the worker process itself died
-                record = {
-                    "setup": job.setup,
-                    "trial": job.index,
-                    "status": "failed",
-                    "reason": f"worker process failed: {type(exc).__name__}: {exc}",
-                }
-                write_json(Path(job.out_dir) / "metrics.json", record)
-                yield record
+                yield _record_failure(job, f"worker process failed: {type(exc).__name__}: {exc}")
 
 
 def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dict]:
@@ -300,15 +300,8 @@ def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dic
                 job = pending.pop(ref)
                 try:
                     yield ray.get(ref)
-                except Exception as exc:  # noqa: BLE001
-                    record = {
-                        "setup": job.setup,
-                        "trial": job.index,
-                        "status": "failed",
-                        "reason": f"ray task failed: {type(exc).__name__}: {exc}",
-                    }
-                    write_json(Path(job.out_dir) / "metrics.json", record)
-                    yield record
+                except Exception as exc:  # noqa: BLE001 - the task or its worker died
+                    yield _record_failure(job, f"ray task failed: {type(exc).__name__}: {exc}")
     finally:
         if started:
             ray.shutdown()

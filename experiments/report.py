@@ -24,6 +24,16 @@ def _trials(directory: Path) -> dict[str, list[Path]]:
     return setups
 
 
+def _traces(trials: list[Path]):
+    """(trace, index of the first contact or None) of every trial that has a trace.npz."""
+    for trial in trials:
+        path = trial / "trace.npz"
+        if path.is_file():
+            tr = np.load(path)
+            contact = np.flatnonzero(tr["contact"])
+            yield tr, (int(contact[0]) if contact.size else None)
+
+
 def write_report(directory: str | Path) -> list[Path]:
     import matplotlib
 
@@ -40,13 +50,8 @@ def write_report(directory: str | Path) -> list[Path]:
         cfg = json.loads((setups[name][0] / "config.json").read_text())
         delta, rho = cfg["modulation"]["delta_mps"], cfg["modulation"]["rho_m"]
         ax_t, ax_g = axes[0, col], axes[1, col]
-        for trial in setups[name]:
-            path = trial / "trace.npz"
-            if not path.is_file():
-                continue
-            tr = np.load(path)
-            contact = np.flatnonzero(tr["contact"])
-            t0 = tr["time_s"][contact[0]] if contact.size else tr["time_s"][-1]
+        for tr, i0 in _traces(setups[name]):
+            t0 = tr["time_s"][i0 if i0 is not None else -1]
             keep = slice(None, None, 4)
             ax_t.plot(tr["time_s"][keep] - t0, tr["vn_mps"][keep], lw=0.6, alpha=0.5)
             near = tr["gamma_m"] < 2 * rho
@@ -97,14 +102,8 @@ def write_report(directory: str | Path) -> list[Path]:
     for col, name in enumerate(names):
         cfg = json.loads((setups[name][0] / "config.json").read_text())
         ax = axes[0, col]
-        for trial in setups[name]:
-            path = trial / "trace.npz"
-            if not path.is_file():
-                continue
-            tr = np.load(path)
-            contact = np.flatnonzero(tr["contact"])
-            if contact.size:
-                i0 = contact[0]
+        for tr, i0 in _traces(setups[name]):
+            if i0 is not None:
                 ax.plot(tr["time_s"][i0::8] - tr["time_s"][i0], tr["force_n"][i0::8], lw=0.5, alpha=0.5)
         target = cfg["contact"]["force_target_n"]
         if target is not None:

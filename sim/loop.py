@@ -213,7 +213,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         row = log[k]
         row[0:7], row[7:14], row[14:21], row[21:24] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
         row[24:27], row[27:30], row[30:33], row[33:36] = x_ref, v_ref, out.f, s.q1
-        row[36:39] = controller.ds.target_m
+        row[36:39] = controller.target_m
         row[39:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n)
 
         # The servo reference starts the tick at q_cmd and ramps at qd (see robots/iiwa14/iiwa14.xml).
