@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from experiments.configs import ConfigError, format_validation_error, load_mapping
 from sim.config import TrialConfig
 from sim.io import write_atomic, write_json
+from sim.sinks import McapSink, RerunSink, write_all
 
 
 class PaperValues(BaseModel):
@@ -105,7 +106,8 @@ def trial_dir(out: Path, setup: str, index: int) -> Path:
 _SCENES: dict = {}
 
 
-def _scene_for(cfg: TrialConfig):
+def scene_for(cfg: TrialConfig):
+    """The trial's scene, built once per process for each (tool, surface, physics step) and reused."""
     from scenes.builder import build_scene
     from scenes.tools import get_tool
 
@@ -158,7 +160,7 @@ def run_job(job: Job) -> dict:
     }
     write_json(out / "config.json", json.loads(job.config_json))
     try:
-        result = run_trial(cfg, _scene_for(cfg))
+        result = run_trial(cfg, scene_for(cfg))
     except Exception as exc:  # noqa: BLE001 - a failed trial is data, the campaign goes on
         record = {
             **base,
@@ -170,14 +172,14 @@ def run_job(job: Job) -> dict:
         return record
     if job.write_trace:
         write_trace(out / "trace.npz", result)
+    sinks = []
     if job.write_mcap:
-        from sim.mcap_log import write_trial_mcap
-
-        write_trial_mcap(out / "trial.mcap", result, _scene_for(cfg), {"setup": job.setup, "trial": job.index})
+        sinks.append(McapSink(out / "trial.mcap", {"setup": job.setup, "trial": job.index}))
     if job.write_rrd:
-        from sim.rerun_log import RerunTarget, record_trial
+        from sim.rerun_log import RerunTarget
 
-        record_trial(RerunTarget("save", str(out / "trial.rrd")), result, _scene_for(cfg), f"{job.setup}-{job.index}")
+        sinks.append(RerunSink(RerunTarget("save", str(out / "trial.rrd")), f"{job.setup}-{job.index}"))
+    write_all(sinks, result, scene_for(cfg))
     write_json(out / "info.json", result.info)
     record = {**result.metrics, "setup": job.setup, "trial": job.index, "status": "ok"}
     write_json(out / "metrics.json", record)

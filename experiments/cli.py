@@ -135,23 +135,22 @@ def run(
         fail(str(exc))
     for line in summary_lines(result):
         typer.echo(line)
-    scene = None
-    if rerun is not None or (out is not None and mcap):
-        from experiments.campaign import _scene_for
+    from sim.sinks import McapSink, RerunSink, write_all
 
-        scene = _scene_for(cfg)
+    sinks = []
     if rerun is not None:
-        from sim.rerun_log import record_trial
-
-        record_trial(target, result, scene, f"{cfg.scene}-{cfg.tool}-{cfg.controller}-{cfg.seed}")
+        sinks.append(RerunSink(target, f"{cfg.scene}-{cfg.tool}-{cfg.controller}-{cfg.seed}"))
     if out is not None:
         write_json(out / "config.json", json.loads(cfg.model_dump_json()))
         write_json(out / "metrics.json", result.metrics)
         write_json(out / "info.json", result.info)
         if mcap:
-            from sim.mcap_log import write_trial_mcap
+            sinks.append(McapSink(out / "trial.mcap"))
+    if sinks:
+        from experiments.campaign import scene_for
 
-            write_trial_mcap(out / "trial.mcap", result, scene)
+        write_all(sinks, result, scene_for(cfg))
+    if out is not None:
         typer.echo(f"  wrote {out / 'metrics.json'}" + (f" and {out / 'trial.mcap'}" if mcap else ""))
 
 
@@ -259,13 +258,13 @@ def replay(
         fail(str(exc))
     typer.echo(json.dumps(metrics, indent=2))
     if target is not None and damage is None:
-        from experiments.campaign import _scene_for
+        from experiments.campaign import scene_for
         from sim.mcap_log import read_trial_mcap
         from sim.replay import control_record
         from sim.rerun_log import record
 
         trial = read_trial_mcap(path)
-        record(target, path.stem, trial.config, _scene_for(trial.config), trial.physics, control_record(trial))
+        record(target, path.stem, trial.config, scene_for(trial.config), trial.physics, control_record(trial))
     if damage is not None:
         typer.echo(f"error: {damage}", err=True)
         raise typer.Exit(code=1)
