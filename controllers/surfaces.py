@@ -184,3 +184,126 @@ def tangent_plane_at(surface: Surface, x_on_surface_m: np.ndarray) -> Plane:
     """The plane touching `surface` at the given surface point: the paper's planar approximation."""
     g = surface.gradient(x_on_surface_m)
     return Plane(np.asarray(x_on_surface_m, dtype=float), g)
+
+
+@dataclass(frozen=True)
+class Ellipse:
+    """2-D ellipse with semi-axes (a, b) around c, Gamma = s (|D (x - c)| - 1), D = diag(1/a, 1/b).
+
+    Not a distance: the level sets are the homothetic ellipses |D (x - c)| = const (convex, nested),
+    and the scale s = sqrt(a b) makes |grad Gamma| lie in [sqrt(b/a), sqrt(a/b)] on the surface.
+    """
+
+    center_m: np.ndarray
+    semi_axes_m: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_m", np.asarray(self.center_m, dtype=float))
+        if self.center_m.size != 2 or min(self.semi_axes_m) <= 0:
+            raise ValueError(f"Ellipse needs a 2-D center and positive semi-axes, got {self.semi_axes_m}")
+
+    @property
+    def dim(self) -> int:
+        return 2
+
+    @property
+    def _scale(self) -> float:
+        return float(np.sqrt(self.semi_axes_m[0] * self.semi_axes_m[1]))
+
+    def _inv(self) -> np.ndarray:
+        return 1.0 / np.asarray(self.semi_axes_m, dtype=float)
+
+    def gamma(self, x: np.ndarray) -> np.ndarray:
+        u = (np.asarray(x) - self.center_m) * self._inv()
+        return self._scale * (np.linalg.norm(u, axis=-1) - 1.0)
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        inv = self._inv()
+        u = (np.asarray(x) - self.center_m) * inv
+        return self._scale * u * inv / np.linalg.norm(u, axis=-1, keepdims=True)
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        inv = self._inv()
+        u = (np.asarray(x, dtype=float) - self.center_m) * inv
+        r = np.linalg.norm(u)
+        w = u / r
+        return self._scale * (np.diag(inv) @ (np.eye(2) - np.outer(w, w)) @ np.diag(inv)) / r
+
+    def normal_frame(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        g = self.gradient(x)
+        gn = float(np.sqrt(g @ g))
+        q1 = g / gn
+        h = self.hessian(x)
+        return float(self.gamma(x)), q1, (h - np.outer(q1, q1 @ h)) / gn
+
+    def boundary(self, n: int = 400) -> np.ndarray:
+        t = np.linspace(0, 2 * np.pi, n)
+        return self.center_m + np.column_stack([self.semi_axes_m[0] * np.cos(t), self.semi_axes_m[1] * np.sin(t)])
+
+
+@dataclass(frozen=True)
+class Oval:
+    """2-D egg: the unit level set of the convex gauge g(u) = (|u1|^p + |u2|^p)^(1/p) + e u1, with
+    u = (x - c) / (a, b), p = 4 and |e| < 1; Gamma = s (g - 1), s = sqrt(a b).
+
+    g is a p-norm plus a linear function, so it is convex and positively homogeneous: its level sets
+    are nested homothetic convex curves. With p = 4 the curve is smooth (g is C^2 away from the centre)
+    and, for e != 0, blunter on one side than the other: an egg, not an ellipse.
+    """
+
+    center_m: np.ndarray
+    semi_axes_m: tuple[float, float]
+    egg: float = 0.25
+    power: float = 4.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_m", np.asarray(self.center_m, dtype=float))
+        if self.center_m.size != 2 or min(self.semi_axes_m) <= 0:
+            raise ValueError(f"Oval needs a 2-D center and positive semi-axes, got {self.semi_axes_m}")
+        if not abs(self.egg) < 1 or not self.power >= 2:
+            raise ValueError(f"Oval needs |egg| < 1 and power >= 2, got {self.egg}, {self.power}")
+
+    @property
+    def dim(self) -> int:
+        return 2
+
+    @property
+    def _scale(self) -> float:
+        return float(np.sqrt(self.semi_axes_m[0] * self.semi_axes_m[1]))
+
+    def _parts(self, x: np.ndarray):
+        inv = 1.0 / np.asarray(self.semi_axes_m, dtype=float)
+        u = (np.asarray(x, dtype=float) - self.center_m) * inv
+        p = self.power
+        n = np.sum(np.abs(u) ** p, axis=-1) ** (1.0 / p)
+        return inv, u, p, n
+
+    def gamma(self, x: np.ndarray) -> np.ndarray:
+        _, u, _, n = self._parts(x)
+        return self._scale * (n + self.egg * u[..., 0] - 1.0)
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        inv, u, p, n = self._parts(x)
+        dn = np.sign(u) * np.abs(u) ** (p - 1) * np.asarray(n)[..., None] ** (1 - p)
+        dn[..., 0] += self.egg
+        return self._scale * dn * inv
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        inv, u, p, n = self._parts(x)
+        g = np.sign(u) * np.abs(u) ** (p - 1)
+        h = (p - 1) * (np.diag(np.abs(u) ** (p - 2)) * n ** (1 - p) - np.outer(g, g) * n ** (1 - 2 * p))
+        return self._scale * (np.diag(inv) @ h @ np.diag(inv))
+
+    def normal_frame(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        g = self.gradient(x)
+        gn = float(np.sqrt(g @ g))
+        q1 = g / gn
+        h = self.hessian(x)
+        return float(self.gamma(x)), q1, (h - np.outer(q1, q1 @ h)) / gn
+
+    def boundary(self, n: int = 400) -> np.ndarray:
+        """Points of the surface: along each direction, the radius where g = 1 (g is homogeneous)."""
+        t = np.linspace(0, 2 * np.pi, n)
+        d = np.column_stack([np.cos(t), np.sin(t)])
+        g = np.sum(np.abs(d) ** self.power, axis=1) ** (1 / self.power) + self.egg * d[:, 0]
+        return self.center_m + d / g[:, None] * np.asarray(self.semi_axes_m)

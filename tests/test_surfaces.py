@@ -3,7 +3,16 @@
 import numpy as np
 import pytest
 
-from controllers.surfaces import Cylinder, Fender, Plane, Sphere, normal_and_jacobian, tangent_plane_at
+from controllers.surfaces import (
+    Cylinder,
+    Ellipse,
+    Fender,
+    Oval,
+    Plane,
+    Sphere,
+    normal_and_jacobian,
+    tangent_plane_at,
+)
 
 SURFACES = {
     "plane3": Plane([0.1, -0.2, 0.3], [0.2, 0.1, 1.0]),
@@ -12,11 +21,14 @@ SURFACES = {
     "circle2": Sphere([0.0, 0.0], 1.0),
     "cylinder": Cylinder([0.6, 0.0, -0.2], [0.0, 1.0, 0.2], 0.45),
     "fender": Fender([0.6, 0.0, -0.2], [0.0, 1.0, 0.0], 0.45),
+    "ellipse": Ellipse([0.1, -0.2], (1.5, 0.8)),
+    "oval": Oval([0.1, -0.2], (1.2, 0.9), egg=0.25),
 }
+DISTANCES = [k for k in SURFACES if k not in ("ellipse", "oval")]
 
 
 def _points(surface, rng, n=20):
-    anchor = surface.center_m if isinstance(surface, Sphere) else surface.point_m
+    anchor = surface.center_m if isinstance(surface, Sphere | Ellipse | Oval) else surface.point_m
     return [anchor + 0.5 * rng.normal(size=surface.dim) for _ in range(n)]
 
 
@@ -33,7 +45,7 @@ def test_gradient_and_hessian_match_finite_differences(name):
         np.testing.assert_allclose(s.hessian(x), fd_hess, atol=1e-5)
 
 
-@pytest.mark.parametrize("name", SURFACES)
+@pytest.mark.parametrize("name", DISTANCES)
 def test_gamma_is_a_signed_distance_and_normal_frame_agrees(name):
     s = SURFACES[name]
     rng = np.random.default_rng(2)
@@ -77,3 +89,28 @@ def test_bad_surfaces_are_rejected_with_the_parameter_named():
         Sphere([0, 0, 0], -1.0)
     with pytest.raises(ValueError, match="Plane.normal"):
         Plane([0, 0, 0], [0, 0, 0])
+
+
+@pytest.mark.parametrize("name", ["ellipse", "oval"])
+def test_2d_curves_are_convex_with_nested_level_sets(name):
+    s = SURFACES[name]
+    boundary = s.boundary(200)
+    np.testing.assert_allclose(s.gamma(boundary), 0.0, atol=1e-12)
+    rng = np.random.default_rng(4)
+    for x in _points(s, rng):
+        gamma, q1, dq1 = s.normal_frame(x)
+        q1_ref, dq1_ref = normal_and_jacobian(s, x)
+        np.testing.assert_allclose(q1, q1_ref, atol=1e-12)
+        np.testing.assert_allclose(dq1, dq1_ref, atol=1e-12)
+        t = np.array([-q1[1], q1[0]])
+        assert t @ s.hessian(x) @ t >= -1e-12  # convex level sets
+    # Gamma grows along every ray from the centre
+    d = np.array([np.cos(0.7), np.sin(0.7)])
+    assert np.all(np.diff([float(s.gamma(s.center_m + r * d)) for r in np.linspace(0.1, 3, 30)]) > 0)
+
+
+def test_the_oval_is_not_an_ellipse():
+    oval = SURFACES["oval"]
+    pts = oval.boundary(400) - oval.center_m
+    # an egg: farther on one side of its centre than on the other
+    assert pts[:, 0].max() - abs(pts[:, 0].min()) < -0.05

@@ -1,0 +1,32 @@
+"""The 2-D study's simulator (groundwork for Fig. 4): the same controllers drive a point mass."""
+
+import dataclasses
+
+import pytest
+
+from sim.planar import fig4_sets, run_set, simulate, start_states
+
+
+@pytest.mark.parametrize("index", [0, 1, 2])
+def test_inelastic_sets_touch_stably_no_faster_than_delta(index):
+    pset = fig4_sets()[index]
+    r = run_set(pset, 4, seed=1, keep_paths=0)
+    assert r["stable"] == 4 and r["contacts"] == 4
+    assert r["min_contact_normal_velocity"] >= pset.params.delta_mps - 1e-3
+
+
+def test_elastic_circle_touches_at_near_zero_speed():
+    from controllers.surfaces import Sphere
+
+    pset = dataclasses.replace(fig4_sets()[3], surface=Sphere(fig4_sets()[0].surface.center_m, 1.0))
+    r = run_set(pset, 3, seed=2, keep_paths=0)
+    assert r["stable"] == 3 and r["min_contact_normal_velocity"] > -0.02
+
+
+def test_halving_the_step_barely_moves_the_contact_velocity():
+    pset = fig4_sets()[0]
+    x0, v0 = start_states(pset.surface, pset.params.rho_m, 2, seed=3)
+    for i in range(2):
+        a = simulate(pset, x0[i], v0[i], dt_s=1e-3, keep_path=False)
+        b = simulate(pset, x0[i], v0[i], dt_s=2.5e-4, keep_path=False)
+        assert a.contact_normal_velocity == pytest.approx(b.contact_normal_velocity, abs=1e-3)
