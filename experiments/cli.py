@@ -270,6 +270,34 @@ def replay(
         raise typer.Exit(code=1)
 
 
+reproduce_app = typer.Typer(help="Reproduce the papers' own results.", no_args_is_help=True)
+app.add_typer(reproduce_app, name="reproduce")
+
+
+@reproduce_app.command("fig4")
+def reproduce_fig4_cmd(
+    out: Annotated[Path, typer.Option(help="Output directory for fig4.json and fig4.png.")],
+    trials: Annotated[int, typer.Option(min=1, help="Trials per set.")] = 200,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the start states.")] = 0,
+    workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. [default: all cores]")] = None,
+) -> None:
+    """Salehian & Billard's 2-D study (Fig. 4): circle, ellipse and oval, 200 trials each, plus the
+    elastic modulation on the ellipse."""
+    from experiments.campaign import default_workers
+    from experiments.fig4 import PAPER_LOWEST_MPS, reproduce_fig4
+
+    summary = reproduce_fig4(out, trials, seed, workers or default_workers())
+    typer.echo(f"{'set':16} {'stable':>8} {'min v_n':>9} {'mean v_n':>9} {'max v_n':>9}  (m/s at contact)")
+    for name, r in summary.items():
+        typer.echo(
+            f"{name:16} {r['stable']:>4}/{r['n']:<3} {r['min_contact_normal_velocity']:9.3f} "
+            f"{r['mean_contact_normal_velocity']:9.3f} {r['max_contact_normal_velocity']:9.3f}"
+        )
+    lowest = min(r["min_contact_normal_velocity"] for k, r in summary.items() if r["law"] == "inelastic")
+    typer.echo(f"lowest normal velocity at contact (inelastic sets): {lowest:.3f} m/s; paper: {PAPER_LOWEST_MPS}")
+    typer.echo(f"wrote {out / 'fig4.json'} and {out / 'fig4.png'}")
+
+
 @app.command()
 def droptest(
     speed: Annotated[float, typer.Option(min=0.001, max=5.0, help="Impact speed (m/s).")] = 0.3,

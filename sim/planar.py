@@ -111,16 +111,21 @@ def simulate(
         v = v + a * dt_s
         x = x + v * dt_s
         t += dt_s
-        gamma, q1, _ = surface.normal_frame(x)
+        gamma = float(surface.gamma(x))
         if t_contact is None:
             if gamma <= CONTACT_TOL_M:
-                t_contact, vn_contact, speed = t, float(q1 @ v), float(np.linalg.norm(v))
+                g = surface.gradient(x)
+                q1 = g / np.linalg.norm(g)
                 vn = float(q1 @ v)
+                t_contact, vn_contact, speed = t, vn, float(np.linalg.norm(v))
                 if vn < 0:
                     v = v - vn * q1  # perfectly inelastic impact
         else:
             if gamma < 0:  # the curve is impenetrable: project back, drop the normal velocity
-                x = x - gamma * q1 / np.linalg.norm(surface.gradient(x))
+                g = surface.gradient(x)
+                gn = np.linalg.norm(g)
+                q1 = g / gn
+                x = x - gamma * q1 / gn
                 vn = float(q1 @ v)
                 if vn < 0:
                     v = v - vn * q1

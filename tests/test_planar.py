@@ -30,3 +30,22 @@ def test_halving_the_step_barely_moves_the_contact_velocity():
         a = simulate(pset, x0[i], v0[i], dt_s=1e-3, keep_path=False)
         b = simulate(pset, x0[i], v0[i], dt_s=2.5e-4, keep_path=False)
         assert a.contact_normal_velocity == pytest.approx(b.contact_normal_velocity, abs=1e-3)
+
+
+def test_reproduce_fig4_writes_the_json_and_the_figure(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from experiments.cli import app
+
+    r = CliRunner().invoke(app, ["reproduce", "fig4", "--out", str(tmp_path), "--trials", "2", "--workers", "1"])
+    assert r.exit_code == 0, r.output
+    data = json.loads((tmp_path / "fig4.json").read_text())
+    assert set(data) == {"circle", "ellipse", "oval", "ellipse_elastic"}
+    for name, d in data.items():
+        assert d["n"] == 2 and d["stable"] == 2
+        assert {"min_contact_normal_velocity", "mean_contact_normal_velocity", "max_contact_normal_velocity"} <= set(d)
+        if d["law"] == "inelastic":
+            assert d["min_contact_normal_velocity"] >= d["delta_mps"] - 1e-3
+    assert (tmp_path / "fig4.png").read_bytes()[:4] == b"\x89PNG"
