@@ -43,7 +43,7 @@ def test_reproduce_fig4_writes_the_json_and_the_figure(tmp_path):
     assert r.exit_code == 0, r.output
     data = json.loads((tmp_path / "fig4.json").read_text())
     assert set(data) == {"circle", "ellipse", "oval", "ellipse_elastic"}
-    for name, d in data.items():
+    for d in data.values():
         assert d["n"] == 2 and d["stable"] == 2
         assert {"min_contact_normal_velocity", "mean_contact_normal_velocity", "max_contact_normal_velocity"} <= set(d)
         if d["law"] == "inelastic":
