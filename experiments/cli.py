@@ -280,13 +280,26 @@ def reproduce_fig4_cmd(
     trials: Annotated[int, typer.Option(min=1, help="Trials per set.")] = 200,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the start states.")] = 0,
     workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. [default: all cores]")] = None,
+    sweep: Annotated[
+        int,
+        typer.Option(
+            min=0, help="Also sweep rho, sigma, omega with this many trials each (sweep.json, sweep.md); 0: no sweep."
+        ),
+    ] = 0,
 ) -> None:
     """Salehian & Billard's 2-D study (Fig. 4): circle, ellipse and oval, 200 trials each, plus the
     elastic modulation on the ellipse."""
     from experiments.campaign import default_workers
-    from experiments.fig4 import PAPER_LOWEST_MPS, reproduce_fig4
+    from experiments.fig4 import PAPER_LOWEST_MPS, reproduce_fig4, sensitivity, sensitivity_markdown
+    from sim.io import write_atomic, write_json
 
-    summary = reproduce_fig4(out, trials, seed, workers or default_workers())
+    n_workers = workers or default_workers()
+    summary = reproduce_fig4(out, trials, seed, n_workers)
+    if sweep:
+        rows = sensitivity(sweep, seed, n_workers)
+        write_json(out / "sweep.json", rows)
+        write_atomic(out / "sweep.md", sensitivity_markdown(rows).encode())
+        typer.echo(sensitivity_markdown(rows))
     typer.echo(f"{'set':16} {'stable':>8} {'min v_n':>9} {'mean v_n':>9} {'max v_n':>9}  (m/s at contact)")
     for name, r in summary.items():
         typer.echo(
@@ -295,6 +308,12 @@ def reproduce_fig4_cmd(
         )
     lowest = min(r["min_contact_normal_velocity"] for k, r in summary.items() if r["law"] == "inelastic")
     typer.echo(f"lowest normal velocity at contact (inelastic sets): {lowest:.3f} m/s; paper: {PAPER_LOWEST_MPS}")
+    for name, r in summary.items():
+        typer.echo(
+            f"{name:16} |v_n|/|v| at contact {r['mean_normal_share_at_contact']:.2f} (nominal DS "
+            f"{r['nominal_mean_normal_share_at_contact']:.2f}); more tangential than nominal in "
+            f"{r['more_tangential_than_nominal']}/{r['n']}"
+        )
     typer.echo(f"wrote {out / 'fig4.json'} and {out / 'fig4.png'}")
 
 

@@ -69,6 +69,8 @@ class PlanarTrial:
     contact_time_s: float | None
     separations: int
     violations: list[str]
+    entry_normal_share: float | None  # |v_n| / |v| when Gamma first drops below rho
+    contact_normal_share: float | None  # |v_n| / |v| at contact
     path: np.ndarray = field(repr=False)
 
 
@@ -99,19 +101,27 @@ def simulate(
     t_max_s: float = 10.0,
     after_s: float = 1.0,
     keep_path: bool = True,
+    modulated: bool = True,
 ) -> PlanarTrial:
+    """One trial; modulated=False runs the nominal DS alone from the same start (the reference the
+    modulation's effect is measured against)."""
     surface = pset.surface
     mod = Modulator(pset.params, surface)
     ds = critically_damped_ds(pset.k_hz, pset.target_m)
     x, v = np.array(x0, dtype=float), np.array(v0, dtype=float)
     path = [x.copy()] if keep_path else []
     t, t_contact, vn_contact, speed, seps, away = 0.0, None, None, None, 0, False
+    entry_share = None
     for _ in range(int(math.ceil(t_max_s / dt_s))):
-        a = mod(x, v, ds(x, v)).accel
+        f = ds(x, v)
+        a = mod(x, v, f).accel if modulated else f
         v = v + a * dt_s
         x = x + v * dt_s
         t += dt_s
         gamma = float(surface.gamma(x))
+        if entry_share is None and gamma <= pset.params.rho_m:
+            g = surface.gradient(x)
+            entry_share = abs(float(g @ v)) / (np.linalg.norm(g) * max(float(np.linalg.norm(v)), 1e-12))
         if t_contact is None:
             if gamma <= CONTACT_TOL_M:
                 g = surface.gradient(x)
@@ -145,6 +155,8 @@ def simulate(
         contact_time_s=t_contact,
         separations=seps,
         violations=list(mod.violations),
+        entry_normal_share=entry_share,
+        contact_normal_share=None if t_contact is None else abs(vn_contact) / max(speed, 1e-12),
         path=np.array(path),
     )
 

@@ -39,13 +39,23 @@ def test_reproduce_fig4_writes_the_json_and_the_figure(tmp_path):
 
     from experiments.cli import app
 
-    r = CliRunner().invoke(app, ["reproduce", "fig4", "--out", str(tmp_path), "--trials", "2", "--workers", "1"])
+    n = 6
+    r = CliRunner().invoke(app, ["reproduce", "fig4", "--out", str(tmp_path), "--trials", str(n), "--workers", "1"])
     assert r.exit_code == 0, r.output
     data = json.loads((tmp_path / "fig4.json").read_text())
     assert set(data) == {"circle", "ellipse", "oval", "ellipse_elastic"}
     for d in data.values():
-        assert d["n"] == 2 and d["stable"] == 2
+        # every contact is stable
+        assert d["n"] == n and d["contacts"] == n and d["stable"] == n
         assert {"min_contact_normal_velocity", "mean_contact_normal_velocity", "max_contact_normal_velocity"} <= set(d)
         if d["law"] == "inelastic":
+            # no contact faster than delta, up to the integration tolerance (sim/planar.py)
             assert d["min_contact_normal_velocity"] >= d["delta_mps"] - 1e-3
+        else:
+            # Theorem 1: near-zero; the ellipse's Gamma is not a distance (docs/fig4.md), hence 0.1 m/s
+            assert -0.1 < d["min_contact_normal_velocity"] <= d["max_contact_normal_velocity"] < 0
+        # the motion turns along the surface: more tangential at contact than the nominal DS's
+        assert d["more_tangential_than_nominal"] >= 0.8 * n
+        assert d["mean_normal_share_at_contact"] < d["nominal_mean_normal_share_at_contact"]
+        assert d["nominal_min_contact_normal_velocity"] < d["delta_mps"]  # the nominal DS hits harder
     assert (tmp_path / "fig4.png").read_bytes()[:4] == b"\x89PNG"
