@@ -25,7 +25,6 @@ OmegaRule = Literal["fixed", "proposition1"]
 F_NORM2_GUARD = 1e-12
 
 FREE, TRANSITION, CONTACT = 0, 1, 2
-REGION_NAMES = ("free", "transition", "contact")
 
 
 @dataclass(frozen=True)
@@ -191,10 +190,6 @@ class ModulationState:
     omega: float
     n_accel: float
     q1: np.ndarray
-
-    def lam_row(self, f: np.ndarray) -> np.ndarray:
-        """Lambda's first row for this state (eq. 3-8), in the Householder basis of q1."""
-        return modulation_matrix(self.q1, f, self.n_accel, self.weight)[1][0]
 
 
 def region_of(gamma: float, rho_m: float) -> int:

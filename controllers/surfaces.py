@@ -187,12 +187,10 @@ def tangent_plane_at(surface: Surface, x_on_surface_m: np.ndarray) -> Plane:
 
 
 @dataclass(frozen=True)
-class Ellipse:
-    """2-D ellipse with semi-axes (a, b) around c, Gamma = s (|D (x - c)| - 1), D = diag(1/a, 1/b).
-
-    Not a distance: the level sets are the homothetic ellipses |D (x - c)| = const (convex, nested),
-    and the scale s = sqrt(a b) makes |grad Gamma| lie in [sqrt(b/a), sqrt(a/b)] on the surface.
-    """
+class _Curve2D:
+    """A convex 2-D curve around `center_m` with semi-axes (a, b), Gamma = s (g(u) - 1) for a convex,
+    positively homogeneous gauge g of u = (x - c) / (a, b), s = sqrt(a b). Not a distance: the level sets
+    are nested homothetic copies of the curve, and |grad Gamma| ~ 1 only for mild aspect ratios."""
 
     center_m: np.ndarray
     semi_axes_m: tuple[float, float]
@@ -200,7 +198,7 @@ class Ellipse:
     def __post_init__(self) -> None:
         object.__setattr__(self, "center_m", np.asarray(self.center_m, dtype=float))
         if self.center_m.size != 2 or min(self.semi_axes_m) <= 0:
-            raise ValueError(f"Ellipse needs a 2-D center and positive semi-axes, got {self.semi_axes_m}")
+            raise ValueError(f"{type(self).__name__} needs a 2-D center and positive semi-axes, got {self.semi_axes_m}")
 
     @property
     def dim(self) -> int:
@@ -209,6 +207,19 @@ class Ellipse:
     @property
     def _scale(self) -> float:
         return float(np.sqrt(self.semi_axes_m[0] * self.semi_axes_m[1]))
+
+    def normal_frame(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        g = self.gradient(x)
+        gn = float(np.sqrt(g @ g))
+        q1 = g / gn
+        h = self.hessian(x)
+        return float(self.gamma(x)), q1, (h - np.outer(q1, q1 @ h)) / gn
+
+
+@dataclass(frozen=True)
+class Ellipse(_Curve2D):
+    """2-D ellipse, g(u) = |u|: Gamma = s (|D (x - c)| - 1), D = diag(1/a, 1/b); on the curve |grad Gamma|
+    lies in [sqrt(b/a), sqrt(a/b)]."""
 
     def _inv(self) -> np.ndarray:
         return 1.0 / np.asarray(self.semi_axes_m, dtype=float)
@@ -229,47 +240,25 @@ class Ellipse:
         w = u / r
         return self._scale * (np.diag(inv) @ (np.eye(2) - np.outer(w, w)) @ np.diag(inv)) / r
 
-    def normal_frame(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        g = self.gradient(x)
-        gn = float(np.sqrt(g @ g))
-        q1 = g / gn
-        h = self.hessian(x)
-        return float(self.gamma(x)), q1, (h - np.outer(q1, q1 @ h)) / gn
-
     def boundary(self, n: int = 400) -> np.ndarray:
         t = np.linspace(0, 2 * np.pi, n)
         return self.center_m + np.column_stack([self.semi_axes_m[0] * np.cos(t), self.semi_axes_m[1] * np.sin(t)])
 
 
 @dataclass(frozen=True)
-class Oval:
-    """2-D egg: the unit level set of the convex gauge g(u) = (|u1|^p + |u2|^p)^(1/p) + e u1, with
-    u = (x - c) / (a, b), p = 4 and |e| < 1; Gamma = s (g - 1), s = sqrt(a b).
+class Oval(_Curve2D):
+    """2-D egg: g(u) = (|u1|^p + |u2|^p)^(1/p) + e u1 with p = 4 and |e| < 1. A p-norm plus a linear
+    function is convex and positively homogeneous, so the level sets are nested convex curves; with
+    p = 4 the curve is smooth (g is C^2 away from the centre) and, for e != 0, blunter on one side than
+    on the other: an egg, not an ellipse."""
 
-    g is a p-norm plus a linear function, so it is convex and positively homogeneous: its level sets
-    are nested homothetic convex curves. With p = 4 the curve is smooth (g is C^2 away from the centre)
-    and, for e != 0, blunter on one side than the other: an egg, not an ellipse.
-    """
-
-    center_m: np.ndarray
-    semi_axes_m: tuple[float, float]
     egg: float = 0.25
     power: float = 4.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center_m", np.asarray(self.center_m, dtype=float))
-        if self.center_m.size != 2 or min(self.semi_axes_m) <= 0:
-            raise ValueError(f"Oval needs a 2-D center and positive semi-axes, got {self.semi_axes_m}")
+        super().__post_init__()
         if not abs(self.egg) < 1 or not self.power >= 2:
             raise ValueError(f"Oval needs |egg| < 1 and power >= 2, got {self.egg}, {self.power}")
-
-    @property
-    def dim(self) -> int:
-        return 2
-
-    @property
-    def _scale(self) -> float:
-        return float(np.sqrt(self.semi_axes_m[0] * self.semi_axes_m[1]))
 
     def _parts(self, x: np.ndarray):
         inv = 1.0 / np.asarray(self.semi_axes_m, dtype=float)
@@ -293,13 +282,6 @@ class Oval:
         g = np.sign(u) * np.abs(u) ** (p - 1)
         h = (p - 1) * (np.diag(np.abs(u) ** (p - 2)) * n ** (1 - p) - np.outer(g, g) * n ** (1 - 2 * p))
         return self._scale * (np.diag(inv) @ h @ np.diag(inv))
-
-    def normal_frame(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        g = self.gradient(x)
-        gn = float(np.sqrt(g @ g))
-        q1 = g / gn
-        h = self.hessian(x)
-        return float(self.gamma(x)), q1, (h - np.outer(q1, q1 @ h)) / gn
 
     def boundary(self, n: int = 400) -> np.ndarray:
         """Points of the surface: along each direction, the radius where g = 1 (g is homogeneous)."""

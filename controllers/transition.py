@@ -32,7 +32,6 @@ from controllers.surfaces import Surface
 from controllers.wipe import WipePattern
 
 APPROACH, PRESS, WIPE = 0, 1, 2
-PHASE_NAMES = ("approach", "press", "wipe")
 ControllerKind = Literal["modulated", "nominal"]
 
 

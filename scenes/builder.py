@@ -52,22 +52,11 @@ class Scene:
     pin_model: pin.Model
     tip_frame: str
     joint_qpos_adr: np.ndarray
-    joint_dof_adr: np.ndarray
     qd_max_radps: np.ndarray
     pos_actuators: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     vel_actuators: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     pos_act_adr: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     sensor_slices: dict[str, slice] = field(default_factory=dict)
-    surface_geom: int = -1
-    tool_geoms: tuple[int, ...] = ()
-
-    @property
-    def surface(self):
-        return self.surface_spec.distance_function()
-
-    @property
-    def physics_dt_s(self) -> float:
-        return float(self.model.opt.timestep)
 
 
 def _name2id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
@@ -101,6 +90,28 @@ def build_pinocchio(tool: ToolSpec) -> tuple[pin.Model, str]:
         pin.Frame("tool_tip", flange.parentJoint, flange_id, flange.placement * offset, pin.FrameType.OP_FRAME)
     )
     return model, "tool_tip"
+
+
+def add_tool_contacts(
+    arena: mjcf.RootElement,
+    tool_model: mjcf.RootElement,
+    tool: ToolSpec,
+    surface_geom: mjcf.Element,
+    surface: SurfaceSpec,
+) -> ContactPair:
+    """Explicit contact pairs (every tool geom x the surface) with the material pair's parameters."""
+    pair = contact_pair(tool.material, surface.material)
+    for g in ("tip", "shaft", "mount"):
+        arena.contact.add(
+            "pair",
+            geom1=tool_model.find("geom", g),
+            geom2=surface_geom,
+            condim=3,
+            friction=list(pair.friction) + [0, 0],
+            solref=list(pair.solref),
+            solimp=list(pair.solimp),
+        )
+    return pair
 
 
 def build_scene(
@@ -139,18 +150,7 @@ def build_scene(
     arena.worldbody.attach(robot)
 
     surface_geom = add_surface(arena, surface)
-    pair = contact_pair(tool.material, surface.material)
-    tool_geoms = [tool_model.find("geom", g) for g in ("tip", "shaft", "mount")]
-    for g in tool_geoms:
-        arena.contact.add(
-            "pair",
-            geom1=g,
-            geom2=surface_geom,
-            condim=3,
-            friction=list(pair.friction) + [0, 0],
-            solref=list(pair.solref),
-            solimp=list(pair.solimp),
-        )
+    pair = add_tool_contacts(arena, tool_model, tool, surface_geom, surface)
     tip_site = tool_model.find("site", "tip")
     tool_body = tool_model.find("body", "tool")
     arena.sensor.add("framepos", name="tip_pos", objtype="site", objname=tip_site)
@@ -195,12 +195,9 @@ def build_scene(
         pin_model=pin_model,
         tip_frame=tip_frame,
         joint_qpos_adr=np.array([model.jnt_qposadr[j] for j in joint_ids]),
-        joint_dof_adr=np.array([model.jnt_dofadr[j] for j in joint_ids]),
         qd_max_radps=np.array([model.actuator_ctrlrange[a][1] for a in vel_act]),
         pos_actuators=np.array(pos_act),
         vel_actuators=np.array(vel_act),
         pos_act_adr=np.array([model.actuator_actadr[a] for a in pos_act]),
         sensor_slices=slices,
-        surface_geom=_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "surface"),
-        tool_geoms=tuple(_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TOOL_PREFIX + g) for g in ("tip", "shaft", "mount")),
     )

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from scenes import mjcf
-from scenes.materials import contact_pair
+from scenes.builder import add_tool_contacts
 from scenes.surfaces import SurfaceSpec, add_surface, matrix_to_quat_wxyz
 from scenes.tools import ToolSpec, build_tool
 
@@ -50,17 +50,7 @@ def _drop_model(tool: ToolSpec, surface: SurfaceSpec, gap_m: float, dt_s: float)
     holder.add("freejoint", name="free")
     tool_model = build_tool(tool)
     holder.add("site", name="mount").attach(tool_model)
-    pair = contact_pair(tool.material, surface.material)
-    for g in ("tip", "shaft", "mount"):
-        arena.contact.add(
-            "pair",
-            geom1=tool_model.find("geom", g),
-            geom2=surface_geom,
-            condim=3,
-            friction=list(pair.friction) + [0, 0],
-            solref=list(pair.solref),
-            solimp=list(pair.solimp),
-        )
+    add_tool_contacts(arena, tool_model, tool, surface_geom, surface)
     arena.sensor.add("framelinvel", name="tip_vel", objtype="site", objname=tool_model.find("site", "tip"))
     arena.sensor.add(
         "contact", name="contact", subtree1=tool_model.find("body", "tool"), geom2=surface_geom, num=1, data="found"
