@@ -1,0 +1,1 @@
+"""Baseline controllers from the other papers in ../shared/papers/ (pure math, no simulator)."""
