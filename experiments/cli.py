@@ -317,6 +317,18 @@ def reproduce_fig4_cmd(
     typer.echo(f"wrote {out / 'fig4.json'} and {out / 'fig4.png'}")
 
 
+@reproduce_app.command("heck")
+def reproduce_heck_cmd(
+    out: Annotated[Path, typer.Option(help="Output directory for heck.json and the figures.")],
+) -> None:
+    """Heck et al.: Theorem 1's Lambda (closed form and integrated), the wrist bound b_t, Figs. 3, 4, 6."""
+    from experiments.heck import reproduce_heck
+
+    numbers = reproduce_heck(out)
+    typer.echo(json.dumps(numbers, indent=2))
+    typer.echo(f"wrote {out / 'heck.json'} and heck_fig3.png, heck_fig4.png, heck_fig6.png")
+
+
 @app.command()
 def droptest(
     speed: Annotated[float, typer.Option(min=0.001, max=5.0, help="Impact speed (m/s).")] = 0.3,

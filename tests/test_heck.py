@@ -75,3 +75,35 @@ def test_bad_parameters():
         HeckGains.from_physical(m=0.0, b=0, k_e=1e6, b_e=10, k_p=4000, k_d=80, k_f=1, b_f=5)
     with pytest.raises(ValueError, match="K_1 < K_2"):
         visible_eigenvector(HeckGains(1e6, 10.0, 1e3, 10.0))
+
+
+def test_one_dof_simulations_of_figs_3_4_6():
+    from sim.heck_sim import HeckPlant, simulate
+
+    rigid_soft = simulate(HeckPlant(b_f=5.0), dt=1e-5, every=50)
+    rigid_damped = simulate(HeckPlant(b_f=9000.0), dt=1e-5, every=50)
+    wrist = simulate(HeckPlant(b_f=5.0, m_t=0.05, k_t=5e4, b_t=1.01 * bt_min()), dt=1e-5, every=50)
+    for s in (rigid_soft, rigid_damped, wrist):
+        assert np.all(np.isfinite(s["F_e"])) and s["contact"].any() and int(s["onsets"]) >= 1
+        assert s["F_e"].max() > 5.0  # it reached the wall and pressed
+    # the damped rigid arm bounces no more than the soft one, and the wrist lowers the impact peak
+    assert int(rigid_damped["onsets"]) <= int(rigid_soft["onsets"])
+    assert wrist["F_e"].max() < rigid_soft["F_e"].max()
+
+
+def test_reproduce_heck_writes_the_issue_keys(tmp_path, monkeypatch):
+    import json
+
+    import experiments.heck as heck_mod
+    from sim.heck_sim import simulate as full
+
+    monkeypatch.setattr(heck_mod, "simulate", lambda plant, dt=2e-6: full(plant, dt=1e-5, every=50))
+    numbers = heck_mod.reproduce_heck(tmp_path)
+    data = json.loads((tmp_path / "heck.json").read_text())
+    assert data == json.loads(json.dumps(numbers))
+    for key in ("lambda_bf5", "lambda_bf9000", "lambda_bf5_numeric", "lambda_bf9000_numeric", "bt_min"):
+        assert key in data
+    assert data["lambda_bf5"] == pytest.approx(data["lambda_bf5_numeric"], rel=1e-9)
+    assert data["lambda_bf9000"] == pytest.approx(data["lambda_bf9000_numeric"], rel=1e-9)
+    for fig in ("heck_fig3.png", "heck_fig4.png", "heck_fig6.png"):
+        assert (tmp_path / fig).read_bytes()[:4] == b"\x89PNG"
