@@ -4,7 +4,7 @@ A campaign file (TOML) holds `trials`, `base_seed`, `[defaults]` (any TrialConfi
 `[setups.NAME]` table per set-up (fields merged over the defaults); trial i of every set-up uses seed
 base_seed + i, so set-ups that share a scene share their start states. Optional `[paper.NAME]` tables
 give the paper's values for the summary. Each trial writes, atomically,
-`OUT/trials/NAME/INDEX/{config.json, metrics.json, info.json, trace.npz}`; a trial that raises is
+`OUT/trials/NAME/INDEX/{config.json, metrics.json, info.json, trace.npz, trial.mcap}`; a trial that raises is
 recorded with status "failed" and its reason, and the others go on.
 """
 
@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from experiments.configs import ConfigError, format_validation_error, load_mapping
 from sim.config import TrialConfig
 from sim.io import write_atomic, write_json
+from sim.loop import scene_for
 from sim.sinks import McapSink, RerunSink, write_all
 
 
@@ -103,39 +104,20 @@ def trial_dir(out: Path, setup: str, index: int) -> Path:
     return Path(out) / "trials" / setup / f"{index:04d}"
 
 
-_SCENES: dict = {}
-
-
-def scene_for(cfg: TrialConfig):
-    """The trial's scene, built once per process for each (tool, surface, physics step) and reused."""
-    from scenes.builder import build_scene
-    from scenes.tools import get_tool
-
-    spec = cfg.surface_spec()
-    key = (cfg.tool, spec, cfg.physics_dt_s, cfg.substeps)
-    if key not in _SCENES:
-        _SCENES[key] = build_scene(
-            get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps
-        )
-    return _SCENES[key]
-
-
 def write_trace(path: Path, result) -> None:
     """Physics-rate signals the report plots (float32): time, true Gamma, normal velocity, force."""
     import io
 
-    from sim.metrics import normal_force, normal_velocity
+    from sim.metrics import contact_signals
 
     p = result.physics
-    surface = result.config.surface_spec().distance_function()
-    contact = p.contact_count > 0
-    force = np.where(contact, normal_force(surface, p.tip_pos_m, p.contact_force_n), 0.0)
+    contact, gap, vn, force = contact_signals(result.config.surface_spec().distance_function(), p)
     buf = io.BytesIO()
     np.savez_compressed(
         buf,
         time_s=p.time_s.astype(np.float32),
-        gamma_m=surface.gamma(p.tip_pos_m).astype(np.float32),
-        vn_mps=normal_velocity(surface, p.tip_pos_m, p.tip_vel_mps).astype(np.float32),
+        gamma_m=gap.astype(np.float32),
+        vn_mps=vn.astype(np.float32),
         force_n=force.astype(np.float32),
         contact=contact,
         ctrl_time_s=result.control.time_s.astype(np.float32),

@@ -147,7 +147,7 @@ def run(
         if mcap:
             sinks.append(McapSink(out / "trial.mcap"))
     if sinks:
-        from experiments.campaign import scene_for
+        from sim.loop import scene_for
 
         write_all(sinks, result, scene_for(cfg))
     if out is not None:
@@ -258,7 +258,7 @@ def replay(
         fail(str(exc))
     typer.echo(json.dumps(metrics, indent=2))
     if target is not None and damage is None:
-        from experiments.campaign import scene_for
+        from sim.loop import scene_for
         from sim.mcap_log import read_trial_mcap
         from sim.replay import control_record
         from sim.rerun_log import record

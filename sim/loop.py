@@ -111,10 +111,25 @@ def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord) -> dict:
     return metrics
 
 
+_SCENES: dict = {}
+
+
+def scene_for(cfg: TrialConfig) -> Scene:
+    """The trial's scene, built once per process for each (tool, surface, physics step) and reused
+    (a Scene is read-only: every trial makes its own MjData and Pinocchio data)."""
+    spec = cfg.surface_spec()
+    key = (cfg.tool, spec, cfg.physics_dt_s, cfg.substeps)
+    if key not in _SCENES:
+        _SCENES[key] = build_scene(
+            get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps
+        )
+    return _SCENES[key]
+
+
 def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
     """Everything a trial needs, drawn from its config and seed (no physics run yet)."""
     spec = cfg.surface_spec()
-    scene = scene or build_scene(get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps)
+    scene = scene or scene_for(cfg)
     true_surface, controller_surface = trial_surfaces(cfg)
     aim = np.asarray(spec.position_m, dtype=float)
     frame = _surface_frame(true_surface, aim, spec.rotation)

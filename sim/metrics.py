@@ -56,6 +56,16 @@ def normal_force(surface: Surface, pos: np.ndarray, force_world: np.ndarray) -> 
     return -np.sum(g * force_world, axis=-1) / np.linalg.norm(g, axis=-1)
 
 
+def contact_signals(surface: Surface, rec: PhysicsRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per physics step: in contact, Gamma of the tip, its normal velocity, and the normal contact force
+    (0 out of contact), all against `surface`."""
+    contact = rec.contact_count > 0
+    gap = surface.gamma(rec.tip_pos_m)
+    vn = normal_velocity(surface, rec.tip_pos_m, rec.tip_vel_mps)
+    force = np.where(contact, normal_force(surface, rec.tip_pos_m, rec.contact_force_n), 0.0)
+    return contact, gap, vn, force
+
+
 def contact_runs(contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Start and end (exclusive) indices of each run of consecutive contact steps."""
     c = np.concatenate([[False], contact.astype(bool), [False]])
@@ -110,10 +120,9 @@ def compute_metrics(
     separation_gap_m: float,
     settle_s: float = 0.0,
 ) -> dict:
-    contact = rec.contact_count > 0
+    contact, gap, _, force = contact_signals(true_surface, rec)
     n = contact.size
     dt = float(rec.time_s[1] - rec.time_s[0]) if n > 1 else 0.0
-    gap = true_surface.gamma(rec.tip_pos_m)
     seps = separations(contact, gap)
     out: dict = {
         "pre_transition_normal_velocity": None,
@@ -143,7 +152,6 @@ def compute_metrics(
         )
         out["time_to_contact"] = float(rec.time_s[i0])
         out["contact_fraction_after_impact"] = float(np.mean(contact[i0:]))
-        force = np.where(contact, normal_force(true_surface, rec.tip_pos_m, rec.contact_force_n), 0.0)
         out["peak_contact_force"] = float(np.max(force))
         wipe = rec.time_s >= rec.time_s[i0] + settle_s
         if np.any(wipe):

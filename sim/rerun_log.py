@@ -27,7 +27,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from sim.geometry import robot_primitives, surface_mesh, wxyz_to_xyzw
-from sim.metrics import PhysicsRecord, impact_onsets, normal_force, normal_velocity
+from sim.metrics import PhysicsRecord, contact_signals, impact_onsets
 
 TIMELINE = "sim_time"
 FORCE_ARROW_M_PER_N = 0.002
@@ -126,11 +126,8 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
     rec.log("world/tip_path", rr.LineStrips3D([control.x_meas], colors=[[0, 200, 80]], radii=0.001), static=True)
 
     surface = cfg.surface_spec().distance_function()
-    contact = physics.contact_count > 0
     t = physics.time_s
-    gap = surface.gamma(physics.tip_pos_m)
-    vn = normal_velocity(surface, physics.tip_pos_m, physics.tip_vel_mps)
-    force = np.where(contact, normal_force(surface, physics.tip_pos_m, physics.contact_force_n), 0.0)
+    contact, gap, vn, force = contact_signals(surface, physics)
     _series(rec, "plots/normal_velocity/measured", t, vn)
     _series(rec, "plots/gamma/measured", t, gap)
     _series(rec, "plots/force/normal", t, force)
