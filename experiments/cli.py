@@ -329,6 +329,60 @@ def reproduce_heck_cmd(
     typer.echo(f"wrote {out / 'heck.json'} and heck_fig3.png, heck_fig4.png, heck_fig6.png")
 
 
+@reproduce_app.command("carloni")
+def reproduce_carloni_cmd(
+    out: Annotated[Path, typer.Option(help="Output directory for carloni.json and the figures.")],
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the measurement noise (Fig. 9).")] = 0,
+) -> None:
+    """Carloni et al.: the design procedure against the worked example, Table I, Figs. 7 and 9."""
+    from experiments.carloni import reproduce_carloni
+
+    result = reproduce_carloni(out, seed)
+    typer.echo(f"{'k_c':>6} {'k_f':>6} {'x1d mm':>9} {'x2* mm/s':>9} {'H_cl mm':>9} {'disc mm':>9}")
+    for r in result["rows"]:
+        typer.echo(
+            f"{r['k_c']:6g} {r['k_f']:6g} {r['x1d_mm']:9.4f} {r['x2star_mmps']:9.4f} "
+            f"{r['hcl_farthest_mm']:9.3f} {r['disc_farthest_mm']:9.3f}"
+        )
+    typer.echo(json.dumps(result["example"], indent=2))
+    for r in result["noise"]:
+        typer.echo(
+            f"sigma {r['sigma_n']:5} N, noise held {r['noise_period_s'] * 1000:g} ms: bounces in "
+            f"{r['trials_with_bounce']}/{r['trials']} trials, {r['switches_mean']:.1f} switches on average"
+        )
+    typer.echo(
+        f"wrote {out / 'carloni.json'}, carloni_example.json, carloni_noise.json, carloni_fig7.png, carloni_fig9.png"
+    )
+
+
+@reproduce_app.command("martino")
+def reproduce_martino_cmd(
+    out: Annotated[Path, typer.Option(help="Output directory for martino.json and martino_fig8.png.")],
+    two_mass: Annotated[bool, typer.Option(help="Also run the full two-mass plant (about 80 s).")] = True,
+) -> None:
+    """Martino and Broucke: Section V's example, Theorem 4.1 over the k_e and rho^_e ranges, Fig. 8."""
+    from experiments.martino import reproduce_martino
+
+    r = reproduce_martino(out, two_mass=two_mass)
+    g = r["ranges"]
+    typer.echo(
+        f"k_e = k_emax, rho^_e = 10.06 m: impact {r['impact_velocity_mmps']:.3f} mm/s (mu_sw "
+        f"{r['mu_sw_mmps']} mm/s), {r['switches']} switch, final force {r['final_force_N']:.2f} N"
+    )
+    typer.echo(
+        f"{g['runs']} runs over the ranges: switches {g['switches_min']}-{g['switches_max']}, impact "
+        f"{g['impact_velocity_mmps_min']:.3f}-{g['impact_velocity_mmps_max']:.3f} mm/s, final force "
+        f"{g['final_force_N_min']:.2f} to {g['final_force_N_max']:.2f} N"
+    )
+    if "two_mass" in r:
+        t = r["two_mass"]
+        typer.echo(
+            f"two-mass plant: {t['switches']} switches (first at {t['first_switch_s']:.2f} s), impact "
+            f"{t['impact_velocity_mmps']:.3f} mm/s, final force {t['final_force_N']:.2f} N"
+        )
+    typer.echo(f"wrote {out / 'martino.json'} and {out / 'martino_fig8.png'}")
+
+
 @app.command()
 def droptest(
     speed: Annotated[float, typer.Option(min=0.001, max=5.0, help="Impact speed (m/s).")] = 0.3,
