@@ -32,7 +32,8 @@ from controllers.surfaces import Surface
 from controllers.wipe import WipePattern
 
 APPROACH, PRESS, WIPE = 0, 1, 2
-ControllerKind = Literal["modulated", "nominal"]
+ControllerKind = Literal["modulated", "nominal", "hysteresis", "switched", "reach"]
+BASELINES = ("hysteresis", "switched", "reach")
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,7 @@ class ControlOutput:
     f: np.ndarray  # the nominal DS's acceleration
     phase: int
     depth_m: float  # the press depth d (0 before contact)
+    mode: int = 0  # a baseline's control mode: 1 in force control (0 for the DS controllers)
 
 
 class TransitionController:
@@ -82,10 +84,16 @@ class TransitionController:
         modulation: ModulationParams,
         contact: ContactParams | None = None,
         frame: np.ndarray | None = None,
+        axis=None,
     ) -> None:
-        """`frame`: columns [t1, t2, n] of the surface frame at the aim point (wiping directions)."""
-        if kind not in ("modulated", "nominal"):
-            raise ValueError(f"controller must be 'modulated' or 'nominal', got {kind!r}")
+        """`frame`: columns [t1, t2, n] of the surface frame at the aim point (wiping directions).
+        `axis`: a baseline's normal-axis controller (controllers/baselines/axis.py), required for the
+        baseline kinds: it sets the normal motion in every phase, the DS the tangential motion."""
+        if kind not in ("modulated", "nominal", *BASELINES):
+            raise ValueError(f"controller must be one of modulated, nominal, {', '.join(BASELINES)}; got {kind!r}")
+        if (kind in BASELINES) != (axis is not None):
+            raise ValueError(f"controller {kind!r} {'needs' if kind in BASELINES else 'takes no'} normal-axis law")
+        self.axis = axis
         self.kind = kind
         self.ds = ds
         self.target_m = ds.target_m.copy()  # where the DS pulls now: ds.target_m plus the wiping offset
@@ -107,22 +115,41 @@ class TransitionController:
         c = self.contact
         if contact and self.phase == APPROACH:
             self.phase, self.t_contact, self.depth_m = PRESS, t_s, c.press_depth_m
-        if self.phase == APPROACH:
+        if self.phase == APPROACH and self.axis is None:
             f = self.ds(x, v)
             s = self.modulator(x, v, f) if self.kind == "modulated" else self._plain(x, v, f)
             return ControlOutput(s, f, APPROACH, 0.0)
-        since = t_s - self.t_contact
-        if self.phase == PRESS and since >= c.settle_s and c.wipe.kind != "none":
-            self.phase = WIPE
-        if self.phase == WIPE:
-            # f with the target moved by the offset is the DS at x - offset: no new DS per tick.
-            self._offset = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
-            self.target_m = self.ds.target_m + self._offset
+        if self.phase != APPROACH:
+            since = t_s - self.t_contact
+            if self.phase == PRESS and since >= c.settle_s and c.wipe.kind != "none":
+                self.phase = WIPE
+            if self.phase == WIPE:
+                # f with the target moved by the offset is the DS at x - offset: no new DS per tick.
+                self._offset = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
+                self.target_m = self.ds.target_m + self._offset
+        if self.axis is not None:
+            f = self.ds(x - self._offset, v)
+            return self._baseline(x, v, f, force_n)
         if c.force_target_n is not None:
             d = self.depth_m + dt_s * c.force_gain_m_per_ns * (c.force_target_n - force_n)
             self.depth_m = min(max(d, -c.depth_max_m), c.depth_max_m)
         f = self.ds(x - self._offset, v)
         return ControlOutput(self._press(x, v, f), f, self.phase, self.depth_m)
+
+    def _baseline(self, x: np.ndarray, v: np.ndarray, f: np.ndarray, force_n: float) -> ControlOutput:
+        """The baseline's normal law with the DS's tangential motion: q1 . x_ddot = -p_ddot - kappa, so
+        that Gamma_ddot = -p_ddot on a curved surface too."""
+        gamma, q1, dq1 = self.surface.normal_frame(x)
+        vn = float(q1 @ v)
+        p_ddot = self.axis.accel(-gamma, -vn, force_n)
+        region = region_of(gamma, self.modulation.rho_m)
+        if p_ddot is None:  # the DS's own normal motion (the switched law in free motion)
+            s = ModulationState(f, gamma, vn, region, 0.0, 0.0, float(q1 @ f), q1)
+        else:
+            kappa = 0.0 if dq1 is None else float(v @ dq1 @ v)
+            n_accel = -p_ddot - kappa
+            s = ModulationState(modulated_acceleration(q1, f, n_accel, 1.0), gamma, vn, region, 1.0, 0.0, n_accel, q1)
+        return ControlOutput(s, f, self.phase, 0.0, self.axis.mode)
 
     def _plain(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         gamma, q1, _ = self.surface.normal_frame(x)

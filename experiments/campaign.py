@@ -45,6 +45,7 @@ class CampaignConfig(BaseModel):
     defaults: dict = {}
     setups: dict[str, dict]
     paper: dict[str, PaperValues] = {}
+    ranking: bool = False  # summary.md also ranks the controllers (experiments/compare.toml)
 
     @field_validator("setups")
     @classmethod

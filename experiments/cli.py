@@ -28,11 +28,16 @@ class SceneName(StrEnum):
 class ToolName(StrEnum):
     metal = "metal"
     plastic = "plastic"
+    metal_wrist = "metal_wrist"
+    plastic_wrist = "plastic_wrist"
 
 
 class ControllerName(StrEnum):
     modulated = "modulated"
     nominal = "nominal"
+    hysteresis = "hysteresis"
+    switched = "switched"
+    reach = "reach"
 
 
 RERUN_OPTION = typer.Option(
@@ -98,12 +103,17 @@ def run(
     scene: Annotated[
         SceneName | None, typer.Option(help="Surface: the metal plate or the convex fender. [default: plane]")
     ] = None,
-    tool: Annotated[ToolName | None, typer.Option(help="Tool on the flange. [default: metal]")] = None,
+    tool: Annotated[
+        ToolName | None,
+        typer.Option(help="Tool on the flange; *_wrist: on Heck et al.'s compliant wrist. [default: metal]"),
+    ] = None,
     controller: Annotated[
         ControllerName | None,
         typer.Option(
             help="modulated: the paper's modulated DS (Theorem 2 with Proposition 1's omega); "
-            "nominal: the same DS without modulation. [default: modulated]"
+            "nominal: the same DS without modulation; hysteresis (Carloni et al.), switched (Heck et al.; "
+            "use --tool metal_wrist for their compliant wrist), reach (Martino & Broucke): the baselines on "
+            "the normal axis, the DS tangentially. [default: modulated]"
         ),
     ] = None,
     seed: Annotated[

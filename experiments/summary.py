@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.campaign import CampaignConfig, read_record
+from sim.config import TrialConfig
 from sim.io import write_atomic, write_json
 
 
@@ -103,6 +104,117 @@ def summary_markdown(cfg: CampaignConfig, summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+RANK_KEYS = (
+    ("stable", "stable trials (more first)"),
+    ("impacts", "mean impacts"),
+    ("pre_contact_speed", "mean pre-contact speed"),
+    ("peak_contact_force", "mean peak force"),
+    ("time_to_contact", "mean time to contact"),
+)
+
+
+def _rank_key(r: dict) -> tuple:
+    def mean(key: str) -> float:
+        m = r[key]["mean"]
+        return float("inf") if m is None else m
+
+    return (
+        -r["stable"] / max(r["n"], 1),
+        mean("impacts"),
+        mean("pre_contact_speed"),
+        mean("peak_contact_force"),
+        mean("time_to_contact"),
+    )
+
+
+def controller_label(cfg: TrialConfig) -> str:
+    return cfg.controller + (" + compliant wrist" if cfg.tool.endswith("_wrist") else "")
+
+
+def ranking(cfg: CampaignConfig, records: list[dict], summary: dict) -> dict:
+    """Set-ups ranked on stable share, then mean impacts, pre-contact speed, peak force and time to
+    contact (lexicographic, the order of RANK_KEYS); and the same per controller with both scenes
+    pooled."""
+    labels = {s: controller_label(cfg.trial_config(s, 0)) for s in cfg.setups}
+    deltas = {s: cfg.trial_config(s, 0).modulation.delta_mps for s in cfg.setups}
+    pooled_records = [dict(r, setup=labels[r["setup"]]) for r in records if r.get("setup") in labels]
+    by_label = {}
+    for s, label in labels.items():
+        by_label.setdefault(label, deltas[s])
+    pooled = summarize(pooled_records, by_label)
+    return {
+        "setups": sorted(summary, key=lambda s: _rank_key(summary[s])),
+        "controllers": sorted(pooled, key=lambda c: _rank_key(pooled[c])),
+        "pooled": pooled,
+    }
+
+
+def ranking_markdown(rank: dict, summary: dict) -> list[str]:
+    lines = [
+        "## Ranking",
+        "",
+        "Lexicographic on: " + ", then ".join(t for _, t in RANK_KEYS) + ". Both set-ups pooled:",
+        "",
+        "| rank | controller | stable | mean impacts | pre-contact speed (m/s) | peak force (N) | "
+        "time to contact (s) | wipe force (N) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def row(i: int, name: str, r: dict) -> str:
+        impacts = "n/a" if r["impacts"]["mean"] is None else f"{r['impacts']['mean']:.2f}"
+        return (
+            f"| {i} | {name} | {r['stable']}/{r['n']} | {impacts} | {_pm(r['pre_contact_speed'], 4)} | "
+            f"{_pm(r['peak_contact_force'], 1)} | {_pm(r['time_to_contact'], 2)} | {_pm(r['mean_wipe_force'], 1)} |"
+        )
+
+    for i, c in enumerate(rank["controllers"], 1):
+        lines.append(row(i, c, rank["pooled"][c]))
+    lines += ["", "Per set-up:", "", lines[4].replace("| controller |", "| set-up |"), lines[5]]
+    for i, s in enumerate(rank["setups"], 1):
+        lines.append(row(i, s, summary[s]))
+    return lines + [""]
+
+
+def compare_figure(rank: dict, summary: dict, path: Path) -> Path:
+    """Bars per set-up: stable share, mean impacts, mean pre-contact speed, mean peak force (log)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = rank["setups"]
+    fig, axes = plt.subplots(1, 4, figsize=(18, 0.45 * len(names) + 1.5), sharey=True)
+    y = np.arange(len(names))
+    for ax, (key, title, log) in zip(
+        axes,
+        (
+            ("stable", "stable share", False),
+            ("impacts", "mean impacts", False),
+            ("pre_contact_speed", "pre-contact speed (m/s)", True),
+            ("peak_contact_force", "peak force (N)", True),
+        ),
+        strict=True,
+    ):
+        if key == "stable":
+            vals = [summary[n]["stable"] / max(summary[n]["n"], 1) for n in names]
+        else:
+            vals = [summary[n][key]["mean"] or np.nan for n in names]
+        ax.barh(y, vals, color=["tab:green" if "modulated" in n else "tab:gray" for n in names])
+        if log:
+            ax.set_xscale("log")
+        ax.set_title(title)
+        ax.grid(alpha=0.3, axis="x")
+    axes[0].set_yticks(y, names)
+    axes[0].invert_yaxis()
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return write_atomic(path, buf.getvalue())
+
+
 def collect_records(cfg: CampaignConfig, out: Path, trials: int) -> list[dict]:
     from experiments.campaign import trial_dir
 
@@ -120,6 +232,12 @@ def write_summary(cfg: CampaignConfig, out: Path, trials: int) -> dict:
     deltas = {s: cfg.trial_config(s, 0).modulation.delta_mps for s in cfg.setups}
     summary = summarize(records, deltas)
     write_json(out / "summary.json", summary)
-    write_atomic(out / "summary.md", summary_markdown(cfg, summary).encode())
+    text = summary_markdown(cfg, summary)
+    if cfg.ranking:
+        rank = ranking(cfg, records, summary)
+        write_json(out / "ranking.json", rank)
+        compare_figure(rank, summary, out / "compare.png")
+        text += "\n" + "\n".join(ranking_markdown(rank, summary)) + "\nFigure: compare.png\n"
+    write_atomic(out / "summary.md", text.encode())
     write_json(out / "campaign.json", {"name": cfg.name, "trials": trials, "config": json.loads(cfg.model_dump_json())})
     return summary

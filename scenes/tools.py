@@ -3,13 +3,31 @@
 The tool body's origin is the flange; its z axis is the flange's (out of the flange). The F/T site sits
 at the tool's base inside the tool body, so the force/torque sensors measure what the flange exerts
 on the tool subtree (the interaction force plus the tool's own weight and inertia).
+
+A tool with a `wrist` is Heck et al.'s compliant wrist: the tip sphere (the small end-effector mass
+M_t of their (16)-(17)) rides on a passive slide joint along the tool axis, with stiffness k_t and
+damping b_t, below the rigid mount and shaft; the F/T sensor stays at the flange side, so it reads
+the wrist's spring and damper force.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from scenes import mjcf
+
+
+@dataclass(frozen=True)
+class WristSpec:
+    """A passive slide joint along the tool axis: k_t (N/m), b_t (Ns/m), travel (m) each way."""
+
+    stiffness_n_per_m: float
+    damping_ns_per_m: float
+    travel_m: float = 0.005
+
+    def __post_init__(self) -> None:
+        if not (self.stiffness_n_per_m > 0 and self.damping_ns_per_m >= 0 and self.travel_m > 0):
+            raise ValueError(f"a wrist needs k_t > 0, b_t >= 0 and travel > 0, got {self}")
 
 
 @dataclass(frozen=True)
@@ -27,6 +45,7 @@ class ToolSpec:
     mount_radius_m: float = 0.04
     mount_height_m: float = 0.02
     rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.75, 1.0)
+    wrist: WristSpec | None = None
 
     @property
     def mass_kg(self) -> float:
@@ -63,7 +82,16 @@ PLASTIC_TOOL = ToolSpec(
     rgba=(0.15, 0.35, 0.8, 1.0),
 )
 
-TOOLS = {t.name: t for t in (METAL_TOOL, PLASTIC_TOOL)}
+# Heck et al.'s compliant wrist on the metal (and the plastic) tool: k_t = 5e4 N/m as in their Section 5, the steel tip
+# (0.06 kg, their M_t = 0.05 kg) on the slide, and b_t = 170 Ns/m, above the 163.8 Ns/m that their
+# Theorem 1 asks for with b_f = 5 (`wipe reproduce heck`, docs/baselines.md).
+METAL_WRIST_TOOL = replace(METAL_TOOL, name="metal_wrist", wrist=WristSpec(5e4, 170.0), rgba=(0.75, 0.6, 0.3, 1.0))
+
+PLASTIC_WRIST_TOOL = replace(
+    PLASTIC_TOOL, name="plastic_wrist", wrist=WristSpec(5e4, 170.0), rgba=(0.35, 0.55, 0.85, 1.0)
+)
+
+TOOLS = {t.name: t for t in (METAL_TOOL, PLASTIC_TOOL, METAL_WRIST_TOOL, PLASTIC_WRIST_TOOL)}
 
 
 def get_tool(name: str) -> ToolSpec:
@@ -98,10 +126,24 @@ def build_tool(spec: ToolSpec) -> mjcf.RootElement:
         mass=spec.shaft_mass_kg,
         **common,
     )
-    body.add(
+    tip_body = body
+    if spec.wrist is not None:
+        w = spec.wrist
+        tip_body = body.add("body", name="wrist", gravcomp=1)
+        tip_body.add(
+            "joint",
+            name="wrist_slide",
+            type="slide",
+            axis=[0, 0, 1],
+            stiffness=w.stiffness_n_per_m,
+            damping=w.damping_ns_per_m,
+            range=[-w.travel_m, w.travel_m],
+            limited=True,
+        )
+    tip_body.add(
         "geom", name="tip", type="sphere", size=[spec.tip_radius_m], pos=[0, 0, z_tip], mass=spec.tip_mass_kg, **common
     )
-    body.add("site", name="tip", pos=[0, 0, spec.tip_offset_m], size=[0.004], rgba=[0, 1, 0, 1])
+    tip_body.add("site", name="tip", pos=[0, 0, spec.tip_offset_m], size=[0.004], rgba=[0, 1, 0, 1])
     root.sensor.add("force", name="wrist_force", site="ft")
     root.sensor.add("torque", name="wrist_torque", site="ft")
     return root

@@ -96,10 +96,62 @@ class ContactConfig(Strict):
     settle_s: float = Field(0.3, ge=0, le=60)
 
 
+class HysteresisConfig(Strict):
+    """Carloni et al. on the normal axis (controllers/baselines/axis.py): admittance mass, the design
+    estimate of the axis's stiffness and damping, k_f, and the position PD."""
+
+    mass_kg: float = Field(6.0, gt=0, le=100)
+    k_env_n_per_m: float = Field(5000.0, gt=0, le=1e7)
+    b_env_ns_per_m: float = Field(50.0, gt=0, le=1e5)
+    force_gain: float = Field(0.5, gt=0, le=100)
+    kp_n_per_m: float = Field(6000.0, gt=0, le=1e6)
+    kd_ns_per_m: float = Field(264.0, gt=0, le=1e5)
+
+
+class SwitchedConfig(Strict):
+    """Heck et al. on the normal axis: admittance mass, k_f, b_f and the contact threshold of the
+    wrist sensor."""
+
+    mass_kg: float = Field(6.0, gt=0, le=100)
+    force_gain: float = Field(1.0, ge=0, le=100)
+    b_f_ns_per_m: float = Field(5.0, ge=0, le=1e5)
+    contact_threshold_n: float = Field(1.0, gt=0, le=50)
+
+
+class ReachConfig(Strict):
+    """Martino and Broucke on the normal axis: Problem 3.1's data for the iiwa (see ReachParams)."""
+
+    mass_kg: float = Field(6.0, gt=0, le=100)
+    k_bar_min: float = Field(2000.0, gt=0)
+    k_bar_max: float = Field(10000.0, gt=0)
+    surface_uncertainty_m: float = Field(0.001, ge=0, le=0.02)
+    k1: float = Field(1.1, gt=0)
+    k2: float = Field(0.06, gt=0)
+    f_sw_n: float = Field(1.5, gt=0)
+    mu_sw_mps: float = Field(0.01, gt=0, le=1.0)
+    mu1_mps: float = Field(0.35, gt=0, le=2.0)
+    rho0_m: float = Field(-0.08, lt=0, ge=-1.0)
+    decel_zone_m: float = Field(0.03, gt=0, le=0.5)
+    rho2_margin_m: float = Field(0.01, gt=0, le=0.1)
+    rate_hz: float = Field(20.0, gt=0, le=200)
+
+    @model_validator(mode="after")
+    def _range(self) -> ReachConfig:
+        if self.k_bar_max < self.k_bar_min:
+            raise ValueError(f"k_bar_max={self.k_bar_max} < k_bar_min={self.k_bar_min}")
+        return self
+
+
+class BaselinesConfig(Strict):
+    hysteresis: HysteresisConfig = HysteresisConfig()
+    switched: SwitchedConfig = SwitchedConfig()
+    reach: ReachConfig = ReachConfig()
+
+
 class TrialConfig(Strict):
     scene: Literal["plane", "fender"] = "plane"
-    tool: Literal["metal", "plastic"] = "metal"
-    controller: Literal["modulated", "nominal"] = "modulated"
+    tool: Literal["metal", "plastic", "metal_wrist", "plastic_wrist"] = "metal"
+    controller: Literal["modulated", "nominal", "hysteresis", "switched", "reach"] = "modulated"
     seed: int = Field(0, ge=0)
     surface_position_m: Vec3 | None = None  # aim point; default per scene
     surface_rpy_deg: Vec3 = (0.0, 0.0, 0.0)
@@ -110,6 +162,7 @@ class TrialConfig(Strict):
     modulation: ModulationConfig = ModulationConfig()
     contact: ContactConfig = ContactConfig()
     wipe: WipeConfig = WipeConfig()
+    baselines: BaselinesConfig = BaselinesConfig()
     target_lateral_m: tuple[float, float] = (0.0, 0.0)
     start: StartRegion = StartRegion()
     approach_timeout_s: float = Field(5.0, gt=0, le=120)  # no contact by then: the trial ends
@@ -148,6 +201,20 @@ class TrialConfig(Strict):
     def after_contact_s(self) -> float:
         """How long a trial runs after its first contact: the press, then the wipe."""
         return self.contact.settle_s + (self.wipe.duration_s if self.wipe.pattern != "none" else 0.0)
+
+    def normal_axis(self):
+        """The baseline's normal-axis controller (None for the DS controllers)."""
+        from controllers.baselines import axis
+
+        force = self.contact.force_target_n or 15.0
+        b = self.baselines
+        if self.controller == "hysteresis":
+            return axis.HysteresisAxis(axis.HysteresisParams(**b.hysteresis.model_dump()), force)
+        if self.controller == "switched":
+            return axis.SwitchedAxis(axis.SwitchedParams(**b.switched.model_dump()), force)
+        if self.controller == "reach":
+            return axis.ReachAxis(axis.ReachParams(**b.reach.model_dump()), force)
+        return None
 
     def contact_params(self) -> ContactParams:
         c, w = self.contact, self.wipe

@@ -60,6 +60,7 @@ class ControlRecord:
     omega: np.ndarray  # (K,)
     depth: np.ndarray  # (K,) press depth d of the contact phase (m)
     force_meas: np.ndarray  # (K,) wrist-sensor normal force the controller used (N)
+    mode: np.ndarray  # (K,) a baseline's control mode, 1: force control (0 for the DS controllers)
 
     def lam_rows(self) -> np.ndarray:
         """Lambda's first row at every tick (eqs. 3-8), rebuilt from the stored f, q1, N and weight."""
@@ -140,7 +141,7 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
     target = aim + frame @ np.array([cfg.target_lateral_m[0], cfg.target_lateral_m[1], -cfg.contact.press_depth_m])
     ds = paper_iiwa_ds(target, frame)
     controller = TransitionController(
-        cfg.controller, ds, controller_surface, cfg.modulation.params(), cfg.contact_params(), frame
+        cfg.controller, ds, controller_surface, cfg.modulation.params(), cfg.contact_params(), frame, cfg.normal_axis()
     )
     ik = DampedLeastSquaresIK(scene.pin_model, scene.tip_frame, scene.qd_max_radps, HOME_Q)
     q0, err = ik.solve_pose(HOME_Q, x0, -frame[:, 2])
@@ -160,7 +161,18 @@ VEC_SIGNALS = (
     ("q1", 3),
     ("target", 3),
 )
-SCALAR_SIGNALS = ("gamma_ref", "vn_ref", "n_accel", "region", "phase", "weight", "omega", "depth", "force_meas")
+SCALAR_SIGNALS = (
+    "gamma_ref",
+    "vn_ref",
+    "n_accel",
+    "region",
+    "phase",
+    "weight",
+    "omega",
+    "depth",
+    "force_meas",
+    "mode",
+)
 
 
 def history_index(model: mujoco.MjModel, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -211,6 +223,11 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     # robot's configured load data do.
     wrist_z = scene.sensor_slices["wrist_force"].start + 2
     tool_weight = scene.tool.mass_kg * np.asarray(m.opt.gravity)
+    # It also reads the force that accelerates the tool, m a along the axis: subtract it, with the tip's
+    # acceleration over the tick (as a robot does with its load data), so that free motion reads ~0 N.
+    tool_mass = scene.tool.mass_kg
+    tip_vel_cols = scene.sensor_slices["tip_linvel"]
+    prev_tip_vel = np.zeros(3)
 
     q_cmd = q0.copy()
     qd = np.zeros(7)
@@ -229,7 +246,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         row[0:7], row[7:14], row[14:21], row[21:24] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
         row[24:27], row[27:30], row[30:33], row[33:36] = x_ref, v_ref, out.f, s.q1
         row[36:39] = controller.target_m
-        row[39:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n)
+        row[39:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n, out.mode)
 
         # The servo reference starts the tick at q_cmd and ramps at qd (see robots/iiwa14/iiwa14.xml).
         d.act[act_adr] = q_cmd
@@ -240,7 +257,10 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         sens[k] = d.history[values_at[cursor]]
         sens_t[k] = d.history[times_at[cursor]]
         q_cmd = q_cmd + qd * dt
-        force_n = float(sens[k, :, wrist_z].mean() + tool_weight @ kin.axis)
+        tip_vel = sens[k, -1, tip_vel_cols]
+        tip_acc = (tip_vel - prev_tip_vel) / dt
+        prev_tip_vel = tip_vel
+        force_n = float(sens[k, :, wrist_z].mean() + (tool_weight - tool_mass * tip_acc) @ kin.axis)
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
         if not contact_seen and np.any(sens[k, :, contact_col] > 0):
@@ -276,6 +296,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         col += 1
     columns["region"] = columns["region"].astype(np.int8)
     columns["phase"] = columns["phase"].astype(np.int8)
+    columns["mode"] = columns["mode"].astype(np.int8)
     control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
     metrics = trial_metrics(cfg, physics)
     mod = controller.modulator
@@ -285,5 +306,6 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         "entry_omega_hz": mod.omega,
         "condition_violations": list(mod.violations),
         "reached_contact_phase": bool(np.any(control.phase != APPROACH)),
+        "force_control_switches": None if controller.axis is None else controller.axis.switches,
     }
     return TrialResult(cfg, metrics, physics, control, info)

@@ -42,8 +42,8 @@ class MartinoParams:
     rho3: float = 9.3
 
     def k_bar(self, k_e: float) -> float:
-        """The effective spring constant k_s k_e / (k_s + k_e) of (5)."""
-        return self.k_s * k_e / (self.k_s + k_e)
+        """The effective spring constant k_s k_e / (k_s + k_e) of (5) (k_e itself for a rigid sensor)."""
+        return k_e if math.isinf(self.k_s) else self.k_s * k_e / (self.k_s + k_e)
 
 
 def algorithm_4_1(p: MartinoParams) -> dict[str, float]:
@@ -121,13 +121,14 @@ class ReachController:
 
     params: MartinoParams = field(default_factory=MartinoParams)
     gains: dict = field(default_factory=lambda: dict(PRINTED_GAINS))
+    vertices: np.ndarray = field(default_factory=lambda: VERTICES.copy())
 
     def __post_init__(self):
         # barycentric maps: lambda = T^-1 (xi - w0)
         self._tri = []
         for idx in sorted(SIMPLICES):
             (i0, i1, i2), _ = SIMPLICES[idx]
-            w0, w1, w2 = VERTICES[i0], VERTICES[i1], VERTICES[i2]
+            w0, w1, w2 = self.vertices[i0], self.vertices[i1], self.vertices[i2]
             t_inv = np.linalg.inv(np.column_stack([w1 - w0, w2 - w0]))
             k, g = self.gains[idx]
             self._tri.append((w0, t_inv, np.asarray(k, float), float(g)))
