@@ -16,7 +16,9 @@ Phases:
 After contact the normal motion never depends on the nominal DS's normal row, whose cross-coupling
 gains (4000 in the paper's A) would otherwise push the tool in or out with every tangential error.
 Both the modulated and the unmodulated controller use the same contact phases: they differ only in
-how they approach.
+how they approach. The baselines (hysteresis, switched, reach) keep the phases and the wiping target
+but set the normal acceleration in every phase from their own normal-axis law
+(controllers/baselines/axis.py), the DS only the tangential components.
 """
 
 from __future__ import annotations

@@ -70,7 +70,9 @@ def summary_lines(result) -> list[str]:
     verdict = "STABLE" if m["stable"] else ("no contact" if m["time_to_contact"] is None else "NOT stable")
     start = ", ".join(f"{v:.3f}" for v in info["start_tip_m"])
     lines = [
-        f"{cfg.scene} surface, {cfg.tool} tool, {cfg.controller} DS, seed {cfg.seed}",
+        f"{cfg.scene} surface, {cfg.tool} tool, "
+        f"{cfg.controller + ' DS' if cfg.controller in ('modulated', 'nominal') else cfg.controller + ' baseline'}"
+        f", seed {cfg.seed}",
         f"  start tip ({start}) m; entered the transition region (rho = {cfg.modulation.rho_m} m) at "
         f"{_fmt_mps(m['pre_transition_normal_velocity'])}",
     ]
@@ -87,6 +89,8 @@ def summary_lines(result) -> list[str]:
         f"  peak contact force {m['peak_contact_force']:.1f} N; in contact "
         f"{100 * m['contact_fraction_after_impact']:.1f}% of the time after the first impact"
     )
+    if info.get("force_control_switches") is not None:
+        lines.append(f"  switches to force control: {info['force_control_switches']}")
     if info["condition_violations"]:
         head = (
             "  Proposition 1's nu = -delta and omega (eq. 10) do not meet Theorem 2's conditions at this entry "

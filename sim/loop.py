@@ -5,7 +5,9 @@ Per control tick:
 2. the DS runs as a reference model on the commanded path: its state is the tip pose and velocity of
    the last joint command (Pinocchio FK and Jacobian at q_cmd), so the DS state is always one the arm
    was asked to follow, and joint-velocity saturation in the IK feeds back into the DS;
-3. the controller (modulated or nominal DS, then the press) gives x_ddot; v_des = v + x_ddot dt;
+3. the controller (modulated or nominal DS, then the press; or a baseline's normal-axis law with the
+   DS tangentially) gives x_ddot from the DS state and the wrist force F (tared for the tool's weight
+   and for m_tool a); v_des = v + x_ddot dt;
 4. the DLS IK turns v_des and the tool-axis task into joint velocities qd within the limits;
 5. the servo reference is set to q_cmd and ramps at qd through the tick (MuJoCo integrates it at
    physics rate, like the real robot's interpolating position interface); q_cmd += qd dt.

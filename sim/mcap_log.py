@@ -97,7 +97,16 @@ PHYSICS_FIELDS = (
     ("wrist_torque_nm", 3),
 )
 # /control/ticks, iiwa_wipe.ControlTicks: every control tick (sim/loop.py's ControlRecord + Lambda's row).
-CONTROL_FIELDS = (("t", 1), *VEC_SIGNALS, *((name, 1) for name in SCALAR_SIGNALS), ("lambda_row", 3))
+# Field numbers are positions here: new fields go at the end, so files written before them still decode
+# (a field a file lacks reads back as zeros: `mode` before the baselines).
+APPENDED_CONTROL_FIELDS = (("mode", 1),)
+CONTROL_FIELDS = (
+    ("t", 1),
+    *VEC_SIGNALS,
+    *((name, 1) for name in SCALAR_SIGNALS if name not in dict(APPENDED_CONTROL_FIELDS)),
+    ("lambda_row", 3),
+    *APPENDED_CONTROL_FIELDS,
+)
 PACKED = {"iiwa_wipe.PhysicsSamples": PHYSICS_FIELDS, "iiwa_wipe.ControlTicks": CONTROL_FIELDS}
 
 
@@ -476,7 +485,11 @@ def read_trial_mcap(path: str | os.PathLike) -> McapTrial:
             cat["wrist_torque_nm"],
         )
     if ticks:
-        trial.control = {k: np.concatenate([t[k] for t in ticks]) for k, _ in CONTROL_FIELDS}
+        n_ticks = [len(t["t"]) for t in ticks]
+        trial.control = {
+            k: np.concatenate([t[k] if k in t else np.zeros((n, w) if w > 1 else n) for t, n in zip(ticks, n_ticks)])
+            for k, w in CONTROL_FIELDS
+        }
     if damage is not None:
         trial.damage = damage
         got = ", ".join(f"{k}: {v}" for k, v in sorted(trial.counts.items())) or "no messages"

@@ -57,3 +57,21 @@ def test_unknown_options_and_bad_values_fail_clearly(tmp_path):
     assert r.exit_code == 2 and "eta_bar" in r.output and str(cfg) in r.output
     r = runner.invoke(app, ["run", "--config", str(tmp_path / "missing.toml")])
     assert r.exit_code == 2 and "not found" in r.output
+
+
+def test_run_a_baseline_on_the_wrist_tool_with_its_config(tmp_path):
+    cfg = tmp_path / "trial.toml"
+    cfg.write_text("[baselines.switched]\nb_f_ns_per_m = 300.0\n[wipe]\nduration_s = 0.2\n")
+    out = tmp_path / "t"
+    args = ["run", "--controller", "switched", "--tool", "metal_wrist", "--config", str(cfg), "--out", str(out)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "switched baseline" in result.output and "switches to force control" in result.output
+    written = json.loads((out / "config.json").read_text())
+    assert written["baselines"]["switched"]["b_f_ns_per_m"] == 300.0 and written["tool"] == "metal_wrist"
+    info = json.loads((out / "info.json").read_text())
+    assert info["force_control_switches"] >= 1
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[baselines.reach]\nmu_sw_mps = -1.0\n")
+    result = runner.invoke(app, ["run", "--controller", "reach", "--config", str(bad)])
+    assert result.exit_code == 2 and "mu_sw_mps" in result.output

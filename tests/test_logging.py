@@ -233,3 +233,23 @@ def test_bad_rerun_targets_are_rejected():
             RerunTarget.parse(bad)
     r = runner.invoke(app, ["run", "--rerun", "tv"])
     assert r.exit_code == 2 and "--rerun" in r.output
+
+
+def test_a_file_written_before_a_control_field_existed_still_reads(tmp_path, monkeypatch):
+    """Control fields are only ever appended: a file without `mode` (written before the baselines)
+    decodes with mode = 0 and every other field in place."""
+    cfg = TrialConfig(controller="reach", seed=0, wipe={"duration_s": 0.2})
+    scene = setup_trial(cfg)[0]
+    result = run_trial(cfg, scene)
+    assert result.control.mode.max() == 1
+    current = mcap_log.CONTROL_FIELDS
+    new = write_trial_mcap(tmp_path / "new.mcap", result, scene)
+    np.testing.assert_array_equal(read_trial_mcap(new).control["mode"], result.control.mode)
+    old_fields = tuple(f for f in current if f[0] not in dict(mcap_log.APPENDED_CONTROL_FIELDS))
+    monkeypatch.setattr(mcap_log, "CONTROL_FIELDS", old_fields)
+    path = write_trial_mcap(tmp_path / "old.mcap", result, scene)
+    monkeypatch.setattr(mcap_log, "CONTROL_FIELDS", current)
+    back = read_trial_mcap(path).control
+    assert np.all(back["mode"] == 0) and back["mode"].shape == back["t"].shape
+    np.testing.assert_array_equal(back["force_meas"], result.control.force_meas)
+    np.testing.assert_allclose(back["lambda_row"], result.control.lam_rows())
