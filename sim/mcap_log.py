@@ -487,7 +487,9 @@ def read_trial_mcap(path: str | os.PathLike) -> McapTrial:
     if ticks:
         n_ticks = [len(t["t"]) for t in ticks]
         trial.control = {
-            k: np.concatenate([t[k] if k in t else np.zeros((n, w) if w > 1 else n) for t, n in zip(ticks, n_ticks)])
+            k: np.concatenate(
+                [t[k] if k in t else np.zeros((n, w) if w > 1 else n) for t, n in zip(ticks, n_ticks, strict=True)]
+            )
             for k, w in CONTROL_FIELDS
         }
     if damage is not None:
