@@ -13,7 +13,7 @@ Entities:
 - world/contact (Arrows3D: the contact normal force at the contact point, 2 mm/N), world/impacts;
 - events (TextLog: one entry per impact);
 - plots/normal_velocity/{measured, delta}, plots/gamma/{measured, rho}, plots/force/{normal, target},
-  plots/state/{region, phase}, plots/joints/jointN/{measured, commanded}.
+  plots/state/{region, phase, mode (baselines: 1 in force control)}, plots/joints/jointN/{measured, commanded}.
 """
 
 from __future__ import annotations
@@ -57,7 +57,9 @@ def blueprint() -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="plots/normal_velocity", name="normal velocity (m/s)"),
         rrb.TimeSeriesView(origin="plots/gamma", name="Γ (m)"),
         rrb.TimeSeriesView(origin="plots/force", name="contact normal force (N)"),
-        rrb.TimeSeriesView(origin="plots/state", name="region (0 free, 1 transition, 2 contact), phase"),
+        rrb.TimeSeriesView(
+            origin="plots/state", name="region (0 free, 1 transition, 2 contact), phase, baseline mode (1 force)"
+        ),
     )
     top = rrb.Horizontal(rrb.Spatial3DView(origin="world", name="scene"), plots, column_shares=[3, 2])
     return rrb.Blueprint(
@@ -144,6 +146,8 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
         rec.log(path, rr.SeriesLines(names=label, colors=[color]), static=True)
     _series(rec, "plots/state/region", t_ctrl, control.region.astype(float))
     _series(rec, "plots/state/phase", t_ctrl, control.phase.astype(float))
+    if cfg.controller not in ("modulated", "nominal"):  # a baseline: its position/force mode
+        _series(rec, "plots/state/mode", t_ctrl, control.mode.astype(float))
     for j in range(control.q_meas.shape[1]):
         _series(rec, f"plots/joints/joint{j + 1}/measured", t_ctrl, control.q_meas[:, j])
         _series(rec, f"plots/joints/joint{j + 1}/commanded", t_ctrl, control.q_cmd[:, j])

@@ -208,7 +208,7 @@ def test_rrd_holds_the_scene_the_plots_and_a_blueprint(trials, tmp_path):
     record_trial(RerunTarget.parse(f"save={rrd}"), result, scene)
     assert not (tmp_path / "trial.rrd.partial").exists()
     entities, rows, times, reader = _rrd_entities(rrd)
-    assert EXPECTED_ENTITIES <= entities
+    assert EXPECTED_ENTITIES <= entities and "/plots/state/mode" not in entities  # mode: baselines only
     assert any(e.startswith("/world/robot/link3/") for e in entities)  # the links' shapes
     assert rows == result.physics.time_s.size
     assert all(b > a for a, b in zip(times, times[1:], strict=False))
@@ -253,3 +253,7 @@ def test_a_file_written_before_a_control_field_existed_still_reads(tmp_path, mon
     assert np.all(back["mode"] == 0) and back["mode"].shape == back["t"].shape
     np.testing.assert_array_equal(back["force_meas"], result.control.force_meas)
     np.testing.assert_allclose(back["lambda_row"], result.control.lam_rows())
+    rrd = tmp_path / "reach.rrd"
+    record_trial(RerunTarget.parse(f"save={rrd}"), result, scene)
+    entities = _rrd_entities(rrd)[0]
+    assert "/plots/state/mode" in entities  # a baseline's position/force mode is plotted
