@@ -175,8 +175,9 @@ def ranking_markdown(rank: dict, summary: dict) -> list[str]:
     return lines + [""]
 
 
-def compare_figure(rank: dict, summary: dict, path: Path) -> Path:
-    """Bars per set-up: stable share, mean impacts, mean pre-contact speed, mean peak force (log)."""
+def compare_figure(rank: dict, summary: dict, records: list[dict], path: Path) -> Path:
+    """Per set-up, in rank order: the stable share (bars), and every trial's impacts, pre-contact speed
+    and peak force (points, log scale for the last two) with the mean (black tick)."""
     import io
 
     import matplotlib
@@ -187,24 +188,33 @@ def compare_figure(rank: dict, summary: dict, path: Path) -> Path:
     names = rank["setups"]
     fig, axes = plt.subplots(1, 4, figsize=(18, 0.45 * len(names) + 1.5), sharey=True)
     y = np.arange(len(names))
+    colors = ["tab:green" if n.startswith("modulated") else "tab:gray" for n in names]
+    axes[0].barh(y, [summary[n]["stable"] / max(summary[n]["n"], 1) for n in names], color=colors)
+    axes[0].set_title("stable share")
+    jitter = np.random.default_rng(0)
     for ax, (key, title, log) in zip(
-        axes,
+        axes[1:],
         (
-            ("stable", "stable share", False),
-            ("impacts", "mean impacts", False),
-            ("pre_contact_speed", "pre-contact speed (m/s)", True),
+            ("impacts", "impacts per trial", False),
+            ("pre_contact_normal_velocity", "pre-contact speed (m/s)", True),
             ("peak_contact_force", "peak force (N)", True),
         ),
         strict=True,
     ):
-        if key == "stable":
-            vals = [summary[n]["stable"] / max(summary[n]["n"], 1) for n in names]
-        else:
-            vals = [summary[n][key]["mean"] or np.nan for n in names]
-        ax.barh(y, vals, color=["tab:green" if "modulated" in n else "tab:gray" for n in names])
+        for i, n in enumerate(names):
+            vals = [
+                abs(r[key])
+                for r in records
+                if r.get("setup") == n and r.get("status") == "ok" and r.get(key) is not None
+            ]
+            if not vals:
+                continue
+            ax.scatter(vals, i + jitter.uniform(-0.25, 0.25, len(vals)), s=6, alpha=0.5, color=colors[i], lw=0)
+            ax.plot([np.mean(vals)] * 2, [i - 0.35, i + 0.35], color="k", lw=1.5)
         if log:
             ax.set_xscale("log")
         ax.set_title(title)
+    for ax in axes:
         ax.grid(alpha=0.3, axis="x")
     axes[0].set_yticks(y, names)
     axes[0].invert_yaxis()
@@ -236,7 +246,7 @@ def write_summary(cfg: CampaignConfig, out: Path, trials: int) -> dict:
     if cfg.ranking:
         rank = ranking(cfg, records, summary)
         write_json(out / "ranking.json", rank)
-        compare_figure(rank, summary, out / "compare.png")
+        compare_figure(rank, summary, records, out / "compare.png")
         text += "\n" + "\n".join(ranking_markdown(rank, summary)) + "\nFigure: compare.png\n"
     write_atomic(out / "summary.md", text.encode())
     write_json(out / "campaign.json", {"name": cfg.name, "trials": trials, "config": json.loads(cfg.model_dump_json())})
