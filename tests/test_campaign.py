@@ -245,3 +245,22 @@ def test_replay_recomputes_the_campaign_summary_from_the_mcap_files(tmp_path):
     (trial_dir(out, "plate", 1) / "trial.mcap").write_bytes(b"\x89MCAP0\r\n broken")
     r = runner.invoke(app, ["replay", str(out)])
     assert r.exit_code == 1 and "plate/0001/trial.mcap" in r.output
+
+
+def test_a_ranking_campaign_ranks_and_draws(tmp_path):
+    text = (
+        SMALL.split("[setups.plate]")[0].replace('name = "small"', 'name = "ranked"\nranking = true')
+        + '[setups.reach-plate]\ncontroller = "reach"\n[setups.nominal-plate]\ncontroller = "nominal"\n'
+        + '[setups.wrist-plate]\ncontroller = "switched"\ntool = "metal_wrist"\n'
+    )
+    out = tmp_path / "o"
+    r = run(write(tmp_path, text), out, "--no-mcap")
+    assert r.exit_code == 0, r.output
+    rank = json.loads((out / "ranking.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(rank["setups"]) == set(summary) and rank["setups"][0] == "reach-plate"  # 2 of 2 stable
+    assert "switched + compliant wrist" in rank["controllers"]
+    md = (out / "summary.md").read_text()
+    ranking = md[md.index("## Ranking") :]
+    assert ranking.index("| 1 | reach |") < ranking.index("| 2 | ")
+    assert (out / "compare.png").stat().st_size > 10_000
