@@ -9,6 +9,14 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from controllers.baselines.axis import (
+    HysteresisAxis,
+    HysteresisParams,
+    ReachAxis,
+    ReachParams,
+    SwitchedAxis,
+    SwitchedParams,
+)
 from controllers.modulation import ModulationParams
 from controllers.transition import ContactParams
 from controllers.wipe import WipePattern
@@ -98,42 +106,43 @@ class ContactConfig(Strict):
 
 class HysteresisConfig(Strict):
     """Carloni et al. on the normal axis (controllers/baselines/axis.py): admittance mass, the design
-    estimate of the axis's stiffness and damping, k_f, and the position PD."""
+    estimate of the axis's stiffness and damping, k_f, and the position PD. The defaults of the three
+    baseline configs are their parameter classes' (one source); the bounds are the config's."""
 
-    mass_kg: float = Field(6.0, gt=0, le=100)
-    k_env_n_per_m: float = Field(5000.0, gt=0, le=1e7)
-    b_env_ns_per_m: float = Field(50.0, gt=0, le=1e5)
-    force_gain: float = Field(0.5, gt=0, le=100)
-    kp_n_per_m: float = Field(6000.0, gt=0, le=1e6)
-    kd_ns_per_m: float = Field(264.0, gt=0, le=1e5)
+    mass_kg: float = Field(HysteresisParams.mass_kg, gt=0, le=100)
+    k_env_n_per_m: float = Field(HysteresisParams.k_env_n_per_m, gt=0, le=1e7)
+    b_env_ns_per_m: float = Field(HysteresisParams.b_env_ns_per_m, gt=0, le=1e5)
+    force_gain: float = Field(HysteresisParams.force_gain, gt=0, le=100)
+    kp_n_per_m: float = Field(HysteresisParams.kp_n_per_m, gt=0, le=1e6)
+    kd_ns_per_m: float = Field(HysteresisParams.kd_ns_per_m, gt=0, le=1e5)
 
 
 class SwitchedConfig(Strict):
     """Heck et al. on the normal axis: admittance mass, k_f, b_f and the contact threshold of the
     wrist sensor."""
 
-    mass_kg: float = Field(6.0, gt=0, le=100)
-    force_gain: float = Field(1.0, ge=0, le=100)
-    b_f_ns_per_m: float = Field(5.0, ge=0, le=1e5)
-    contact_threshold_n: float = Field(1.0, gt=0, le=50)
+    mass_kg: float = Field(SwitchedParams.mass_kg, gt=0, le=100)
+    force_gain: float = Field(SwitchedParams.force_gain, ge=0, le=100)
+    b_f_ns_per_m: float = Field(SwitchedParams.b_f_ns_per_m, ge=0, le=1e5)
+    contact_threshold_n: float = Field(SwitchedParams.contact_threshold_n, gt=0, le=50)
 
 
 class ReachConfig(Strict):
     """Martino and Broucke on the normal axis: Problem 3.1's data for the iiwa (see ReachParams)."""
 
-    mass_kg: float = Field(6.0, gt=0, le=100)
-    k_bar_min: float = Field(2000.0, gt=0)
-    k_bar_max: float = Field(10000.0, gt=0)
-    surface_uncertainty_m: float = Field(0.001, ge=0, le=0.02)
-    k1: float = Field(1.1, gt=0)
-    k2: float = Field(0.06, gt=0)
-    f_sw_n: float = Field(1.5, gt=0)
-    mu_sw_mps: float = Field(0.01, gt=0, le=1.0)
-    mu1_mps: float = Field(0.35, gt=0, le=2.0)
-    rho0_m: float = Field(-0.08, lt=0, ge=-1.0)
-    decel_zone_m: float = Field(0.03, gt=0, le=0.5)
-    rho2_margin_m: float = Field(0.01, gt=0, le=0.1)
-    rate_hz: float = Field(20.0, gt=0, le=200)
+    mass_kg: float = Field(ReachParams.mass_kg, gt=0, le=100)
+    k_bar_min: float = Field(ReachParams.k_bar_min, gt=0)
+    k_bar_max: float = Field(ReachParams.k_bar_max, gt=0)
+    surface_uncertainty_m: float = Field(ReachParams.surface_uncertainty_m, ge=0, le=0.02)
+    k1: float = Field(ReachParams.k1, gt=0)
+    k2: float = Field(ReachParams.k2, gt=0)
+    f_sw_n: float = Field(ReachParams.f_sw_n, gt=0)
+    mu_sw_mps: float = Field(ReachParams.mu_sw_mps, gt=0, le=1.0)
+    mu1_mps: float = Field(ReachParams.mu1_mps, gt=0, le=2.0)
+    rho0_m: float = Field(ReachParams.rho0_m, lt=0, ge=-1.0)
+    decel_zone_m: float = Field(ReachParams.decel_zone_m, gt=0, le=0.5)
+    rho2_margin_m: float = Field(ReachParams.rho2_margin_m, gt=0, le=0.1)
+    rate_hz: float = Field(ReachParams.rate_hz, gt=0, le=200)
 
     @model_validator(mode="after")
     def _range(self) -> ReachConfig:
@@ -204,16 +213,14 @@ class TrialConfig(Strict):
 
     def normal_axis(self):
         """The baseline's normal-axis controller (None for the DS controllers)."""
-        from controllers.baselines import axis
-
         force = self.contact.force_target_n or 15.0
         b = self.baselines
         if self.controller == "hysteresis":
-            return axis.HysteresisAxis(axis.HysteresisParams(**b.hysteresis.model_dump()), force)
+            return HysteresisAxis(HysteresisParams(**b.hysteresis.model_dump()), force)
         if self.controller == "switched":
-            return axis.SwitchedAxis(axis.SwitchedParams(**b.switched.model_dump()), force)
+            return SwitchedAxis(SwitchedParams(**b.switched.model_dump()), force)
         if self.controller == "reach":
-            return axis.ReachAxis(axis.ReachParams(**b.reach.model_dump()), force)
+            return ReachAxis(ReachParams(**b.reach.model_dump()), force)
         return None
 
     def contact_params(self) -> ContactParams:

@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from controllers.baselines.carloni import CarloniDesign, design
+from controllers.baselines.carloni import CarloniDesign, Hysteresis, design
 from controllers.baselines.martino import MartinoParams, ReachController, algorithm_4_1
 
 
@@ -71,14 +71,12 @@ class HysteresisAxis(_Axis):
             kd=params.kd_ns_per_m / m,
         )
         self.gamma1_n, self.gamma2_n = self.design.gamma1 * m, self.design.gamma2 * m
+        self.logic = Hysteresis(self.gamma1_n, self.gamma2_n)
         self.force_target_n = force_target_n
         self.mode, self.switches = 0, 0
 
     def accel(self, p: float, p_dot: float, force_n: float) -> float:
-        if self.mode == 0 and force_n >= self.gamma2_n:
-            self._set_mode(1)
-        elif self.mode == 1 and force_n <= self.gamma1_n:
-            self._set_mode(0)
+        self._set_mode(int(self.logic.update(force_n)))
         pr, d = self.params, self.design
         if self.mode == 0:
             u = -pr.kp_n_per_m * (p - d.x1d) - pr.kd_ns_per_m * p_dot

@@ -41,6 +41,11 @@ class MartinoParams:
     mu2: float = 0.0066
     rho3: float = 9.3
 
+    @property
+    def mu_bar(self) -> float:
+        """(14): mu_bar = 2 (|f_s^d| - |f_sw|) k_2 / m_1, the bound on mu_sw (m/s)."""
+        return 2 * (abs(self.f_sd) - abs(self.f_sw)) * self.k2 / self.m1
+
     def k_bar(self, k_e: float) -> float:
         """The effective spring constant k_s k_e / (k_s + k_e) of (5) (k_e itself for a rigid sensor)."""
         return k_e if math.isinf(self.k_s) else self.k_s * k_e / (self.k_s + k_e)
@@ -51,7 +56,7 @@ def algorithm_4_1(p: MartinoParams) -> dict[str, float]:
     choice that breaks a step."""
     if not abs(p.f_sw) < abs(p.f_sd):
         raise ValueError(f"step 1 needs |f_sw| < |f_s^d|, got {p.f_sw} and {p.f_sd}")
-    mu_bar = 2 * (abs(p.f_sd) - abs(p.f_sw)) * p.k2 / p.m1
+    mu_bar = p.mu_bar
     if not 0 < p.mu_sw < mu_bar:
         raise ValueError(f"step 2 needs 0 < mu_sw < mu_bar = {mu_bar:.5g} m/s, got {p.mu_sw}")
     rho_e_min, rho_e_max = p.rho_hat_min - p.r_s, p.rho_hat_max - p.r_s
@@ -184,7 +189,7 @@ def q1_printed(p: MartinoParams) -> float:
 def q1_corrected(p: MartinoParams) -> float:
     """The Q_1 that makes (17) give mu_Q(k_bar_max) = mu_sw, as the proof of Lemma 4.2 uses:
     Q_1^2 / (Q_1^2 + k_bar_max k_1 / m_1) = mu_sw / mu_bar."""
-    mu_bar = 2 * (abs(p.f_sd) - abs(p.f_sw)) * p.k2 / p.m1
+    mu_bar = p.mu_bar
     return math.sqrt(p.k_bar(p.k_e_max) * p.k1 / p.m1 * p.mu_sw / (mu_bar - p.mu_sw))
 
 
@@ -198,7 +203,7 @@ def lemma_4_2(p: MartinoParams, k_e: float, q1: float | None = None) -> dict[str
     pm = solve_continuous_lyapunov(a.T, -np.diag([q1, q3]))
     p2 = q1 * p.m1 / (2 * kb * p.k1)
     p3 = (q1 * p.m1 / (kb * p.k1) + q3) * p.m1 / (2 * kb * p.k2)
-    mu_bar = 2 * (abs(p.f_sd) - abs(p.f_sw)) * p.k2 / p.m1
+    mu_bar = p.mu_bar
     rho_e = p.rho_hat_min - p.r_s  # the level set's geometry does not depend on rho_e
     rho_sw, rho_fd = rho_e + abs(p.f_sw) / kb, rho_e + abs(p.f_sd) / kb
     # V(rho_sw, mu) = V(rho_sw, 0): 2 P2 (rho_sw - rho_fd) mu + P3 mu^2 = 0
