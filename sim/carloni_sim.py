@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.baselines.carloni import CarloniDesign, contact_force, force_control, position_control
+from controllers.baselines.carloni import CarloniDesign, Hysteresis, contact_force, force_control, position_control
+from sim.integrate import rk4_step
 
 
 @dataclass
@@ -70,7 +71,8 @@ def simulate(
     x1 = np.atleast_1d(np.asarray(x1_0, dtype=float)).copy()
     x2 = np.broadcast_to(np.asarray(x2_0, dtype=float), x1.shape).copy()
     n = x1.size
-    q = np.zeros(n, dtype=np.int8)
+    logic = Hysteresis(d.gamma1, d.gamma2, np.zeros(n, dtype=np.int8))
+    q = logic.q
     rng = np.random.default_rng(seed)
     hold = max(1, int(round(noise_period / dt)))
     noise = np.zeros(n)
@@ -81,32 +83,27 @@ def simulate(
     switch_state = np.full((n, 2), np.nan)
     trace = {"t": [], "x1": [], "x2": [], "q": [], "f_meas": []} if trace_every else None
     steps = int(round(t_end / dt))
+
+    def flow(p, v, q, fmeas):
+        return v, _accel(d, p, v, q, fmeas, law)
+
     for k in range(steps):
         if sigma > 0 and k % hold == 0:
             noise = rng.normal(0.0, sigma, n)
         fmeas = contact_force(x1, x2, d.kc, d.bc) + noise
         if law == "hybrid":
-            q_new = np.where((q == 0) & (fmeas >= d.gamma2), 1, np.where((q == 1) & (fmeas <= d.gamma1), 0, q))
+            q_new = logic.update(fmeas)
             first = (q_new == 1) & (q == 0) & np.isnan(switch_state[:, 0])
             switch_state[first] = np.column_stack([x1[first], x2[first]])
             switches += q_new != q
-            q = q_new.astype(np.int8)
+            q = q_new
             if stop_at_switch and not np.isnan(switch_state[:, 0]).any():
                 break
         if trace is not None and k % trace_every == 0:
             for key, val in (("t", k * dt), ("x1", x1[0]), ("x2", x2[0]), ("q", q[0]), ("f_meas", fmeas[0])):
                 trace[key].append(val)
         # RK4 with q and the measured force held over the step
-        a1 = _accel(d, x1, x2, q, fmeas, law)
-        v1 = x2
-        a2 = _accel(d, x1 + 0.5 * dt * v1, x2 + 0.5 * dt * a1, q, fmeas, law)
-        v2 = x2 + 0.5 * dt * a1
-        a3 = _accel(d, x1 + 0.5 * dt * v2, x2 + 0.5 * dt * a2, q, fmeas, law)
-        v3 = x2 + 0.5 * dt * a2
-        a4 = _accel(d, x1 + dt * v3, x2 + dt * a3, q, fmeas, law)
-        v4 = x2 + dt * a3
-        x1 = x1 + dt / 6 * (v1 + 2 * v2 + 2 * v3 + v4)
-        x2 = x2 + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        x1, x2 = rk4_step(flow, (x1, x2), dt, (q, fmeas))
         now = x1 >= 0.0
         new = now & ~touching
         impact = np.where(new & (onsets == 0), x2, impact)

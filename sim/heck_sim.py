@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.integrate import rk4_step
+
 T_CONTACT, T_BREAK, T_END = 0.10, 0.25, 0.35
 APPROACH_MPS, START_M, F_MAX_N = 0.02, -0.002, 7.0
 
@@ -75,6 +77,10 @@ def simulate(
     y1 = y1d = 0.0  # the force-profile filter (A.1a)
     out = {k: [] for k in ("t", "x", "x_tip", "x_d", "F_d", "F_e", "F_c", "contact")}
     started, in_contact, onsets = False, False, 0
+
+    def flow(y, ref):
+        return (_deriv(plant, compliant, ref, y),)
+
     for step in range(int(round(T_END / dt))):
         t = step * dt
         fd = 0.0
@@ -93,11 +99,7 @@ def simulate(
             ad = -2 * gamma_free * vd - gamma_free**2 * (xd - START_M)
             vd, xd = vd + ad * dt, xd + (vd + ad * dt) * dt
         ref = (xd, vd, ad, fd)
-        k1 = _deriv(plant, compliant, ref, state)
-        k2 = _deriv(plant, compliant, ref, state + 0.5 * dt * k1)
-        k3 = _deriv(plant, compliant, ref, state + 0.5 * dt * k2)
-        k4 = _deriv(plant, compliant, ref, state + dt * k3)
-        state = state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        (state,) = rk4_step(flow, (state,), dt, (ref,))
         touching = (state[2] if compliant else state[0]) > 0
         onsets += touching and not in_contact
         in_contact = touching

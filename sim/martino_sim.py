@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.baselines.martino import MartinoParams, ReachController
+from sim.integrate import rk4_step
 
 
 @dataclass
@@ -57,7 +58,7 @@ def simulate(
     x2 = x1 + p.r_s
     v2 = v1.copy()
 
-    k_bar = p.k_s * k_e / (p.k_s + k_e)
+    k_bar = p.k_bar(k_e)
     rho_e = rho_hat - p.r_s
 
     def sensed(x1, v1, x2, v2):
@@ -102,14 +103,7 @@ def simulate(
                 ("force", force[0]),
             ):
                 trace[key].append(val)
-        a = deriv(x1, v1, x2, v2, u)
-        b = deriv(x1 + 0.5 * dt * a[0], v1 + 0.5 * dt * a[1], x2 + 0.5 * dt * a[2], v2 + 0.5 * dt * a[3], u)
-        c = deriv(x1 + 0.5 * dt * b[0], v1 + 0.5 * dt * b[1], x2 + 0.5 * dt * b[2], v2 + 0.5 * dt * b[3], u)
-        d = deriv(x1 + dt * c[0], v1 + dt * c[1], x2 + dt * c[2], v2 + dt * c[3], u)
-        x1 = x1 + dt / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
-        v1 = v1 + dt / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
-        x2 = x2 + dt / 6 * (a[2] + 2 * b[2] + 2 * c[2] + d[2])
-        v2 = v2 + dt / 6 * (a[3] + 2 * b[3] + 2 * c[3] + d[3])
+        x1, v1, x2, v2 = rk4_step(deriv, (x1, v1, x2, v2), dt, (u,))
         now = (x1 >= rho_e) if model == "reduced" else (x2 >= rho_hat)
         new = now & ~touching
         first = new & (onsets == 0)
