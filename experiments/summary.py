@@ -136,11 +136,10 @@ def ranking(cfg: CampaignConfig, records: list[dict], summary: dict) -> dict:
     contact (lexicographic, the order of RANK_KEYS); and the same per controller with both scenes
     pooled."""
     labels = {s: controller_label(cfg.trial_config(s, 0)) for s in cfg.setups}
-    deltas = {s: cfg.trial_config(s, 0).modulation.delta_mps for s in cfg.setups}
     pooled_records = [dict(r, setup=labels[r["setup"]]) for r in records if r.get("setup") in labels]
-    by_label = {}
+    by_label = {}  # each controller's delta: its first set-up's, as summarize recorded it
     for s, label in labels.items():
-        by_label.setdefault(label, deltas[s])
+        by_label.setdefault(label, summary[s]["delta_mps"])
     pooled = summarize(pooled_records, by_label)
     return {
         "setups": sorted(summary, key=lambda s: _rank_key(summary[s])),
