@@ -1,8 +1,8 @@
 """Surface distance functions Gamma(x) with gradient and Hessian.
 
-Gamma > 0 outside, = 0 on the surface, < 0 inside; every surface here is an exact signed distance
-(|grad Gamma| = 1 off the singular set), so d Gamma/dt equals the normal velocity q1^T xdot and the
-paper's closed forms (12) and (16) hold for Gamma itself.
+Gamma > 0 outside, = 0 on the surface, < 0 inside; every surface here, the 2-D ellipse and oval
+included, is an exact signed distance (|grad Gamma| = 1 off the singular set), so d Gamma/dt equals
+the normal velocity q1^T xdot and the paper's closed forms (12) and (16) hold for Gamma itself.
 
 `gamma` and `gradient` broadcast over leading axes (shape (..., d)), so recorded trajectories can be
 evaluated in one call; `hessian` takes one point.
@@ -10,6 +10,7 @@ evaluated in one call; `hessian` takes one point.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -188,9 +189,18 @@ def tangent_plane_at(surface: Surface, x_on_surface_m: np.ndarray) -> Plane:
 
 @dataclass(frozen=True)
 class _Curve2D:
-    """A convex 2-D curve around `center_m` with semi-axes (a, b), Gamma = s (g(u) - 1) for a convex,
-    positively homogeneous gauge g of u = (x - c) / (a, b), s = sqrt(a b). Not a distance: the level sets
-    are nested homothetic copies of the curve, and |grad Gamma| ~ 1 only for mild aspect ratios."""
+    """A convex 2-D curve around `center_m` with semi-axes (a, b): the unit level set g(u) = 1 of a
+    convex, positively homogeneous gauge g of u = (x - c) / (a, b). Gamma is the exact signed distance
+    to that curve, so |grad Gamma| = 1 and d Gamma/dt = q1^T xdot, as Theorem 1's argument needs (a
+    gauge itself, s (g - 1), is not a distance: on an ellipse of aspect 1.9 its gradient ranges over
+    0.73-1.37, which is what made the elastic ellipse of Fig. 4 touch at up to -0.084 m/s).
+
+    The foot point y of x solves F(y) = g - 1 = 0 and (x - y) x grad F(y) = 0 by Newton's method from
+    the homothetic point c + (x - c) / g(u) (on the curve, since g is homogeneous). Then
+    Gamma = (x - y) . n, grad Gamma = n = grad F(y) / |grad F(y)| and, with t the tangent and
+    kappa = t^T H_F(y) t / |grad F(y)| the curvature at y, Hessian = kappa / (1 + kappa Gamma) t t^T.
+    Inside the curve the distance is singular on the medial axis; the modulation only uses it outside
+    and within a few millimetres inside."""
 
     center_m: np.ndarray
     semi_axes_m: tuple[float, float]
@@ -204,41 +214,82 @@ class _Curve2D:
     def dim(self) -> int:
         return 2
 
-    @property
-    def _scale(self) -> float:
-        return float(np.sqrt(self.semi_axes_m[0] * self.semi_axes_m[1]))
+    def _gauge(self, x1: float, x2: float) -> tuple[float, float, float, float, float, float]:
+        """g and its gradient and Hessian in x: (g, g1, g2, g11, g12, g22)."""
+        raise NotImplementedError
+
+    def _foot(self, x1: float, x2: float) -> tuple[float, float, float, float, float, float]:
+        """(gamma, n1, n2, kappa, y1, y2) at the point (x1, x2)."""
+        c1, c2 = float(self.center_m[0]), float(self.center_m[1])
+        g0 = self._gauge(x1, x2)[0]
+        if g0 < 1e-12:  # the centre: any direction; take the first semi-axis's
+            x1 += 1e-9
+            g0 = self._gauge(x1, x2)[0]
+        y1, y2 = c1 + (x1 - c1) / g0, c2 + (x2 - c2) / g0
+        for _ in range(50):
+            f, f1, f2, f11, f12, f22 = self._gauge(y1, y2)
+            d1, d2 = x1 - y1, x2 - y2
+            e1, e2 = f - 1.0, d1 * f2 - d2 * f1
+            # Jacobian of (e1, e2) in y
+            a11, a12 = f1, f2
+            a21 = -f2 + d1 * f12 - d2 * f11
+            a22 = f1 + d1 * f22 - d2 * f12
+            det = a11 * a22 - a12 * a21
+            s1 = (e1 * a22 - e2 * a12) / det
+            s2 = (a11 * e2 - a21 * e1) / det
+            y1, y2 = y1 - s1, y2 - s2
+            if abs(s1) + abs(s2) < 1e-15 * (1.0 + abs(y1) + abs(y2)):
+                break
+        f, f1, f2, f11, f12, f22 = self._gauge(y1, y2)
+        gn = math.hypot(f1, f2)
+        n1, n2 = f1 / gn, f2 / gn
+        t1, t2 = -n2, n1
+        kappa = (t1 * t1 * f11 + 2 * t1 * t2 * f12 + t2 * t2 * f22) / gn
+        return (x1 - y1) * n1 + (x2 - y2) * n2, n1, n2, kappa, y1, y2
+
+    def _each(self, x: np.ndarray, fn):
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            return fn(*self._foot(float(x[0]), float(x[1])))
+        flat = x.reshape(-1, 2)
+        return np.array([fn(*self._foot(float(p[0]), float(p[1]))) for p in flat]).reshape(
+            x.shape[:-1] + np.shape(fn(*self._foot(float(flat[0, 0]), float(flat[0, 1]))))
+        )
+
+    def gamma(self, x: np.ndarray) -> np.ndarray:
+        return self._each(x, lambda g, n1, n2, k, y1, y2: g)
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        return self._each(x, lambda g, n1, n2, k, y1, y2: np.array([n1, n2]))
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        g, n1, n2, k, _, _ = self._foot(float(x[0]), float(x[1]))
+        t = np.array([-n2, n1])
+        return k / (1.0 + k * g) * np.outer(t, t)
 
     def normal_frame(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        g = self.gradient(x)
-        gn = float(np.sqrt(g @ g))
-        q1 = g / gn
-        h = self.hessian(x)
-        return float(self.gamma(x)), q1, (h - np.outer(q1, q1 @ h)) / gn
+        g, n1, n2, k, _, _ = self._foot(float(x[0]), float(x[1]))
+        t = np.array([-n2, n1])
+        # for a distance, dq1/dx = (I - q1 q1^T) H / |grad Gamma| = H
+        return g, np.array([n1, n2]), k / (1.0 + k * g) * np.outer(t, t)
+
+    def foot_point(self, x: np.ndarray) -> np.ndarray:
+        """The nearest point of the curve."""
+        _, _, _, _, y1, y2 = self._foot(float(x[0]), float(x[1]))
+        return np.array([y1, y2])
 
 
 @dataclass(frozen=True)
 class Ellipse(_Curve2D):
-    """2-D ellipse, g(u) = |u|: Gamma = s (|D (x - c)| - 1), D = diag(1/a, 1/b); on the curve |grad Gamma|
-    lies in [sqrt(b/a), sqrt(a/b)]."""
+    """2-D ellipse, gauge g(u) = |u|."""
 
-    def _inv(self) -> np.ndarray:
-        return 1.0 / np.asarray(self.semi_axes_m, dtype=float)
-
-    def gamma(self, x: np.ndarray) -> np.ndarray:
-        u = (np.asarray(x) - self.center_m) * self._inv()
-        return self._scale * (np.linalg.norm(u, axis=-1) - 1.0)
-
-    def gradient(self, x: np.ndarray) -> np.ndarray:
-        inv = self._inv()
-        u = (np.asarray(x) - self.center_m) * inv
-        return self._scale * u * inv / np.linalg.norm(u, axis=-1, keepdims=True)
-
-    def hessian(self, x: np.ndarray) -> np.ndarray:
-        inv = self._inv()
-        u = (np.asarray(x, dtype=float) - self.center_m) * inv
-        r = np.linalg.norm(u)
-        w = u / r
-        return self._scale * (np.diag(inv) @ (np.eye(2) - np.outer(w, w)) @ np.diag(inv)) / r
+    def _gauge(self, x1: float, x2: float) -> tuple[float, float, float, float, float, float]:
+        a, b = self.semi_axes_m
+        u1, u2 = (x1 - float(self.center_m[0])) / a, (x2 - float(self.center_m[1])) / b
+        r = math.hypot(u1, u2)
+        w1, w2 = u1 / r, u2 / r
+        return r, w1 / a, w2 / b, (1 - w1 * w1) / (r * a * a), -w1 * w2 / (r * a * b), (1 - w2 * w2) / (r * b * b)
 
     def boundary(self, n: int = 400) -> np.ndarray:
         t = np.linspace(0, 2 * np.pi, n)
@@ -247,7 +298,7 @@ class Ellipse(_Curve2D):
 
 @dataclass(frozen=True)
 class Oval(_Curve2D):
-    """2-D egg: g(u) = (|u1|^p + |u2|^p)^(1/p) + e u1 with p = 4 and |e| < 1. A p-norm plus a linear
+    """2-D egg: gauge g(u) = (|u1|^p + |u2|^p)^(1/p) + e u1 with p = 4 and |e| < 1. A p-norm plus a linear
     function is convex and positively homogeneous, so the level sets are nested convex curves; with
     p = 4 the curve is smooth (g is C^2 away from the centre) and, for e != 0, blunter on one side than
     on the other: an egg, not an ellipse."""
@@ -260,28 +311,23 @@ class Oval(_Curve2D):
         if not abs(self.egg) < 1 or not self.power >= 2:
             raise ValueError(f"Oval needs |egg| < 1 and power >= 2, got {self.egg}, {self.power}")
 
-    def _parts(self, x: np.ndarray):
-        inv = 1.0 / np.asarray(self.semi_axes_m, dtype=float)
-        u = (np.asarray(x, dtype=float) - self.center_m) * inv
+    def _gauge(self, x1: float, x2: float) -> tuple[float, float, float, float, float, float]:
+        a, b = self.semi_axes_m
         p = self.power
-        n = np.sum(np.abs(u) ** p, axis=-1) ** (1.0 / p)
-        return inv, u, p, n
-
-    def gamma(self, x: np.ndarray) -> np.ndarray:
-        _, u, _, n = self._parts(x)
-        return self._scale * (n + self.egg * u[..., 0] - 1.0)
-
-    def gradient(self, x: np.ndarray) -> np.ndarray:
-        inv, u, p, n = self._parts(x)
-        dn = np.sign(u) * np.abs(u) ** (p - 1) * np.asarray(n)[..., None] ** (1 - p)
-        dn[..., 0] += self.egg
-        return self._scale * dn * inv
-
-    def hessian(self, x: np.ndarray) -> np.ndarray:
-        inv, u, p, n = self._parts(x)
-        g = np.sign(u) * np.abs(u) ** (p - 1)
-        h = (p - 1) * (np.diag(np.abs(u) ** (p - 2)) * n ** (1 - p) - np.outer(g, g) * n ** (1 - 2 * p))
-        return self._scale * (np.diag(inv) @ h @ np.diag(inv))
+        u1, u2 = (x1 - float(self.center_m[0])) / a, (x2 - float(self.center_m[1])) / b
+        m1, m2 = abs(u1) ** p, abs(u2) ** p
+        n = (m1 + m2) ** (1.0 / p)
+        # d n / d u_i = sign(u_i) |u_i|^(p-1) n^(1-p)
+        s1 = math.copysign(abs(u1) ** (p - 1), u1)
+        s2 = math.copysign(abs(u2) ** (p - 1), u2)
+        n1p = n ** (1 - p)
+        d1, d2 = s1 * n1p, s2 * n1p
+        # d2 n / du_i du_j = (p-1) (delta_ij |u_i|^(p-2) n^(1-p) - s_i s_j n^(1-2p))
+        n12p = n ** (1 - 2 * p)
+        h11 = (p - 1) * (abs(u1) ** (p - 2) * n1p - s1 * s1 * n12p)
+        h12 = -(p - 1) * s1 * s2 * n12p
+        h22 = (p - 1) * (abs(u2) ** (p - 2) * n1p - s2 * s2 * n12p)
+        return n + self.egg * u1, (d1 + self.egg) / a, d2 / b, h11 / (a * a), h12 / (a * b), h22 / (b * b)
 
     def boundary(self, n: int = 400) -> np.ndarray:
         """Points of the surface: along each direction, the radius where g = 1 (g is homogeneous)."""

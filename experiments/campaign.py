@@ -1,15 +1,19 @@
 """Campaigns: many seeded trials of several set-ups, in worker processes or on Ray, resumable.
 
 A campaign file (TOML) holds `trials`, `base_seed`, `[defaults]` (any TrialConfig field) and one
-`[setups.NAME]` table per set-up (fields merged over the defaults); trial i of every set-up uses seed
-base_seed + i, so set-ups that share a scene share their start states. Optional `[paper.NAME]` tables
-give the paper's values for the summary. Each trial writes, atomically,
-`OUT/trials/NAME/INDEX/{config.json, metrics.json, info.json, trace.npz, trial.mcap}`; a trial that raises is
-recorded with status "failed" and its reason, and the others go on.
+`[setups.NAME]` table per set-up (fields merged over the defaults; `base_seed` there gives the set-up
+its own seeds). Trial i of a set-up uses seed base_seed + i. An optional `[sweep]` table maps TrialConfig
+field paths to lists of values, `"contact.restitution" = [0.2, 0.4]`: every set-up runs at every point
+of their cartesian product, as the run `SETUP@path=value,...` (the set-up's own name without a
+sweep), with the set-up's seeds, so the points of one set-up share their start states. Optional
+`[paper.NAME]` tables give the paper's values for the summary. Each trial writes, atomically,
+`OUT/trials/RUN/INDEX/{config.json, metrics.json, info.json, trace.npz, trial.mcap}`; a trial that
+raises is recorded with status "failed" and its reason, and the others go on.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import traceback
@@ -36,6 +40,20 @@ class PaperValues(BaseModel):
     pre_transition_speed: tuple[float, float] | None = None
 
 
+@dataclass(frozen=True)
+class Run:
+    """One set-up at one sweep point (no sweep: the point is empty)."""
+
+    setup: str
+    point: tuple[tuple[str, object], ...] = ()
+
+    @property
+    def name(self) -> str:
+        if not self.point:
+            return self.setup
+        return self.setup + "@" + ",".join(f"{path}={json.dumps(value)}" for path, value in self.point)
+
+
 class CampaignConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
     name: str
@@ -44,6 +62,7 @@ class CampaignConfig(BaseModel):
     base_seed: int = Field(0, ge=0)
     defaults: dict = {}
     setups: dict[str, dict]
+    sweep: dict[str, list] = {}
     paper: dict[str, PaperValues] = {}
     ranking: bool = False  # summary.md also ranks the controllers (experiments/compare.toml)
 
@@ -52,25 +71,64 @@ class CampaignConfig(BaseModel):
     def _names(cls, v: dict[str, dict]) -> dict[str, dict]:
         if not v:
             raise ValueError("a campaign needs at least one [setups.NAME] table")
-        for name in v:
+        for name, table in v.items():
             if not name.replace("_", "").replace("-", "").isalnum():
                 raise ValueError(f"set-up name {name!r} must be letters, digits, '_' or '-'")
+            seed = table.get("base_seed", 0)
+            if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+                raise ValueError(f"[setups.{name}] base_seed must be an integer >= 0, got {seed!r}")
         return v
 
-    def trial_config(self, setup: str, index: int) -> TrialConfig:
-        merged = _merge(self.defaults, self.setups[setup])
-        merged["seed"] = self.base_seed + index
+    @field_validator("sweep")
+    @classmethod
+    def _sweep(cls, v: dict[str, list]) -> dict[str, list]:
+        for path, values in v.items():
+            if not values:
+                raise ValueError(f"[sweep] {path!r} needs at least one value")
+            if any(isinstance(x, (dict, list)) for x in values):
+                raise ValueError(f"[sweep] {path!r}: each value must be a number, string or boolean")
+        return v
+
+    def runs(self) -> dict[str, Run]:
+        """Every run, by name: each set-up at each point of the sweep's cartesian product."""
+        points = [tuple(zip(self.sweep, combo, strict=True)) for combo in itertools.product(*self.sweep.values())]
+        runs = [Run(setup, point) for setup in self.setups for point in points]
+        return {r.name: r for r in runs}
+
+    def setup_seed(self, setup: str) -> int:
+        return self.setups[setup].get("base_seed", self.base_seed)
+
+    def trial_config(self, run: str, index: int) -> TrialConfig:
+        spec = self.runs().get(run) or Run(run)
+        if spec.setup not in self.setups:
+            raise ConfigError(f"campaign {self.name!r} has no set-up {spec.setup!r}; set-ups: {sorted(self.setups)}")
+        table = {k: v for k, v in self.setups[spec.setup].items() if k != "base_seed"}
+        merged = _merge(self.defaults, table)
+        for path, value in spec.point:
+            merged = _merge(merged, _nested(path, value))
+        merged["seed"] = self.setup_seed(spec.setup) + index
         try:
             return TrialConfig.model_validate(merged)
         except ValidationError as err:
-            raise ConfigError(format_validation_error(err, f"campaign {self.name!r}, set-up {setup!r}")) from None
+            where = f"campaign {self.name!r}, set-up {spec.setup!r}" + (
+                f", sweep point {spec.name!r}" if spec.point else ""
+            )
+            raise ConfigError(format_validation_error(err, where)) from None
 
     def validate_setups(self) -> None:
-        for setup in self.setups:
-            self.trial_config(setup, 0)
+        for run in self.runs():
+            self.trial_config(run, 0)
         for name in self.paper:
             if name not in self.setups:
                 raise ConfigError(f"[paper.{name}] names no set-up; set-ups: {sorted(self.setups)}")
+
+
+def _nested(path: str, value) -> dict:
+    """{"a": {"b": value}} from "a.b"."""
+    out: dict = value
+    for key in reversed(path.split(".")):
+        out = {key: out}
+    return out
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -201,7 +259,7 @@ def plan(
         raise ConfigError(
             f"{out} already holds trial results: pass --resume to finish that campaign, or choose another --out"
         )
-    for setup in cfg.setups:
+    for setup in cfg.runs():
         for i in range(n):
             tcfg = cfg.trial_config(setup, i)
             directory = trial_dir(out, setup, i)

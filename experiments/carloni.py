@@ -81,16 +81,62 @@ def worked_example() -> dict:
     return out
 
 
+# Table I as printed (k_c: x_1^d mm, x_2^* mm/s, k_f, farthest x_1^0 for H_cl and for the discontinuous law, mm).
+TABLE1_PRINTED = {
+    1: (14.5581, 16.1757, 430, -4.526, -0.6),
+    5: (4.1208, 9.8115, 80, -4.13, -0.1),
+    10: (1.5843, 4.4007, 16, -2.44, -0.08),
+    20: (0.4530, 1.3727, 20, -0.83, -0.06),
+    50: (0.0736, 0.2360, 8, -0.32, -0.055),
+    100: (0.0182, 0.0596, 4, -0.11, -0.051),
+    200: (0.0045, 0.0149, 2, -0.05, -0.03),
+    500: (0.0007, 0.0024, 0.8, -0.03, -0.02),
+}
+
+
+def _printed(kc: float) -> dict:
+    x1d, x2s, _, hcl, disc = TABLE1_PRINTED[kc]
+    return {"x1d_mm": x1d, "x2star_mmps": x2s, "hcl_farthest_mm": -hcl, "disc_farthest_mm": -disc}
+
+
+def table1_designs(kfs: dict[float, float] | None = None) -> list[tuple[float, float, CarloniDesign, str]]:
+    """(k_c, k_f, design, picks) of Table I's rows: our picks (x_1^d = 2 x_1min^d, gamma at mid-range,
+    the P_f of docs/baselines.md) for every k_c, then (with `kfs` None) the k_c = 10 row with the
+    paper's own worked-example picks (x_1^d = 1.58 mm, gamma_1 = 0.61 N, gamma_2 = 1.98 N,
+    P_f = (2, 0.01, 0.06)) at k_f = 16 (the table's) and 40 (the example's), so that the comparison
+    with the printed -2.44 / -0.08 mm is like for like."""
+    designs = [(float(kc), kf, design(float(kc), B_C, F_CD, kf), "ours") for kc, kf in (kfs or TABLE1_KF).items()]
+    if kfs is None:
+        e = EXAMPLE
+        for kf in (TABLE1_KF[10], e["kf"]):
+            d = design(
+                e["kc"],
+                B_C,
+                F_CD,
+                kf,
+                p=(e["a"], e["b"], e["c"]),
+                x1d=e["x1d"],
+                gamma1=e["gamma1"],
+                gamma2=e["gamma2"],
+                strict=False,
+            )
+            designs.append((e["kc"], kf, d, "paper"))
+    return designs
+
+
 def table1_rows(kfs: dict[float, float] | None = None) -> list[dict]:
+    """Table I's rows (table1_designs): "farthest" is a distance (mm); `printed` holds the paper's row
+    (its x_1^0 < 0 as a distance too)."""
+    designs = table1_designs(kfs)
     rows = []
-    for kc, kf in (kfs or TABLE1_KF).items():
-        d = design(float(kc), B_C, F_CD, kf)
+    for kc, kf, d, picks in designs:
         te = _t_end(kf)
         hcl = farthest_start(d, "hybrid", t_end=te)
         disc = farthest_start(d, "disc", t_end=te)
         rows.append(
             {
                 "k_c": float(kc),
+                "picks": picks,
                 "x1d_mm": d.x1d,
                 "x2star_mmps": max_impact_velocity(d),
                 "k_f": kf,
@@ -105,6 +151,8 @@ def table1_rows(kfs: dict[float, float] | None = None) -> list[dict]:
                 "x1d_min_mm": d.x1d_min,
                 "kf_bound_12": d.kf_bound_12,
                 "q_positive": d.q_positive,
+                "broken": list(d.broken),
+                "printed": _printed(kc) if kc in TABLE1_PRINTED else None,
             }
         )
     return rows

@@ -82,8 +82,14 @@ def summary_lines(result) -> list[str]:
             f"{_fmt_mps(m['pre_contact_normal_velocity'])} (delta = {_fmt_mps(cfg.modulation.delta_mps)})"
         )
     lines.append(
-        f"  impacts {m['impacts']} (physics-rate onsets {m['contact_onsets']}, largest separation "
-        f"{m['max_separation_m'] * 1e6:.1f} um) -> {verdict}"
+        f"  impacts {m['impacts']} by the gap rule (>= {cfg.separation_gap_m * 1e6:g} um for >= "
+        f"{cfg.debounce_s * 1000:g} ms; largest separation {m['max_separation_m'] * 1e6:.1f} um) -> {verdict}"
+    )
+    lines.append(
+        f"  strict (every physics-rate onset): {m['impacts_strict']} -> "
+        f"{'stable' if m['stable_strict'] else 'not stable'}; sensor (wrist F/T at {cfg.sensor_rate_hz:g} Hz, "
+        f"threshold {3 * cfg.sensor_noise_n:g} N): {m['impacts_sensor']} -> "
+        f"{'stable' if m['stable_sensor'] else 'not stable'}"
     )
     lines.append(
         f"  peak contact force {m['peak_contact_force']:.1f} N; in contact "
@@ -189,13 +195,36 @@ def campaign(
     rrd: Annotated[bool, typer.Option(help="Also save each trial's Rerun recording, trial.rrd.")] = False,
 ) -> None:
     """Run a campaign of seeded trials in parallel; writes per-trial results and the summary."""
-    from tqdm import tqdm
-
-    from experiments.campaign import default_workers, load_campaign, plan, run_jobs
-    from experiments.summary import write_summary
+    from experiments.campaign import load_campaign
 
     try:
         cfg = load_campaign(config)
+    except ConfigError as exc:
+        fail(str(exc))
+    _run_campaign(cfg, out, workers, trials, resume, executor.value, address, trace, mcap, rrd)
+    typer.echo((out / "summary.md").read_text())
+    typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")
+
+
+def _run_campaign(
+    cfg,
+    out: Path,
+    workers: int | None,
+    trials: int | None,
+    resume: bool,
+    executor: str = "process",
+    address: str | None = None,
+    trace: bool = True,
+    mcap: bool = True,
+    rrd: bool = False,
+) -> dict:
+    """Plan, run (with a progress bar) and summarise a campaign; returns the summary."""
+    from tqdm import tqdm
+
+    from experiments.campaign import default_workers, plan, run_jobs
+    from experiments.summary import write_summary
+
+    try:
         todo, done = plan(cfg, out, trials, resume, trace, mcap, rrd)
     except ConfigError as exc:
         fail(str(exc))
@@ -214,14 +243,12 @@ def campaign(
         bar.update()
 
     try:
-        run_jobs(todo, n_workers, executor.value, address, on_result=progress)
+        run_jobs(todo, n_workers, executor, address, on_result=progress)
     except ConfigError as exc:
         bar.close()
         fail(str(exc))
     bar.close()
-    write_summary(cfg, out, trials or cfg.trials)
-    typer.echo((out / "summary.md").read_text())
-    typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")
+    return write_summary(cfg, out, trials or cfg.trials)
 
 
 @app.command()
@@ -397,24 +424,87 @@ def reproduce_martino_cmd(
     typer.echo(f"wrote {out / 'martino.json'} and {out / 'martino_fig8.png'}")
 
 
+@reproduce_app.command("sensitivity")
+def reproduce_sensitivity_cmd(
+    out: Annotated[Path, typer.Option(help="Output directory: the campaign, sensitivity.json and sensitivity.png.")],
+    trials: Annotated[
+        int | None, typer.Option(min=1, help="Trials per set-up and point. [default: 60, the file's]")
+    ] = None,
+    workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. [default: all cores]")] = None,
+    resume: Annotated[bool, typer.Option(help="Keep the finished trials in OUT and run only the rest.")] = False,
+) -> None:
+    """How Table I depends on the contact: restitution 0.2-0.8 x time constant x0.5/x1/x2, both set-ups,
+    the modulated DS, the nominal DS and reach (experiments/sensitivity.toml)."""
+    from experiments.campaign import load_campaign
+    from experiments.sensitivity import CAMPAIGN, sensitivity_figure, sensitivity_markdown, sensitivity_rows
+    from sim.io import write_atomic, write_json
+
+    cfg = load_campaign(CAMPAIGN)
+    summary = _run_campaign(cfg, out, workers, trials, resume, trace=False, mcap=False)
+    rows = sensitivity_rows(cfg, summary)
+    write_json(out / "sensitivity.json", rows)
+    sensitivity_figure(rows, out / "sensitivity.png")
+    text = sensitivity_markdown(rows)
+    write_atomic(out / "sensitivity.md", text.encode())
+    typer.echo(text)
+    typer.echo(f"wrote {out / 'sensitivity.json'}, sensitivity.md and sensitivity.png")
+
+
+class GravityName(StrEnum):
+    on = "on"
+    off = "off"
+
+
+def _speeds(text: str) -> list[float]:
+    try:
+        speeds = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"--speeds must be comma-separated numbers (m/s), got {text!r}") from None
+    bad = [v for v in speeds if not 0 < v <= 5.0]
+    if not speeds or bad:
+        raise ConfigError(f"--speeds must be in (0, 5] m/s, got {text!r}")
+    return speeds
+
+
 @app.command()
 def droptest(
-    speed: Annotated[float, typer.Option(min=0.001, max=5.0, help="Impact speed (m/s).")] = 0.3,
+    speeds: Annotated[
+        str, typer.Option(help="Impact speeds, m/s, comma-separated; each drop starts at the surface at that speed.")
+    ] = "0.005,0.01,0.03,0.1,0.3,1",
+    gravity: Annotated[
+        GravityName,
+        typer.Option(help="off: the contact model alone (what the calibration targets); on: with the tool's weight."),
+    ] = GravityName.on,
+    json_path: Annotated[Path | None, typer.Option("--json", help="Write the rows to this JSON file.")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Draw e against speed to this PNG file.")] = None,
 ) -> None:
-    """Coefficient of restitution of every tool on every surface (tool dropped alone, tip first)."""
-    from scenes.surfaces import SurfaceSpec
-    from scenes.tools import TOOLS
-    from sim.config import DEFAULT_AIM
-    from sim.drop_test import drop_test
+    """Coefficient of restitution of every tool on every surface (the tool alone, tip first)."""
+    from experiments.droptest import drop_plot, drop_rows
+    from sim.io import write_json
 
-    typer.echo(f"{'tool':8} {'surface':8} {'v_in m/s':>9} {'v_out m/s':>10} {'e':>6} {'peak N':>8} {'contact ms':>10}")
-    for tool in TOOLS.values():
-        for kind, aim in DEFAULT_AIM.items():
-            r = drop_test(tool, SurfaceSpec(kind, aim), speed_mps=speed)
-            typer.echo(
-                f"{r.tool:8} {r.surface:8} {r.speed_in_mps:9.3f} {r.speed_out_mps:10.3f} {r.restitution:6.3f} "
-                f"{r.peak_force_n:8.1f} {r.contact_duration_s * 1000:10.2f}"
-            )
+    try:
+        values = _speeds(speeds)
+    except ConfigError as exc:
+        fail(str(exc))
+    rows = drop_rows(values, gravity is GravityName.on)
+    typer.echo(
+        f"{'tool':14} {'surface':8} {'v_in m/s':>9} {'v_out m/s':>10} {'e':>6} {'e range':>12} {'target':>7} "
+        f"{'peak N':>8} {'contact ms':>10} {'Hertz ms':>9}"
+    )
+    for r in rows:
+        target = "-" if r["target_restitution"] is None else f"{r['target_restitution']:.2f}"
+        contact = "stays" if r["contact_ms"] is None else f"{r['contact_ms']:.2f}"
+        typer.echo(
+            f"{r['tool']:14} {r['surface']:8} {r['speed_in_mps']:9.3f} {r['speed_out_mps']:10.4f} "
+            f"{r['restitution']:6.3f} {r['restitution_min']:5.2f}-{r['restitution_max']:<6.2f} {target:>7} "
+            f"{r['peak_force_n']:8.1f} {contact:>10} {r['hertz_contact_ms']:9.2f}"
+        )
+    if json_path is not None:
+        write_json(json_path, rows)
+        typer.echo(f"wrote {json_path}")
+    if plot is not None:
+        drop_plot(rows, plot)
+        typer.echo(f"wrote {plot}")
 
 
 if __name__ == "__main__":

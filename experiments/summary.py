@@ -11,6 +11,9 @@ from experiments.campaign import CampaignConfig, read_record
 from sim.config import TrialConfig
 from sim.io import write_atomic, write_json
 
+# The bounce counts beside the headline (sim/metrics.py): strict, gap (= the headline), sensor.
+BOUNCE_COUNTS = ("strict", "gap", "sensor")
+
 
 def _stats(values: list[float]) -> dict:
     if not values:
@@ -37,6 +40,8 @@ def summarize(records: list[dict], deltas: dict[str, float]) -> dict:
         out[setup] = {
             "n": len(rows),
             "stable": sum(bool(r.get("stable")) for r in ok),
+            **{f"stable_{k}": sum(bool(r.get(f"stable_{k}")) for r in ok) for k in BOUNCE_COUNTS},
+            **{f"impacts_{k}": _stats([r[f"impacts_{k}"] for r in ok if f"impacts_{k}" in r]) for k in BOUNCE_COUNTS},
             "failed": len(rows) - len(ok),
             "no_contact": len(ok) - len(contact),
             "below_delta": sum(r["pre_contact_normal_velocity"] < delta for r in contact),
@@ -47,10 +52,18 @@ def summarize(records: list[dict], deltas: dict[str, float]) -> dict:
             "peak_contact_force": _stats([r["peak_contact_force"] for r in contact]),
             "time_to_contact": _stats([r["time_to_contact"] for r in contact]),
             "contact_fraction_after_impact": _stats([r["contact_fraction_after_impact"] for r in contact]),
+            "max_separation_m": _stats([r["max_separation_m"] for r in contact if "max_separation_m" in r]),
             "mean_wipe_force": _stats(wipe),
             "failures": [{"trial": r.get("trial"), "reason": r.get("reason")} for r in rows if r not in ok],
         }
     return out
+
+
+def label_runs(summary: dict, runs: dict) -> None:
+    """Each run's entry names its set-up and its sweep point's values."""
+    for name, run in runs.items():
+        if name in summary:
+            summary[name].update(setup=run.setup, point=dict(run.point))
 
 
 def _pm(stats: dict, digits: int = 3) -> str:
@@ -67,8 +80,10 @@ def summary_markdown(cfg: CampaignConfig, summary: dict) -> str:
     if cfg.paper:
         header = "| normal velocity (m/s) |"
         rule = "|---|"
+        base = {s: summary[s].get("setup", s) for s in setups}
         for s in setups:
-            label = cfg.paper[s].label if s in cfg.paper and cfg.paper[s].label else s
+            paper = cfg.paper.get(base[s])
+            label = (paper.label if paper and paper.label else base[s]) + (s[s.index("@") :] if "@" in s else "")
             header += f" {label}: ours | paper |"
             rule += "---|---|"
         lines += ["Table I layout: mean ± std (sample) of the speed entering each region.", "", header, rule]
@@ -78,23 +93,32 @@ def summary_markdown(cfg: CampaignConfig, summary: dict) -> str:
         ):
             row = f"| {title} |"
             for s in setups:
-                paper = cfg.paper.get(s)
+                paper = cfg.paper.get(base[s])
                 ref = getattr(paper, key) if paper else None
                 row += f" {_pm(summary[s][key])} | {'n/a' if ref is None else f'{ref[0]} ± {ref[1]}'} |"
             lines.append(row)
         lines.append("")
     lines += [
-        "| set-up | trials | stable | failed | no contact | below δ | mean impacts | pre-contact speed (m/s) | "
+        "Stable trials counted three ways (sim/metrics.py): gap, the headline (a separation counts when it "
+        "lasts 2 ms and lifts the tip 10 um); strict (every physics-rate contact onset); sensor (the "
+        "wrist F/T force at 1 kHz below 3x its noise floor).",
+        "",
+        "| set-up | trials | stable (gap) | stable (strict) | stable (sensor) | failed | no contact | below δ | "
+        "mean impacts (gap / strict / sensor) | pre-contact speed (m/s) | "
         "max pre-contact speed | peak force (N) | time to contact (s) | wipe force (N) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in setups:
         r = summary[s]
         mx = r["pre_contact_speed"]["max"]
-        impacts = "n/a" if r["impacts"]["mean"] is None else f"{r['impacts']['mean']:.2f}"
+        impacts = " / ".join(
+            "n/a" if r[f"impacts_{k}"]["mean"] is None else f"{r[f'impacts_{k}']['mean']:.2f}"
+            for k in ("gap", "strict", "sensor")
+        )
         fastest = "n/a" if mx is None else f"{mx:.4f}"
         lines.append(
-            f"| {s} | {r['n']} | {r['stable']} | {r['failed']} | {r['no_contact']} | {r['below_delta']} | {impacts} | "
+            f"| {s} | {r['n']} | {r['stable']} | {r['stable_strict']} | {r['stable_sensor']} | {r['failed']} | "
+            f"{r['no_contact']} | {r['below_delta']} | {impacts} | "
             f"{_pm(r['pre_contact_speed'], 4)} | {fastest} | {_pm(r['peak_contact_force'], 1)} | "
             f"{_pm(r['time_to_contact'], 2)} | {_pm(r['mean_wipe_force'], 1)} |"
         )
@@ -135,7 +159,8 @@ def ranking(cfg: CampaignConfig, records: list[dict], summary: dict) -> dict:
     """Set-ups ranked on stable share, then mean impacts, pre-contact speed, peak force and time to
     contact (lexicographic, the order of RANK_KEYS); and the same per controller with both scenes
     pooled."""
-    labels = {s: controller_label(cfg.trial_config(s, 0)) for s in cfg.setups}
+    runs = cfg.runs()
+    labels = {s: controller_label(cfg.trial_config(s, 0)) + (s[s.index("@") :] if "@" in s else "") for s in runs}
     pooled_records = [dict(r, setup=labels[r["setup"]]) for r in records if r.get("setup") in labels]
     by_label = {}  # each controller's delta: its first set-up's, as summarize recorded it
     for s, label in labels.items():
@@ -154,15 +179,16 @@ def ranking_markdown(rank: dict, summary: dict) -> list[str]:
         "",
         "Lexicographic on: " + ", then ".join(t for _, t in RANK_KEYS) + ". Both set-ups pooled:",
         "",
-        "| rank | controller | stable | mean impacts | pre-contact speed (m/s) | peak force (N) | "
-        "time to contact (s) | wipe force (N) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| rank | controller | stable | stable (strict) | stable (sensor) | mean impacts | pre-contact speed (m/s) | "
+        "peak force (N) | time to contact (s) | wipe force (N) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def row(i: int, name: str, r: dict) -> str:
         impacts = "n/a" if r["impacts"]["mean"] is None else f"{r['impacts']['mean']:.2f}"
         return (
-            f"| {i} | {name} | {r['stable']}/{r['n']} | {impacts} | {_pm(r['pre_contact_speed'], 4)} | "
+            f"| {i} | {name} | {r['stable']}/{r['n']} | {r['stable_strict']}/{r['n']} | "
+            f"{r['stable_sensor']}/{r['n']} | {impacts} | {_pm(r['pre_contact_speed'], 4)} | "
             f"{_pm(r['peak_contact_force'], 1)} | {_pm(r['time_to_contact'], 2)} | {_pm(r['mean_wipe_force'], 1)} |"
         )
 
@@ -228,7 +254,7 @@ def collect_records(cfg: CampaignConfig, out: Path, trials: int) -> list[dict]:
     from experiments.campaign import trial_dir
 
     records = []
-    for setup in cfg.setups:
+    for setup in cfg.runs():
         for i in range(trials):
             r = read_record(trial_dir(out, setup, i))
             if r is not None:
@@ -238,8 +264,10 @@ def collect_records(cfg: CampaignConfig, out: Path, trials: int) -> list[dict]:
 
 def write_summary(cfg: CampaignConfig, out: Path, trials: int) -> dict:
     records = collect_records(cfg, out, trials)
-    deltas = {s: cfg.trial_config(s, 0).modulation.delta_mps for s in cfg.setups}
+    runs = cfg.runs()
+    deltas = {s: cfg.trial_config(s, 0).modulation.delta_mps for s in runs}
     summary = summarize(records, deltas)
+    label_runs(summary, runs)
     write_json(out / "summary.json", summary)
     text = summary_markdown(cfg, summary)
     if cfg.ranking:
@@ -248,5 +276,8 @@ def write_summary(cfg: CampaignConfig, out: Path, trials: int) -> dict:
         compare_figure(rank, summary, records, out / "compare.png")
         text += "\n" + "\n".join(ranking_markdown(rank, summary)) + "\nFigure: compare.png\n"
     write_atomic(out / "summary.md", text.encode())
-    write_json(out / "campaign.json", {"name": cfg.name, "trials": trials, "config": json.loads(cfg.model_dump_json())})
+    write_json(
+        out / "campaign.json",
+        {"name": cfg.name, "trials": trials, "runs": list(runs), "config": json.loads(cfg.model_dump_json())},
+    )
     return summary

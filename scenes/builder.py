@@ -98,9 +98,13 @@ def add_tool_contacts(
     tool: ToolSpec,
     surface_geom: mjcf.Element,
     surface: SurfaceSpec,
+    dt_s: float,
+    pair: ContactPair | None = None,
 ) -> ContactPair:
-    """Explicit contact pairs (every tool geom x the surface) with the material pair's parameters."""
-    pair = contact_pair(tool.material, surface.material)
+    """Explicit contact pairs (every tool geom x the surface) with the material pair's parameters (or
+    `pair`, a study's override), MuJoCo's solver parameters derived at physics step dt_s."""
+    pair = pair or contact_pair(tool.material, surface.material)
+    solref, solimp = pair.mujoco_params(dt_s)
     for g in ("tip", "shaft", "mount"):
         arena.contact.add(
             "pair",
@@ -108,8 +112,8 @@ def add_tool_contacts(
             geom2=surface_geom,
             condim=3,
             friction=list(pair.friction) + [0, 0],
-            solref=list(pair.solref),
-            solimp=list(pair.solimp),
+            solref=list(solref),
+            solimp=list(solimp),
         )
     return pair
 
@@ -120,10 +124,12 @@ def build_scene(
     servo: ServoSpec | None = None,
     physics_dt_s: float = 0.00025,
     history_samples: int = 20,
+    contact: ContactPair | None = None,
 ) -> Scene:
     """`history_samples`: how many past physics steps every recorded sensor keeps in MuJoCo's sensor
     history (mjData.history); the loop sets it to the physics steps per control tick, so one
-    mj_step(nstep=...) call per tick still yields every step's sensor values."""
+    mj_step(nstep=...) call per tick still yields every step's sensor values. `contact`: the tool-surface
+    pair's parameters (default: the materials' own, scenes/materials.py)."""
     servo = servo or ServoSpec()
     if not (0 < physics_dt_s <= 0.001):
         raise ValueError(f"physics_dt_s must be in (0, 0.001] (1 kHz or finer), got {physics_dt_s}")
@@ -150,7 +156,7 @@ def build_scene(
     arena.worldbody.attach(robot)
 
     surface_geom = add_surface(arena, surface)
-    pair = add_tool_contacts(arena, tool_model, tool, surface_geom, surface)
+    pair = add_tool_contacts(arena, tool_model, tool, surface_geom, surface, physics_dt_s, contact)
     tip_site = tool_model.find("site", "tip")
     tool_body = tool_model.find("body", "tool")
     arena.sensor.add("framepos", name="tip_pos", objtype="site", objname=tip_site)

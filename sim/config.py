@@ -20,7 +20,10 @@ from controllers.baselines.axis import (
 from controllers.modulation import ModulationParams
 from controllers.transition import ContactParams
 from controllers.wipe import WipePattern
+from scenes.materials import ContactPair, contact_pair
 from scenes.surfaces import SurfaceSpec
+from scenes.tools import get_tool
+from sim.metrics import BounceRules
 
 Vec3 = tuple[float, float, float]
 
@@ -94,8 +97,13 @@ class WipeConfig(Strict):
 
 class ContactConfig(Strict):
     """After the first contact: press, then wipe, holding force_target_n with the wrist force sensor
-    (None: hold press_depth_m instead). See controllers/transition.py."""
+    (None: hold press_depth_m instead). See controllers/transition.py.
 
+    restitution, timeconst_s: override the tool-surface material pair's coefficient of restitution
+    and contact time constant (scenes/materials.py; None: the pair's own), for sensitivity studies."""
+
+    restitution: float | None = Field(None, gt=0, lt=1)
+    timeconst_s: float | None = Field(None, gt=0, le=0.01)
     press_depth_m: float = Field(0.003, ge=0, lt=0.05)
     press_omega_hz: float = Field(15.0, gt=0, le=200)
     force_target_n: float | None = Field(15.0, gt=0, le=200)
@@ -177,6 +185,11 @@ class TrialConfig(Strict):
     approach_timeout_s: float = Field(5.0, gt=0, le=120)  # no contact by then: the trial ends
     debounce_s: float = Field(0.002, ge=0, le=0.1)  # see sim/metrics.py: impacts
     separation_gap_m: float = Field(1e-5, ge=0, le=0.01)
+    # The sensor count (sim/metrics.py): the wrist F/T sensor's sample rate and noise floor (1 sigma,
+    # N). 1/16 N is of the order of the force resolution listed for wrist sensors of the ATI Mini45
+    # class; an assumed figure, not checked against a datasheet here: set it from your sensor's.
+    sensor_rate_hz: float = Field(1000.0, gt=0, le=10000)
+    sensor_noise_n: float = Field(0.0625, gt=0, le=10)
 
     @model_validator(mode="after")
     def _timesteps_divisible(self) -> TrialConfig:
@@ -186,6 +199,12 @@ class TrialConfig(Strict):
                 f"control period 1/{self.control_rate_hz} s must be a whole multiple of "
                 f"physics_dt_s={self.physics_dt_s} s (got {ratio:.6g} steps)"
             )
+        per_sample = 1.0 / (self.sensor_rate_hz * self.physics_dt_s)
+        if abs(per_sample - round(per_sample)) > 1e-6 or round(per_sample) < 1:
+            raise ValueError(
+                f"sensor period 1/{self.sensor_rate_hz} s must be a whole multiple of physics_dt_s="
+                f"{self.physics_dt_s} s (got {per_sample:.6g} steps)"
+            )
         if self.contact.press_depth_m > self.contact.depth_max_m:
             raise ValueError(
                 f"contact.press_depth_m={self.contact.press_depth_m} > depth_max_m={self.contact.depth_max_m}"
@@ -193,6 +212,19 @@ class TrialConfig(Strict):
         if abs(self.surface_error_m) >= self.modulation.rho_m:
             raise ValueError(f"|surface_error_m|={abs(self.surface_error_m)} must be < rho_m={self.modulation.rho_m}")
         return self
+
+    def bounce_rules(self) -> BounceRules:
+        """The gap and sensor counts' thresholds; the sensor's is three times its noise floor."""
+        return BounceRules(self.debounce_s, self.separation_gap_m, self.sensor_rate_hz, 3.0 * self.sensor_noise_n)
+
+    def contact_pair(self) -> ContactPair:
+        """The tool-surface material pair, with this config's overrides. Whether MuJoCo can realise it
+        at this physics step is checked when the scene is built (scenes/materials.py), so a sweep point
+        it cannot realise fails its trials with the reason instead of refusing the whole campaign."""
+        spec = self.surface_spec()
+        return contact_pair(
+            get_tool(self.tool).material, spec.material, self.contact.restitution, self.contact.timeconst_s
+        )
 
     @property
     def substeps(self) -> int:

@@ -30,7 +30,7 @@ from controllers.transition import APPROACH, TransitionController
 from scenes.builder import Scene, build_scene
 from scenes.tools import get_tool
 from sim.config import TrialConfig
-from sim.metrics import PhysicsRecord, compute_metrics
+from sim.metrics import PhysicsRecord, compute_metrics, impact_onsets, tip_clearance
 
 HOME_Q = np.array([0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0])
 
@@ -101,30 +101,41 @@ def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord) -> dict:
     """The trial's metrics from its config and physics record alone: what `wipe run` writes live and
     what `wipe replay` recomputes from an MCAP file."""
     true_surface, controller_surface = trial_surfaces(cfg)
+    tool = get_tool(cfg.tool)
     metrics = compute_metrics(
         physics,
         true_surface,
         controller_surface,
         cfg.modulation.rho_m,
-        cfg.debounce_s,
-        cfg.separation_gap_m,
+        cfg.bounce_rules(),
         cfg.contact.settle_s,
+        tool.mass_kg,
+        tip_radius_m=tool.tip_radius_m,
     )
     metrics.update(controller=cfg.controller, scene=cfg.scene, tool=cfg.tool, seed=cfg.seed)
     return metrics
+
+
+def trial_impact_onsets(cfg: TrialConfig, physics: PhysicsRecord) -> list[int]:
+    """The physics steps where the headline (gap-rule) impacts begin, as trial_metrics counts them:
+    for the impact markers of the MCAP and Rerun logs."""
+    true_surface, controller_surface = trial_surfaces(cfg)
+    gap = tip_clearance(true_surface, controller_surface, physics.tip_pos_m, get_tool(cfg.tool).tip_radius_m)
+    return impact_onsets(physics.contact_count > 0, gap, cfg.physics_dt_s, cfg.debounce_s, cfg.separation_gap_m)
 
 
 _SCENES: dict = {}
 
 
 def scene_for(cfg: TrialConfig) -> Scene:
-    """The trial's scene, built once per process for each (tool, surface, physics step) and reused
+    """The trial's scene, built once per process for each (tool, surface, physics step, contact pair) and reused
     (a Scene is read-only: every trial makes its own MjData and Pinocchio data)."""
     spec = cfg.surface_spec()
-    key = (cfg.tool, spec, cfg.physics_dt_s, cfg.substeps)
+    pair = cfg.contact_pair()
+    key = (cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair)
     if key not in _SCENES:
         _SCENES[key] = build_scene(
-            get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps
+            get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps, contact=pair
         )
     return _SCENES[key]
 
@@ -197,6 +208,28 @@ def history_index(model: mujoco.MjModel, n: int) -> tuple[np.ndarray, np.ndarray
     return values, times
 
 
+def approach_diagnostics(control: ControlRecord, qd_max_radps: np.ndarray, contact_tick: int | None) -> dict:
+    """Why an approach touched fast: the entry into the transition region, the IK's joint-velocity
+    saturation (a tick where some joint is at its limit: the arm cannot follow the DS there), and how
+    far the measured tip lags the DS reference (the commanded tip) along the normal, up to contact."""
+    end = control.time_s.size if contact_tick is None else contact_tick + 1
+    saturated = np.max(np.abs(control.qd_cmd[:end]) / qd_max_radps, axis=1) >= 1.0 - 1e-9
+    transition = control.region[:end] == 1
+    # + when the measured tip is farther from the surface than the reference (the arm lags behind)
+    lag = np.sum((control.x_meas[:end] - control.x_ref[:end]) * control.q1[:end], axis=1)
+    entered = np.flatnonzero(transition)
+    return {
+        "ik_saturated_ticks": int(saturated.sum()),
+        "ik_saturated_ticks_in_transition": int((saturated & transition).sum()),
+        "entry_time_s": float(control.time_s[entered[0]]) if entered.size else None,
+        "reference_normal_velocity_at_contact_mps": None
+        if contact_tick is None
+        else float(control.vn_ref[contact_tick]),
+        "tip_lag_at_contact_m": None if contact_tick is None else float(lag[contact_tick]),
+        "max_tip_lag_in_transition_m": float(lag[transition].max()) if transition.any() else None,
+    }
+
+
 def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     scene, true_surface, controller_surface, controller, ik, q0, x0 = setup_trial(cfg, scene)
     m = scene.model
@@ -233,7 +266,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
 
     q_cmd = q0.copy()
     qd = np.zeros(7)
-    contact_seen = False
+    contact_seen, contact_tick = False, None
     force_n = 0.0
     end_tick = approach_ticks
     for k in range(max_ticks):
@@ -266,7 +299,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
         if not contact_seen and np.any(sens[k, :, contact_col] > 0):
-            contact_seen = True
+            contact_seen, contact_tick = True, k
             end_tick = k + 1 + int(round(cfg.after_contact_s / dt))
         if k + 1 >= end_tick:
             break
@@ -303,6 +336,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     metrics = trial_metrics(cfg, physics)
     mod = controller.modulator
     info = {
+        **approach_diagnostics(control, scene.qd_max_radps, contact_tick),
         "start_tip_m": x0.tolist(),
         "entry_state": None if mod.entry is None else {"gamma_m": mod.entry[0], "vn_mps": mod.entry[1]},
         "entry_omega_hz": mod.omega,

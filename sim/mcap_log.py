@@ -46,8 +46,8 @@ from mcap_protobuf.schema import register_schema
 
 from robots import IIWA14_JOINTS
 from sim.config import TrialConfig
-from sim.loop import SCALAR_SIGNALS, VEC_SIGNALS
-from sim.metrics import PhysicsRecord, impact_onsets
+from sim.loop import SCALAR_SIGNALS, VEC_SIGNALS, trial_impact_onsets
+from sim.metrics import PhysicsRecord
 
 CONTACT_WINDOW_S = 0.01  # /contact is at physics rate this long before and after every contact change
 BLOCK_TICKS = 4  # /tf, /joints/*, /tool/tip every 4th control tick (50 Hz); 4 ticks per packed message
@@ -342,8 +342,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
                 strict=True,
             )
         )
-        gap = surface.gamma(phys.tip_pos_m)
-        onsets = impact_onsets(contact, gap, cfg.physics_dt_s, cfg.debounce_s, cfg.separation_gap_m)
+        onsets = trial_impact_onsets(cfg, phys)
         next_contact = next_impact = 0
 
         # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps

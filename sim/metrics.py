@@ -7,15 +7,29 @@ numbers. Conventions: SI units; normal velocities are signed, negative toward th
   step where the controller's Gamma(tip) drops below rho.
 - pre_contact_normal_velocity: tip normal velocity (true surface) at the first physics step with
   tool-surface contact.
-- impacts: contact onsets, where a separation is a loss of contact only if it lasts at least
-  `debounce_s` AND the tip rises at least `separation_gap_m` off the surface; shorter or shallower
-  separations belong to the same impact. The gap rule exists because MuJoCo's soft contact resolves
-  penetration and rebound at the micrometre scale: a metal tool touching down at a few mm/s leaves the
-  surface by 1-5 um for several milliseconds (a real contact would not separate by less than the
-  sheet's roughness, Rz ~ 10 um). `contact_onsets` (every physics-rate onset) and
-  `max_separation_m` are reported beside it, so the strict count is never hidden.
-- stable: exactly one impact and contact kept to the end (the last contact step is within
-  `debounce_s` of the end, or the trailing separation stays below `separation_gap_m`).
+Bounces are counted three ways, side by side (docs/contact.md); `impacts` / `stable` are the gap
+rule's, the headline:
+- strict (`impacts_strict`, `stable_strict`): every contact onset at physics rate is an impact;
+  stable = one onset and in contact at the last step. Nothing a simulator resolves is forgiven.
+- gap (`impacts_gap`, `stable_gap`, = `impacts`, `stable`): a separation is a loss of contact only if
+  it lasts at least `debounce_s` AND the tip sphere rises at least `separation_gap_m` off the surface
+  (its clearance, `tip_clearance`);
+  shorter or shallower separations belong to the same impact. Its default, 10 um, is the roughness
+  height of a cold-rolled sheet (Rz about 4-10 um): a smaller lift leaves the tip among the asperities
+  it rests on; it is also far below what the paper's video inspection could see. stable = one impact
+  and contact kept to the end (the last contact step is within `debounce_s` of the end, or the
+  trailing separation stays below `separation_gap_m`).
+- sensor (`impacts_sensor`, `stable_sensor`): what the robot could detect with its wrist F/T sensor.
+  The sensor's axial force, with the tool's weight and inertia removed as a robot does with its load
+  data (m (g - a) along the tool axis, a from the tip's velocity; the axis is the inward normal the
+  controller holds the tool along), is sampled at `sensor_rate_hz` (each sample the mean over its
+  period, as an integrating converter gives), tared by its mean over 5-25 ms before the first contact
+  (a robot biases its sensor in free motion), and in contact where it is at least `sensor_threshold_n` (three
+  times the sensor's noise floor: below that a real sensor cannot tell contact from noise). A loss of
+  contact is one sample below the threshold; the impacts are the runs of samples at or above it that
+  end after the first contact; stable = one such run, holding at the last sample.
+By construction stable_strict implies stable_gap (one onset and contact at the end leave the gap rule
+nothing to count). `contact_onsets` (= impacts_strict) and `max_separation_m` are kept.
 - peak_contact_force: the largest tool-surface normal force (N).
 - time_to_contact: time of the first contact from the trial start (s).
 - contact_fraction_after_impact: fraction of physics steps in contact from the first contact on.
@@ -66,6 +80,21 @@ def contact_signals(surface: Surface, rec: PhysicsRecord) -> tuple[np.ndarray, n
     return contact, gap, vn, force
 
 
+def tip_clearance(
+    true_surface: Surface, controller_surface: Surface, tip_pos_m: np.ndarray, tip_radius_m: float
+) -> np.ndarray:
+    """The tip sphere's clearance above the true surface, Gamma(centre) - r: the gap the gap rule
+    measures. The tip point is the sphere's lowest point along the tool axis, which the controller
+    holds along its own surface model's inward normal; where that model is a tangent plane of a curved
+    surface, the sphere touches off-axis and the tip point itself hovers r (1 - cos theta) above it
+    (70 um at the fender's stroke ends, 5.3 deg), which is no separation."""
+    if tip_radius_m <= 0:
+        return true_surface.gamma(tip_pos_m)
+    g = controller_surface.gradient(tip_pos_m)
+    centre = tip_pos_m + tip_radius_m * g / np.linalg.norm(g, axis=-1, keepdims=True)
+    return true_surface.gamma(centre) - tip_radius_m
+
+
 def contact_runs(contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Start and end (exclusive) indices of each run of consecutive contact steps."""
     c = np.concatenate([[False], contact.astype(bool), [False]])
@@ -111,24 +140,91 @@ def count_impacts(
     return len(impact_onsets(contact, gap_m, dt_s, debounce_s, separation_gap_m))
 
 
+def strict_bounces(contact: np.ndarray) -> tuple[int, bool]:
+    """(impacts, stable) counting every physics-rate contact onset."""
+    onsets = int(contact_runs(contact)[0].size)
+    return onsets, bool(onsets == 1 and contact[-1])
+
+
+def sensor_axial_force(
+    rec: PhysicsRecord, surface: Surface, tool_mass_kg: float, gravity_mps2: np.ndarray
+) -> np.ndarray:
+    """The wrist sensor's axial force with the tool's load removed: F_z + m (g - a) . axis, axis the
+    inward surface normal at the tip (+ when the surface pushes back)."""
+    g = surface.gradient(rec.tip_pos_m)
+    axis = -g / np.linalg.norm(g, axis=-1, keepdims=True)
+    dt = float(rec.time_s[1] - rec.time_s[0]) if rec.time_s.size > 1 else 1.0
+    accel = np.diff(rec.tip_vel_mps, axis=0, prepend=rec.tip_vel_mps[:1]) / dt
+    return rec.wrist_force_n[:, 2] + tool_mass_kg * np.sum((gravity_mps2 - accel) * axis, axis=-1)
+
+
+def sensor_samples(wrist_axial_n: np.ndarray, per_sample: int) -> np.ndarray:
+    """The sensor's samples: the mean of each whole block of `per_sample` physics steps."""
+    n = wrist_axial_n.size // per_sample
+    return wrist_axial_n[: n * per_sample].reshape(n, per_sample).mean(axis=1)
+
+
+def sensor_bounces(
+    wrist_axial_n: np.ndarray, first_contact: int | None, dt_s: float, rate_hz: float, threshold_n: float
+) -> tuple[int, bool]:
+    """(impacts, stable) as the wrist sensor sees them (see the module docstring): `wrist_axial_n` is
+    the sensor's force along the tool axis at every physics step (+ pushing the tool back),
+    `first_contact` the physics step of the first contact (None: no contact)."""
+    if first_contact is None:
+        return 0, False
+    per = max(1, int(round(1.0 / (rate_hz * dt_s))))
+    samples = sensor_samples(wrist_axial_n, per)
+    if samples.size == 0:
+        return 0, False
+    k0 = min(first_contact // per, samples.size - 1)
+    bias_window = samples[max(0, k0 - int(round(0.025 * rate_hz))) : max(0, k0 - int(round(0.005 * rate_hz)))]
+    bias = float(bias_window.mean()) if bias_window.size else float(samples[0])
+    touching = samples - bias >= threshold_n
+    starts, ends = contact_runs(touching)
+    runs = int(np.sum(ends > k0))
+    return runs, bool(runs == 1 and touching[-1])
+
+
+@dataclass(frozen=True)
+class BounceRules:
+    """The thresholds of the gap and sensor counts (TrialConfig fields of the same names)."""
+
+    debounce_s: float = 0.002
+    separation_gap_m: float = 1e-5
+    sensor_rate_hz: float = 1000.0
+    sensor_threshold_n: float = 0.1875
+
+
 def compute_metrics(
     rec: PhysicsRecord,
     true_surface: Surface,
     controller_surface: Surface,
     rho_m: float,
-    debounce_s: float,
-    separation_gap_m: float,
+    rules: BounceRules,
     settle_s: float = 0.0,
+    tool_mass_kg: float = 0.0,
+    gravity_mps2: tuple[float, float, float] = (0.0, 0.0, -9.81),
+    tip_radius_m: float = 0.0,
 ) -> dict:
-    contact, gap, _, force = contact_signals(true_surface, rec)
+    contact, _, _, force = contact_signals(true_surface, rec)
+    gap = tip_clearance(true_surface, controller_surface, rec.tip_pos_m, tip_radius_m)
     n = contact.size
     dt = float(rec.time_s[1] - rec.time_s[0]) if n > 1 else 0.0
+    debounce_s, separation_gap_m = rules.debounce_s, rules.separation_gap_m
     seps = separations(contact, gap)
+    on = np.flatnonzero(contact)
+    strict = strict_bounces(contact) if n else (0, False)
+    axial = sensor_axial_force(rec, true_surface, tool_mass_kg, np.asarray(gravity_mps2, dtype=float))
+    sensor = sensor_bounces(axial, int(on[0]) if on.size else None, dt, rules.sensor_rate_hz, rules.sensor_threshold_n)
     out: dict = {
         "pre_transition_normal_velocity": None,
         "pre_contact_normal_velocity": None,
         "impacts": count_impacts(contact, gap, dt, debounce_s, separation_gap_m),
         "stable": False,
+        "impacts_strict": strict[0],
+        "stable_strict": strict[1],
+        "impacts_sensor": sensor[0],
+        "stable_sensor": sensor[1],
         "peak_contact_force": 0.0,
         "time_to_contact": None,
         "contact_fraction_after_impact": 0.0,
@@ -144,7 +240,6 @@ def compute_metrics(
         out["pre_transition_normal_velocity"] = float(
             normal_velocity(controller_surface, rec.tip_pos_m[i], rec.tip_vel_mps[i])
         )
-    on = np.flatnonzero(contact)
     if on.size:
         i0 = on[0]
         out["pre_contact_normal_velocity"] = float(
@@ -160,4 +255,5 @@ def compute_metrics(
         trailing = [sp for sp in seps if sp[0] + sp[1] == n]
         kept = not trailing or not is_loss_of_contact(trailing[0][1], trailing[0][2], dt, debounce_s, separation_gap_m)
         out["stable"] = bool(out["impacts"] == 1 and kept)
+    out["impacts_gap"], out["stable_gap"] = out["impacts"], out["stable"]
     return out

@@ -47,7 +47,7 @@ def replay_file(path: str | Path) -> tuple[dict, str | None]:
 def replay_campaign(directory: str | Path) -> tuple[dict, list[str]]:
     """Recompute a campaign's summary from its trials' MCAP files (failed trials, which have none,
     come from their metrics.json). Returns (summary, problems)."""
-    from experiments.summary import summarize
+    from experiments.summary import label_runs, summarize
     from sim.config import TrialConfig
 
     directory = Path(directory)
@@ -81,6 +81,13 @@ def replay_campaign(directory: str | Path) -> tuple[dict, list[str]]:
             ).modulation.delta_mps
     order = [s.name for s in sorted(root.iterdir()) if s.name in deltas]
     campaign = directory / "campaign.json"
+    runs = None
     if campaign.is_file():
-        order = [s for s in json.loads(campaign.read_text())["config"]["setups"] if s in deltas]
-    return summarize(records, {s: deltas[s] for s in order}), problems
+        from experiments.campaign import CampaignConfig
+
+        runs = CampaignConfig.model_validate(json.loads(campaign.read_text())["config"]).runs()
+        order = [s for s in runs if s in deltas]
+    summary = summarize(records, {s: deltas[s] for s in order})
+    if runs is not None:
+        label_runs(summary, runs)
+    return summary, problems

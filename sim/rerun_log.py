@@ -27,7 +27,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from sim.geometry import robot_primitives, surface_mesh, wxyz_to_xyzw
-from sim.metrics import PhysicsRecord, contact_signals, impact_onsets
+from sim.loop import trial_impact_onsets
+from sim.metrics import PhysicsRecord, contact_signals
 
 TIMELINE = "sim_time"
 FORCE_ARROW_M_PER_N = 0.002
@@ -163,7 +164,7 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
             origins=points, vectors=normals * (force[idx] * FORCE_ARROW_M_PER_N)[:, None]
         ).partition(np.ones(idx.size, dtype=int)),
     )
-    onsets = impact_onsets(contact, gap, cfg.physics_dt_s, cfg.debounce_s, cfg.separation_gap_m)
+    onsets = trial_impact_onsets(cfg, physics)
     for n, i in enumerate(onsets):
         rec.set_time(TIMELINE, duration=float(t[i]))
         rec.log(

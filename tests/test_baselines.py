@@ -121,17 +121,22 @@ def test_compliant_wrist_is_a_passive_slide_joint():
     np.testing.assert_array_equal(scene.joint_qpos_adr, np.arange(7))
 
 
-def test_reach_on_the_iiwa_touches_once_below_mu_sw():
+def test_reach_on_the_iiwa_touches_below_mu_sw_and_rebounds_more_than_the_modulated_ds():
     r = run_trial(TrialConfig(controller="reach", seed=0, wipe={"duration_s": 0.5}))
     m = r.metrics
-    assert m["stable"] and m["impacts"] == 1
-    # (18) is not latched: the impact tick's mean force passes |f_sw|, a 1-tick micro-rebound of the
-    # steel tip (below the impact debounce) drops it, and the next tick switches again.
+    # (18) is not latched: the impact tick's mean force passes |f_sw|, a micro-rebound of the steel
+    # tip drops it, and a later tick switches again.
     rises = int(np.sum(np.diff(r.control.mode.astype(int)) == 1))
-    assert r.info["force_control_switches"] == rises and 1 <= rises <= 2
+    assert r.info["force_control_switches"] == rises and 1 <= rises <= 3
     assert -0.012 < m["pre_contact_normal_velocity"] < 0
     assert m["mean_wipe_force"] == pytest.approx(15.0, abs=1.0)
     assert set(np.unique(r.control.mode)) == {0, 1}
+    # With steel on steel at e = 0.6, touching at mu_sw = 7 mm/s lifts the tip further than the
+    # modulated DS's 1-3 mm/s touch from the same start.
+    modulated = run_trial(TrialConfig(controller="modulated", seed=0, wipe={"duration_s": 0.5})).metrics
+    assert abs(modulated["pre_contact_normal_velocity"]) < abs(m["pre_contact_normal_velocity"])
+    assert m["max_separation_m"] > 2 * modulated["max_separation_m"]
+    assert m["impacts_strict"] >= 2
 
 
 def test_hysteresis_on_the_iiwa_switches_on_gamma_2():
@@ -163,8 +168,11 @@ def test_compare_campaign_covers_every_controller_on_both_setups():
         assert (ctl, "metal") in seen and (ctl, "plastic") in seen
     assert ("switched", "metal_wrist") in seen and ("switched", "plastic_wrist") in seen
     assert cfg.ranking and cfg.trials == 60
-    # the same start states: seed i on every set-up
-    assert {cfg.trial_config(s, 7).seed for s in cfg.setups} == {7}
+    # the same start states on each scene: Table I's seeds, fender 0 + i and plate 1000 + i
+    seeds = {cfg.trial_config(s, 7).scene: set() for s in cfg.setups}
+    for s in cfg.setups:
+        seeds[cfg.trial_config(s, 7).scene].add(cfg.trial_config(s, 7).seed)
+    assert seeds == {"fender": {7}, "plane": {1007}}
 
 
 def test_rank_key_orders_stable_share_then_impacts():

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from experiments.campaign import load_campaign, plan, run_jobs, trial_dir
 from experiments.cli import app
 from experiments.configs import ConfigError
-from experiments.summary import summarize, write_summary
+from experiments.summary import _rank_key, summarize, write_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -62,9 +62,20 @@ def test_the_shipped_campaign_files_validate():
     fender = t1.trial_config("plastic_tool_on_fender", 0)
     assert (fender.scene, fender.tool, fender.controller_surface) == ("fender", "plastic", "tangent_plane")
     assert fender.modulation.delta_mps == -0.01 and fender.modulation.law == "inelastic"
+    plate = t1.trial_config("metal_tool_on_plate", 0)
+    assert (fender.seed, plate.seed) == (0, 1000)  # separate experiments, separate seeds
+    # the start is outside the modulation's tail: eq. (3)'s blend weight below 5 % at t = 0
+    for tcfg in (fender, plate):
+        rho, sigma = tcfg.modulation.rho_m, tcfg.modulation.sigma_m
+        assert np.exp((rho - tcfg.start.height_min_m) / sigma) < 0.05
     ab = load_campaign(ROOT / "experiments" / "ablation.toml")
-    assert {ab.trial_config(s, 7).seed for s in ab.setups} == {7}  # the same start states
+    assert {ab.trial_config(s, 7).seed for s in ab.setups} == {1007}  # the same start states: Table I's plate's
+    assert ab.trial_config("proposition1", 7).start == t1.trial_config("metal_tool_on_plate", 7).start
     assert ab.trial_config("proposition1_eta5mm", 0).surface_error_m == 0.005
+    far = load_campaign(ROOT / "experiments" / "table1_far.toml")
+    assert far.trial_config("metal_tool_on_plate", 0).start.height_max_m == 0.30
+    sweep = load_campaign(ROOT / "experiments" / "sensitivity.toml")
+    assert len(sweep.runs()) == 6 * 4 * 3
 
 
 def test_campaign_writes_trials_and_summary(tmp_path):
@@ -258,9 +269,76 @@ def test_a_ranking_campaign_ranks_and_draws(tmp_path):
     assert r.exit_code == 0, r.output
     rank = json.loads((out / "ranking.json").read_text())
     summary = json.loads((out / "summary.json").read_text())
-    assert set(rank["setups"]) == set(summary) and rank["setups"][0] == "reach-plate"  # 2 of 2 stable
+    assert set(rank["setups"]) == set(summary)
+    keys = [_rank_key(summary[s]) for s in rank["setups"]]
+    assert keys == sorted(keys)  # stable share first, then impacts, speed, force, time
     assert "switched + compliant wrist" in rank["controllers"]
     md = (out / "summary.md").read_text()
     ranking = md[md.index("## Ranking") :]
-    assert ranking.index("| 1 | reach |") < ranking.index("| 2 | ")
+    first = rank["controllers"][0]
+    assert ranking.index(f"| 1 | {first} |") < ranking.index("| 2 | ")
     assert (out / "compare.png").stat().st_size > 10_000
+
+
+SWEEP = (
+    SMALL.split("[setups.fender]")[0]
+    + """[sweep]
+"contact.restitution" = [0.3, 0.7]
+"modulation.sigma_m" = [0.005]
+"""
+)
+
+
+def test_a_sweep_expands_to_every_set_up_at_every_point(tmp_path):
+    cfg = load_campaign(write(tmp_path, SWEEP))
+    names = list(cfg.runs())
+    assert names == [
+        "plate@contact.restitution=0.3,modulation.sigma_m=0.005",
+        "plate@contact.restitution=0.7,modulation.sigma_m=0.005",
+    ]
+    low = cfg.trial_config(names[0], 1)
+    assert low.contact.restitution == 0.3 and low.modulation.sigma_m == 0.005 and low.seed == 4
+    assert low.contact.settle_s == 0.1  # the defaults around the swept field stay
+    assert cfg.trial_config(names[1], 1).start == low.start  # the points share the set-up's seeds
+    out = tmp_path / "o"
+    r = run(write(tmp_path, SWEEP), out, "--no-mcap")
+    assert r.exit_code == 0, r.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary) == names
+    assert summary[names[0]]["point"] == {"contact.restitution": 0.3, "modulation.sigma_m": 0.005}
+    assert summary[names[0]]["setup"] == "plate" and summary[names[0]]["n"] == 2
+    assert (trial_dir(out, names[1], 1) / "metrics.json").is_file()
+    # the restitution reached the scene: the more elastic point rebounds further
+    seps = [json.loads((trial_dir(out, n, 0) / "metrics.json").read_text())["max_separation_m"] for n in names]
+    assert seps[1] > seps[0]
+    again = run(write(tmp_path, SWEEP), out, "--no-mcap", "--resume")
+    assert again.exit_code == 0 and "4 of 4 trials already finished" in again.output
+
+
+def test_sweep_errors_name_the_path_and_set_ups_can_have_their_own_seeds(tmp_path):
+    with pytest.raises(ConfigError, match="contact.restitutio"):
+        load_campaign(write(tmp_path, SWEEP.replace('"contact.restitution"', '"contact.restitutio"')))
+    with pytest.raises(ConfigError, match="restitution"):
+        load_campaign(write(tmp_path, SWEEP.replace("[0.3, 0.7]", "[0.3, 1.5]")))
+    with pytest.raises(ConfigError, match="at least one value"):
+        load_campaign(write(tmp_path, SWEEP.replace("[0.3, 0.7]", "[]")))
+    seeded = SMALL.replace("[setups.fender]\n", "[setups.fender]\nbase_seed = 100\n")
+    cfg = load_campaign(write(tmp_path, seeded))
+    assert cfg.trial_config("plate", 1).seed == 4 and cfg.trial_config("fender", 1).seed == 101
+    with pytest.raises(ConfigError, match="base_seed"):
+        load_campaign(write(tmp_path, SMALL.replace("[setups.fender]\n", "[setups.fender]\nbase_seed = -1\n")))
+
+
+def test_an_unrealisable_sweep_point_fails_its_trials_with_the_reason(tmp_path):
+    text = SWEEP.replace('"modulation.sigma_m" = [0.005]', '"contact.timeconst_s" = [0.00025]').replace(
+        "[0.3, 0.7]", "[0.2]"
+    )
+    out = tmp_path / "o"
+    r = run(write(tmp_path, text), out, "--no-mcap")
+    assert r.exit_code == 0, r.output
+    record = json.loads(
+        (trial_dir(out, "plate@contact.restitution=0.2,contact.timeconst_s=0.00025", 0) / "metrics.json").read_text()
+    )
+    assert (
+        record["status"] == "failed" and "RestitutionUnreachable" in record["reason"] and "lowest" in record["reason"]
+    )

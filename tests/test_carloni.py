@@ -17,7 +17,15 @@ from controllers.baselines.carloni import (
     p_from_eigen,
     q_matrix,
 )
-from experiments.carloni import B_THAT_FITS, EXAMPLE, TABLE1_KF, example_design, reproduce_carloni
+from experiments.carloni import (
+    B_THAT_FITS,
+    EXAMPLE,
+    TABLE1_KF,
+    TABLE1_PRINTED,
+    example_design,
+    reproduce_carloni,
+    table1_designs,
+)
 from sim.carloni_sim import farthest_start, max_impact_velocity, simulate
 
 
@@ -136,3 +144,13 @@ def test_reproduce_writes_the_rows(tmp_path):
     assert example["printed"]["x2star_mmps"] == 4.4 and EXAMPLE["kf"] == 40.0
     assert len(json.loads((tmp_path / "carloni_noise.json").read_text())) == 8
     assert (tmp_path / "carloni_fig7.png").stat().st_size > 10_000 and (tmp_path / "carloni_fig9.png").exists()
+
+
+def test_table1_also_has_the_paper_picks_rows_at_kc_10():
+    rows = table1_designs()
+    assert [(kc, kf, picks) for kc, kf, _, picks in rows[-2:]] == [(10.0, 16.0, "paper"), (10.0, 40.0, "paper")]
+    for _, kf, d, _ in rows[-2:]:
+        assert (d.x1d, d.gamma1, d.gamma2, d.kf) == (1.58, 0.61, 1.98, kf)
+        assert (d.a, d.b, d.c) == (2.0, 0.01, 0.06)
+    assert {kc for kc, _, _, picks in rows if picks == "ours"} == set(TABLE1_KF) == set(TABLE1_PRINTED)
+    assert TABLE1_PRINTED[10][2] == TABLE1_KF[10]  # the printed k_f column is the one we run

@@ -26,6 +26,10 @@ def test_run_writes_metrics(tmp_path):
     assert "STABLE" in result.output
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["stable"] is True and metrics["impacts"] == 1
+    for count in ("strict", "gap", "sensor"):  # the three bounce counts, side by side
+        assert isinstance(metrics[f"impacts_{count}"], int) and isinstance(metrics[f"stable_{count}"], bool)
+    assert metrics["impacts_strict"] >= metrics["impacts_gap"] == metrics["impacts"]
+    assert "strict (every physics-rate onset)" in result.output
     assert metrics["seed"] == 0 and metrics["controller"] == "modulated"
     config = json.loads((out / "config.json").read_text())
     assert config["seed"] == 0 and config["modulation"]["delta_mps"] == -0.01
@@ -75,3 +79,21 @@ def test_run_a_baseline_on_the_wrist_tool_with_its_config(tmp_path):
     bad.write_text("[baselines.reach]\nmu_sw_mps = -1.0\n")
     result = runner.invoke(app, ["run", "--controller", "reach", "--config", str(bad)])
     assert result.exit_code == 2 and "mu_sw_mps" in result.output
+
+
+def test_droptest_writes_rows_and_a_plot_at_any_speed(tmp_path):
+    rows_path, plot = tmp_path / "drop.json", tmp_path / "drop.png"
+    r = runner.invoke(
+        app, ["droptest", "--speeds", "0.005,1", "--gravity", "off", "--json", str(rows_path), "--plot", str(plot)]
+    )
+    assert r.exit_code == 0, r.output
+    rows = json.loads(rows_path.read_text())
+    keys = ["tool", "surface", "gravity", "speed_in_mps", "speed_out_mps", "restitution", "peak_force_n", "contact_ms"]
+    assert list(rows[0])[: len(keys)] == keys
+    assert sorted({round(r["speed_in_mps"], 9) for r in rows}) == [0.005, 1.0]  # 5 mm/s is 5 mm/s: no clamp
+    rigid = [r for r in rows if r["target_restitution"] is not None]
+    assert len(rigid) == 2 * 2 * 2 and all(abs(r["restitution"] - r["target_restitution"]) < 0.1 for r in rigid)
+    assert not any(r["gravity"] for r in rows)
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = runner.invoke(app, ["droptest", "--speeds", "0.1,-2"])
+    assert bad.exit_code == 2 and "--speeds" in bad.output

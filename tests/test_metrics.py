@@ -1,13 +1,22 @@
-"""Impact counting and the trial metrics on synthetic recordings with known answers."""
+"""Impact counting (gap, strict, sensor) and the trial metrics on synthetic recordings with known answers."""
 
 import numpy as np
 import pytest
 
 from controllers.surfaces import Plane
-from sim.metrics import PhysicsRecord, compute_metrics, count_impacts, separations
+from sim.metrics import (
+    BounceRules,
+    PhysicsRecord,
+    compute_metrics,
+    count_impacts,
+    sensor_bounces,
+    separations,
+    strict_bounces,
+)
 
 DT = 0.00025
 PLANE = Plane([0, 0, 0], [0, 0, 1])
+RULES = BounceRules(debounce_s=0.002, separation_gap_m=1e-5, sensor_rate_hz=1000.0, sensor_threshold_n=0.1875)
 
 
 def contact_from(pattern):
@@ -35,14 +44,14 @@ def test_separations_include_the_trailing_one():
     assert seps[-1][2] == pytest.approx(29e-6)
 
 
-def _record(z, vz, contact, force=None):
+def _record(z, vz, contact, force=None, wrist_z=None):
     n = z.size
     pos = np.column_stack([np.zeros(n), np.zeros(n), z])
     vel = np.column_stack([np.zeros(n), np.zeros(n), vz])
     f = np.zeros((n, 3)) if force is None else np.column_stack([np.zeros(n), np.zeros(n), -force])
-    return PhysicsRecord(
-        np.arange(1, n + 1) * DT, pos, vel, contact.astype(float), f, np.zeros((n, 3)), np.zeros((n, 3))
-    )
+    wrist = np.zeros((n, 3))
+    wrist[:, 2] = (np.zeros(n) if force is None else force) if wrist_z is None else wrist_z
+    return PhysicsRecord(np.arange(1, n + 1) * DT, pos, vel, contact.astype(float), f, wrist, np.zeros((n, 3)))
 
 
 def test_metrics_of_a_known_approach():
@@ -54,13 +63,14 @@ def test_metrics_of_a_known_approach():
     vz[np.argmax(z <= 0)] = -0.005
     contact = z <= 0
     rec = _record(z, vz, contact, force=np.where(contact, 10.0, 0.0))
-    m = compute_metrics(rec, PLANE, PLANE, rho_m=0.05, debounce_s=0.002, separation_gap_m=1e-5)
+    m = compute_metrics(rec, PLANE, PLANE, rho_m=0.05, rules=RULES)
     i_rho = np.argmax(z < 0.05)
     assert m["pre_transition_normal_velocity"] == pytest.approx(-0.2)
     assert rec.time_s[i_rho] == pytest.approx((0.1 - 0.05) / 0.2, abs=2 * DT)
     assert m["pre_contact_normal_velocity"] == pytest.approx(-0.005)
     assert m["time_to_contact"] == pytest.approx(0.5, abs=2 * DT)
     assert m["impacts"] == 1 and m["stable"] is True
+    assert (m["impacts_strict"], m["stable_strict"], m["impacts_sensor"], m["stable_sensor"]) == (1, True, 1, True)
     assert m["peak_contact_force"] == pytest.approx(10.0)
     assert m["contact_fraction_after_impact"] == pytest.approx(1.0)
 
@@ -68,12 +78,51 @@ def test_metrics_of_a_known_approach():
 def test_a_bounce_and_a_lost_contact_are_not_stable():
     c = contact_from([(0, 100), (1, 40), (0, 80), (1, 100)])
     z = np.where(c, 0.0, 1e-4)
-    m = compute_metrics(_record(z, np.zeros(c.size), c), PLANE, PLANE, 0.05, 0.002, 1e-5)
+    m = compute_metrics(_record(z, np.zeros(c.size), c), PLANE, PLANE, 0.05, RULES)
     assert m["impacts"] == 2 and not m["stable"]
     c2 = contact_from([(0, 100), (1, 400), (0, 80)])  # lifted off at the end
-    m2 = compute_metrics(_record(np.where(c2, 0.0, 1e-4), np.zeros(c2.size), c2), PLANE, PLANE, 0.05, 0.002, 1e-5)
+    m2 = compute_metrics(_record(np.where(c2, 0.0, 1e-4), np.zeros(c2.size), c2), PLANE, PLANE, 0.05, RULES)
     assert m2["impacts"] == 1 and not m2["stable"]
-    m3 = compute_metrics(
-        _record(np.full(100, 0.2), np.zeros(100), np.zeros(100, bool)), PLANE, PLANE, 0.05, 0.002, 1e-5
-    )
+    m3 = compute_metrics(_record(np.full(100, 0.2), np.zeros(100), np.zeros(100, bool)), PLANE, PLANE, 0.05, RULES)
     assert m3["time_to_contact"] is None and m3["pre_contact_normal_velocity"] is None and not m3["stable"]
+
+
+def test_strict_counts_every_onset():
+    c = contact_from([(0, 100), (1, 40), (0, 1), (1, 40), (0, 4), (1, 100)])
+    assert strict_bounces(c) == (3, False)
+    assert strict_bounces(contact_from([(0, 10), (1, 50)])) == (1, True)
+    assert strict_bounces(contact_from([(0, 10), (1, 50), (0, 1)])) == (1, False)  # lifted at the last step
+    gap = np.where(c, 0.0, 2e-6)  # the gap rule forgives both shallow separations
+    assert count_impacts(c, gap, DT, 0.002, 1e-5) == 1
+
+
+def test_sensor_sees_losses_longer_than_its_sample_and_ignores_the_tare():
+    weight = -6.5  # the tool's weight as the raw sensor reads it: tared away
+    per = 4  # 1 kHz samples of 0.25 ms physics steps
+    pressed = contact_from([(0, 400), (1, 200), (0, 8), (1, 200)])  # a 2 ms loss: 2 whole samples at 0 N
+    wrist = np.where(pressed, 10.0, 0.0) + weight
+    first = int(np.flatnonzero(pressed)[0])
+    assert sensor_bounces(wrist, first, DT, 1000.0, 0.1875) == (2, False)
+    blink = contact_from([(0, 400), (1, 202), (0, 2), (1, 200)])  # 0.5 ms: inside one sample, whose mean stays 5 N
+    assert sensor_bounces(np.where(blink, 10.0, 0.0) + weight, first, DT, 1000.0, 0.1875) == (1, True)
+    faint = contact_from([(0, 400), (1, 400)])  # 0.1 N of contact: below three times the noise floor
+    assert sensor_bounces(np.where(faint, 0.1, 0.0) + weight, first, DT, 1000.0, 0.1875) == (0, False)
+    lifted = contact_from([(0, 400), (1, 400), (0, 4 * per)])
+    assert sensor_bounces(np.where(lifted, 10.0, 0.0) + weight, first, DT, 1000.0, 0.1875) == (1, False)
+    assert sensor_bounces(wrist, None, DT, 1000.0, 0.1875) == (0, False)
+
+
+def test_stable_strict_implies_stable_gap_on_random_recordings():
+    rng = np.random.default_rng(0)
+    strict_stable = 0
+    for _ in range(300):
+        runs = [(i % 2, int(rng.integers(1, 60))) for i in range(int(rng.integers(1, 7)))]
+        c = contact_from(runs)
+        z = np.where(c, 0.0, rng.uniform(0, 3e-5))
+        m = compute_metrics(_record(z, np.zeros(c.size), c), PLANE, PLANE, 0.05, RULES)
+        assert m["impacts_gap"] == m["impacts"] and m["stable_gap"] == m["stable"]
+        assert m["impacts_strict"] >= m["impacts_gap"]
+        if m["stable_strict"]:
+            strict_stable += 1
+            assert m["stable_gap"]
+    assert strict_stable > 10  # the implication was exercised

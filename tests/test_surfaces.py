@@ -24,11 +24,17 @@ SURFACES = {
     "ellipse": Ellipse([0.1, -0.2], (1.5, 0.8)),
     "oval": Oval([0.1, -0.2], (1.2, 0.9), egg=0.25),
 }
-DISTANCES = [k for k in SURFACES if k not in ("ellipse", "oval")]
+DISTANCES = list(SURFACES)
 
 
 def _points(surface, rng, n=20):
-    anchor = surface.center_m if isinstance(surface, Sphere | Ellipse | Oval) else surface.point_m
+    if isinstance(surface, Ellipse | Oval):
+        # where the modulation evaluates a 2-D curve: outside it, or a few cm inside (the distance is
+        # singular on the medial axis deep inside)
+        b = surface.boundary(n + 1)[:-1]
+        out = b - surface.center_m
+        return list(b + out / np.linalg.norm(out, axis=1, keepdims=True) * rng.uniform(-0.05, 1.0, (n, 1)))
+    anchor = surface.center_m if isinstance(surface, Sphere) else surface.point_m
     return [anchor + 0.5 * rng.normal(size=surface.dim) for _ in range(n)]
 
 
@@ -104,9 +110,24 @@ def test_2d_curves_are_convex_with_nested_level_sets(name):
         np.testing.assert_allclose(dq1, dq1_ref, atol=1e-12)
         t = np.array([-q1[1], q1[0]])
         assert t @ s.hessian(x) @ t >= -1e-12  # convex level sets
-    # Gamma grows along every ray from the centre
-    d = np.array([np.cos(0.7), np.sin(0.7)])
-    assert np.all(np.diff([float(s.gamma(s.center_m + r * d)) for r in np.linspace(0.1, 3, 30)]) > 0)
+    # outside the curve Gamma grows along every ray from the centre (start_states bisects on that)
+    for a in np.linspace(0, 2 * np.pi, 9):
+        d = np.array([np.cos(a), np.sin(a)])
+        values = [float(s.gamma(s.center_m + r * d)) for r in np.linspace(0.7, 3, 30)]
+        outside = [v for v in values if v > 0]
+        assert len(outside) > 10 and np.all(np.diff(outside) > 0)
+
+
+@pytest.mark.parametrize("name", ["ellipse", "oval"])
+def test_2d_curves_gamma_is_the_distance_to_the_nearest_boundary_point(name):
+    """Against brute force: the smallest distance to 100000 points of the curve (gaps <= 0.1 mm)."""
+    s = SURFACES[name]
+    dense = s.boundary(100_000)
+    for x in _points(s, np.random.default_rng(5)):
+        brute = np.min(np.linalg.norm(dense - x, axis=1))
+        assert abs(float(s.gamma(x))) == pytest.approx(brute, abs=6e-5)
+        foot = s.foot_point(x)
+        assert float(np.min(np.linalg.norm(dense - foot, axis=1))) < 6e-5  # the foot is on the curve
 
 
 def test_the_oval_is_not_an_ellipse():

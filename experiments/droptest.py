@@ -1,0 +1,66 @@
+"""`wipe droptest`: every tool on every surface at a list of impact speeds, as JSON rows and a plot of
+e against speed (sim/drop_test.py does one drop)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from scenes.surfaces import SurfaceSpec
+from scenes.tools import TOOLS
+from sim.config import DEFAULT_AIM
+from sim.drop_test import drop_test
+from sim.io import write_atomic
+
+# The issue's row keys first; then the range over onset phases, the pair's target and Hertz's figures.
+ROW_KEYS = ("tool", "surface", "gravity", "speed_in_mps", "speed_out_mps", "restitution", "peak_force_n", "contact_ms")
+
+
+def drop_rows(speeds: list[float], gravity: bool) -> list[dict]:
+    rows = []
+    for tool in TOOLS.values():
+        for kind, aim in DEFAULT_AIM.items():
+            for speed in speeds:
+                r = drop_test(tool, SurfaceSpec(kind, aim), speed_mps=speed, gravity=gravity).row()
+                rows.append({k: r[k] for k in ROW_KEYS} | {k: v for k, v in r.items() if k not in ROW_KEYS})
+    return rows
+
+
+def drop_plot(rows: list[dict], path: Path) -> Path:
+    """e against impact speed (log axis), one line per tool and surface, the onset-phase range shaded,
+    each rigid pair's target dashed with its +-0.1 band."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5))
+    pairs = sorted({(r["tool"], r["surface"], r["gravity"]) for r in rows})
+    for i, (tool, surface, gravity) in enumerate(pairs):
+        pts = sorted(
+            (r for r in rows if (r["tool"], r["surface"], r["gravity"]) == (tool, surface, gravity)),
+            key=lambda r: r["speed_in_mps"],
+        )
+        v = [r["speed_in_mps"] for r in pts]
+        color = f"C{i % 10}"
+        label = f"{tool} on {surface}" + (" (gravity)" if gravity else "")
+        ax.plot(v, [r["restitution"] for r in pts], "o-", color=color, label=label)
+        ax.fill_between(
+            v, [r["restitution_min"] for r in pts], [r["restitution_max"] for r in pts], color=color, alpha=0.15, lw=0
+        )
+        target = pts[0]["target_restitution"]
+        if target is not None:
+            ax.axhline(target, color=color, ls="--", lw=0.8)
+            ax.axhspan(target - 0.1, target + 0.1, color=color, alpha=0.04)
+    ax.set_xscale("log")
+    ax.set_xlabel("impact speed (m/s)")
+    ax.set_ylabel("coefficient of restitution e")
+    ax.set_title("Drop test: e against impact speed (shaded: range over onset phases; dashed: target ± 0.1)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return write_atomic(path, buf.getvalue())
