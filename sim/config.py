@@ -45,6 +45,11 @@ class ModulationConfig(Strict):
     omega_hz: float | None = Field(None, gt=0)
     omega_rule: Literal["fixed", "proposition1"] = "proposition1"
     eta_bar_m: float = Field(0.0, ge=0)
+    # "kinematic": rho from the arm instead of rho_m (controllers/limits.py): deep enough that
+    # Proposition 1's omega stays at or below omega_arm / bandwidth_ratio for the fastest normal entry
+    # the joint-velocity limits allow, omega_arm the servoed arm's natural frequency along the normal.
+    rho_rule: Literal["fixed", "kinematic"] = "fixed"
+    bandwidth_ratio: float = Field(2.0, ge=1.0, le=20.0)
 
     @model_validator(mode="after")
     def _paper_conditions(self) -> ModulationConfig:

@@ -17,12 +17,13 @@ physics step are read back from MuJoCo's sensor history.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
 
 from controllers.ik import DampedLeastSquaresIK
+from controllers.limits import AxisLimits, axis_limits, kinematic_rho_m
 from controllers.modulation import lambda_first_rows
 from controllers.nominal_ds import paper_iiwa_ds
 from controllers.surfaces import tangent_plane_at
@@ -106,7 +107,7 @@ def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord) -> dict:
         physics,
         true_surface,
         controller_surface,
-        cfg.modulation.rho_m,
+        trial_rho_m(cfg),
         cfg.bounce_rules(),
         cfg.contact.settle_s,
         tool.mass_kg,
@@ -114,6 +115,13 @@ def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord) -> dict:
     )
     metrics.update(controller=cfg.controller, scene=cfg.scene, tool=cfg.tool, seed=cfg.seed)
     return metrics
+
+
+def trial_rho_m(cfg: TrialConfig) -> float:
+    """The transition region's depth in force: rho_m, or the kinematic rule's (from the start pose)."""
+    if cfg.modulation.rho_rule == "fixed":
+        return cfg.modulation.rho_m
+    return setup_trial(cfg)[3].modulator.params.rho_m
 
 
 def trial_impact_onsets(cfg: TrialConfig, physics: PhysicsRecord) -> list[int]:
@@ -153,14 +161,27 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
     x0 = aim + frame @ np.array([lat[0], lat[1], height])
     target = aim + frame @ np.array([cfg.target_lateral_m[0], cfg.target_lateral_m[1], -cfg.contact.press_depth_m])
     ds = paper_iiwa_ds(target, frame)
-    controller = TransitionController(
-        cfg.controller, ds, controller_surface, cfg.modulation.params(), cfg.contact_params(), frame, cfg.normal_axis()
-    )
     ik = DampedLeastSquaresIK(scene.pin_model, scene.tip_frame, scene.qd_max_radps, HOME_Q)
     q0, err = ik.solve_pose(HOME_Q, x0, -frame[:, 2])
     if err > 1e-4:
         raise ValueError(f"start tip position {x0.round(4).tolist()} is not reachable (IK error {err:.3g} m)")
+    params = cfg.modulation.params()
+    if cfg.modulation.rho_rule == "kinematic":
+        limits = start_axis_limits(scene, ik, q0, frame[:, 2])
+        rho = kinematic_rho_m(limits, params.delta_mps, params.eta_bar_m, cfg.modulation.bandwidth_ratio)
+        params = replace(params, rho_m=rho)  # checks the paper's conditions again, for this rho
+    controller = TransitionController(
+        cfg.controller, ds, controller_surface, params, cfg.contact_params(), frame, cfg.normal_axis()
+    )
     return scene, true_surface, controller_surface, controller, ik, q0, x0
+
+
+def start_axis_limits(scene: Scene, ik: DampedLeastSquaresIK, q: np.ndarray, normal: np.ndarray) -> AxisLimits:
+    """What the servoed arm can follow along the surface normal at q (controllers/limits.py), with the
+    servo stiffness of the simulated actuators and the tool as the payload."""
+    kp = scene.model.actuator_gainprm[scene.pos_actuators, 0]
+    jac = ik.kinematics(q).jacobian[:3]
+    return axis_limits(scene.pin_model, q, jac, normal, kp, scene.qd_max_radps, scene.tool.mass_kg)
 
 
 VEC_SIGNALS = (
@@ -335,8 +356,13 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
     metrics = trial_metrics(cfg, physics)
     mod = controller.modulator
+    limits = start_axis_limits(scene, ik, q0, controller.frame[:, 2])
     info = {
         **approach_diagnostics(control, scene.qd_max_radps, contact_tick),
+        "rho_m": controller.modulator.params.rho_m,
+        "omega_arm_hz": limits.omega_arm_hz,
+        "normal_mass_kg": limits.mass_kg,
+        "normal_speed_max_mps": limits.speed_max_mps,
         "start_tip_m": x0.tolist(),
         "entry_state": None if mod.entry is None else {"gamma_m": mod.entry[0], "vn_mps": mod.entry[1]},
         "entry_omega_hz": mod.omega,

@@ -97,3 +97,24 @@ def test_droptest_writes_rows_and_a_plot_at_any_speed(tmp_path):
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     bad = runner.invoke(app, ["droptest", "--speeds", "0.1,-2"])
     assert bad.exit_code == 2 and "--speeds" in bad.output
+
+
+def test_reproduce_sensitivity_writes_its_rows_and_figure(tmp_path):
+    out = tmp_path / "sens"
+    r = runner.invoke(app, ["reproduce", "sensitivity", "--out", str(out), "--trials", "1", "--workers", "1"])
+    assert r.exit_code == 0, r.output
+    rows = json.loads((out / "sensitivity.json").read_text())
+    keys = {
+        "restitution", "timeconst_s", "setup", "controller", "n", "stable", "stable_strict", "stable_sensor",
+        "stable_gap", "pre_contact_speed_max", "max_separation_m", "peak_force_n_mean",
+    }  # fmt: skip
+    assert len(rows) == 2 * 3 * 4 * 3 and all(keys <= row.keys() for row in rows)
+    assert {r["restitution"] for r in rows} == {0.2, 0.4, 0.6, 0.8}
+    assert {r["timeconst_s"] for r in rows} == {0.00025, 0.0005, 0.001}
+    assert {r["controller"] for r in rows} == {"modulated", "nominal", "reach"}
+    unrealisable = [r for r in rows if r["restitution"] == 0.2 and r["timeconst_s"] == 0.00025]
+    assert all(r["failed"] == r["n"] == 1 and "RestitutionUnreachable" in r["failure"] for r in unrealisable)
+    ran = [r for r in rows if not r["failed"]]
+    assert all(r["stable_strict"] <= r["stable_gap"] for r in ran)
+    assert (out / "sensitivity.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "RestitutionUnreachable" in (out / "sensitivity.md").read_text()  # the reason is reported

@@ -126,3 +126,23 @@ def test_stable_strict_implies_stable_gap_on_random_recordings():
             strict_stable += 1
             assert m["stable_gap"]
     assert strict_stable > 10  # the implication was exercised
+
+
+def test_tip_clearance_is_the_spheres_gap_not_the_tip_points():
+    from controllers.surfaces import Fender, tangent_plane_at
+    from sim.metrics import tip_clearance
+
+    fender = Fender([0.6, 0.0, 0.25 - 0.45], [0.0, 1.0, 0.0], 0.45)
+    crown = fender.crown_m()
+    plane = tangent_plane_at(fender, crown)
+    r = 0.015
+    # a vertical tool whose sphere touches the fender 4 cm from the crown: its centre lies on the
+    # fender's normal there, r out; the tip point (r below the centre) is off the contact point
+    theta = 0.04 / 0.45
+    contact = fender.point_m + 0.45 * np.array([np.sin(theta), 0.0, np.cos(theta)])
+    centre = contact + r * np.array([np.sin(theta), 0.0, np.cos(theta)])
+    tip = centre - np.array([0.0, 0.0, r])
+    assert float(fender.gamma(tip)) > 5e-5  # the tip point hovers ~60 um
+    assert float(tip_clearance(fender, plane, tip, r)) == pytest.approx(0.0, abs=1e-12)
+    lifted = tip + np.array([0.0, 0.0, 1e-3])
+    assert float(tip_clearance(fender, fender, lifted, 0.0)) == float(fender.gamma(lifted))  # no radius: the point
