@@ -98,16 +98,17 @@ def trial_surfaces(cfg: TrialConfig):
     return true_surface, model.offset(-cfg.surface_error_m)
 
 
-def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord) -> dict:
+def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None = None) -> dict:
     """The trial's metrics from its config and physics record alone: what `wipe run` writes live and
-    what `wipe replay` recomputes from an MCAP file."""
+    what `wipe replay` recomputes from an MCAP file. `rho_m`: the transition region's depth in force,
+    where the caller has it (None: derived from the config, `trial_rho_m`)."""
     true_surface, controller_surface = trial_surfaces(cfg)
     tool = get_tool(cfg.tool)
     metrics = compute_metrics(
         physics,
         true_surface,
         controller_surface,
-        trial_rho_m(cfg),
+        trial_rho_m(cfg) if rho_m is None else rho_m,
         cfg.bounce_rules(),
         cfg.contact.settle_s,
         tool.mass_kg,
@@ -354,8 +355,8 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     columns["phase"] = columns["phase"].astype(np.int8)
     columns["mode"] = columns["mode"].astype(np.int8)
     control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
-    metrics = trial_metrics(cfg, physics)
     mod = controller.modulator
+    metrics = trial_metrics(cfg, physics, mod.params.rho_m)
     limits = start_axis_limits(scene, ik, q0, controller.frame[:, 2])
     info = {
         **approach_diagnostics(control, scene.qd_max_radps, contact_tick),
