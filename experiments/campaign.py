@@ -16,9 +16,13 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import signal
+import threading
+import time
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -27,17 +31,20 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from experiments.configs import ConfigError, format_validation_error, load_mapping
-from sim.config import TrialConfig
+from sim.config import Int, Num, TrialConfig
 from sim.io import write_atomic, write_json
 from sim.loop import scene_for
 from sim.sinks import McapSink, RerunSink, write_all
 
 
 class PaperValues(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     label: str | None = None
-    pre_contact_speed: tuple[float, float] | None = None  # mean, std (m/s)
-    pre_transition_speed: tuple[float, float] | None = None
+    pre_contact_speed: tuple[Num, Num] | None = None  # mean, std (m/s)
+    pre_transition_speed: tuple[Num, Num] | None = None
+
+
+MAX_TRIALS = 100_000  # per set-up and point, in a file or from --trials
 
 
 @dataclass(frozen=True)
@@ -55,11 +62,11 @@ class Run:
 
 
 class CampaignConfig(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     name: str
     description: str = ""
-    trials: int = Field(60, ge=1, le=100_000)
-    base_seed: int = Field(0, ge=0)
+    trials: Int = Field(60, ge=1, le=MAX_TRIALS)
+    base_seed: Int = Field(0, ge=0)
     defaults: dict = {}
     setups: dict[str, dict]
     sweep: dict[str, list] = {}
@@ -259,12 +266,26 @@ def plan(
         raise ConfigError(
             f"{out} already holds trial results: pass --resume to finish that campaign, or choose another --out"
         )
+    if resume and (out / "trials").is_dir():
+        beyond = sorted(
+            str(p.parent.relative_to(out / "trials"))
+            for p in (out / "trials").glob("*/*/metrics.json")
+            if p.parent.name.isdigit() and int(p.parent.name) >= n
+        )
+        if beyond:
+            raise ConfigError(
+                f"{out} holds finished trials beyond the {n} per set-up asked for ({beyond[0]}, ... "
+                f"{len(beyond)} in all): resume with --trials {max(int(b.split('/')[-1]) for b in beyond) + 1} "
+                "or more, or without --trials, so that the summary counts them"
+            )
     for setup in cfg.runs():
         for i in range(n):
             tcfg = cfg.trial_config(setup, i)
             directory = trial_dir(out, setup, i)
             config_json = tcfg.model_dump_json()
             record = read_record(directory) if resume else None
+            if record is not None and record.get("infrastructure"):
+                record = None  # the worker died, not the trial: run it again
             if record is not None:
                 saved = json.loads((directory / "config.json").read_text())
                 if saved != json.loads(config_json):
@@ -303,24 +324,129 @@ def run_jobs(
     return results
 
 
-def _record_failure(job: Job, reason: str) -> dict:
-    """A trial whose worker died (its own exceptions are caught in run_job): recorded as failed."""
+WORKER_TRIES = 3  # a trial whose worker dies is retried in a fresh worker, twice
+
+
+class CampaignInterrupted(Exception):
+    """SIGINT or SIGTERM arrived while the campaign ran (see `stop_on_signals`)."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+        self.signum = signum
+
+
+@contextmanager
+def stop_on_signals():
+    """SIGINT and SIGTERM raise CampaignInterrupted in the main thread, so that the pool is torn down
+    at once and the finished trials are summarised (elsewhere than the main thread: nothing)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, _frame):
+        raise CampaignInterrupted(signum)
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _record_failure(job: Job, reason: str, infrastructure: bool = False) -> dict:
+    """A trial that could not be run (its own exceptions are caught in run_job): recorded as failed.
+    `infrastructure`: the worker died, not the trial; `--resume` runs it again."""
     record = {"setup": job.setup, "trial": job.index, "status": "failed", "reason": reason}
+    if infrastructure:
+        record["infrastructure"] = True
     write_json(Path(job.out_dir) / "metrics.json", record)
     return record
 
 
-def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
-    import multiprocessing as mp
+def _die_with_parent(parent_pid: int) -> None:
+    """Worker initializer: a worker must not outlive the campaign. On Linux the kernel kills it when the
+    parent dies (prctl PR_SET_PDEATHSIG); everywhere a watchdog thread exits once the parent is gone.
+    Ctrl-C reaches the whole process group: the parent handles it, so the worker ignores it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import ctypes
 
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = {pool.submit(run_job, job): job for job in jobs}
-        for fut in as_completed(futures):
-            job = futures[fut]
-            try:
-                yield fut.result()
-            except Exception as exc:  # noqa: BLE001 - the worker process itself died
-                yield _record_failure(job, f"worker process failed: {type(exc).__name__}: {exc}")
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+def _kill_workers(pool: ProcessPoolExecutor, processes: list) -> None:
+    for proc in processes:
+        if proc.is_alive():
+            proc.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
+    """The jobs on a process pool. A worker that dies breaks the pool: the finished results are kept,
+    the trials that were in flight count a try and run again in a fresh pool (a trial that kills its
+    worker on every one of WORKER_TRIES tries is recorded failed, `worker died (signal N)`, and
+    `--resume` tries it again), and those that never started are simply queued again."""
+    import multiprocessing as mp
+    from concurrent.futures.process import BrokenProcessPool
+
+    tries: dict[tuple[str, int], int] = {}
+    queue = list(jobs)
+    while queue:
+        started_at = time.time()
+        pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=mp.get_context("spawn"),
+            initializer=_die_with_parent,
+            initargs=(os.getpid(),),
+        )
+        futures = {pool.submit(run_job, job): job for job in queue}
+        processes = list(pool._processes.values())  # the workers, for their exit codes and to kill them
+        queue = []
+        pending = dict(futures)
+        try:
+            for fut in as_completed(futures):
+                error = fut.exception()
+                if isinstance(error, BrokenProcessPool):
+                    break
+                job = pending.pop(fut)
+                if error is not None:  # not the pool: an unexpected error in the worker's own code
+                    yield _record_failure(job, f"worker error: {type(error).__name__}: {error}")
+                else:
+                    yield fut.result()
+        except BaseException:
+            _kill_workers(pool, processes)
+            raise
+        if not pending:
+            pool.shutdown()
+            continue
+        _kill_workers(pool, processes)
+        signals = sorted({-p.exitcode for p in processes if p.exitcode is not None and p.exitcode < 0})
+        reason = "worker died" + (f" (signal {', '.join(map(str, signals))})" if signals else "")
+        for fut, job in pending.items():
+            if fut.done() and fut.exception() is None:
+                yield fut.result()  # finished before the pool broke
+                continue
+            config = Path(job.out_dir) / "config.json"
+            # it started in this round (config.json is run_job's first write; the file clock is coarse)
+            if config.is_file() and config.stat().st_mtime >= started_at - 0.05:
+                key = (job.setup, job.index)
+                tries[key] = tries.get(key, 0) + 1
+                if tries[key] >= WORKER_TRIES:
+                    yield _record_failure(job, f"{reason} on each of {WORKER_TRIES} tries", infrastructure=True)
+                    continue
+            queue.append(job)
 
 
 def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dict]:
@@ -334,8 +460,10 @@ def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dic
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    pending: dict = {}
     try:
-        remote = ray.remote(num_cpus=1)(run_job)
+        # Ray retries a task whose worker died (max_retries), as the process pool does
+        remote = ray.remote(num_cpus=1, max_retries=WORKER_TRIES - 1)(run_job)
         pending = {remote.remote(job): job for job in jobs}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
@@ -344,7 +472,12 @@ def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dic
                 try:
                     yield ray.get(ref)
                 except Exception as exc:  # noqa: BLE001 - the task or its worker died
-                    yield _record_failure(job, f"ray task failed: {type(exc).__name__}: {exc}")
+                    reason = f"ray task failed: {type(exc).__name__}: {exc}"
+                    yield _record_failure(job, reason, infrastructure=True)
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
     finally:
         if started:
             ray.shutdown()

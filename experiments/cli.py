@@ -144,7 +144,11 @@ def run(
         given = {"scene": scene, "tool": tool, "controller": controller, "seed": seed}
         base.update({key: getattr(value, "value", value) for key, value in given.items() if value is not None})
         cfg = trial_config(base, str(config) if config else "command-line options")
-    except ConfigError as exc:
+        if out is not None:
+            from sim.io import MCAP_BYTES_PER_TRIAL, check_output_dir
+
+            check_output_dir(out, MCAP_BYTES_PER_TRIAL * mcap + 0.1e6)
+    except (ConfigError, ValueError) as exc:
         fail(str(exc))
     from sim.io import write_json
     from sim.loop import run_trial
@@ -155,23 +159,26 @@ def run(
         fail(str(exc))
     for line in summary_lines(result):
         typer.echo(line)
+    from sim.loop import scene_for
     from sim.sinks import McapSink, RerunSink, write_all
 
-    sinks = []
-    if rerun is not None:
-        sinks.append(RerunSink(target, f"{cfg.scene}-{cfg.tool}-{cfg.controller}-{cfg.seed}"))
-    if out is not None:
+    if out is not None:  # the results first: a viewer that fails must not lose them
         write_json(out / "config.json", json.loads(cfg.model_dump_json()))
         write_json(out / "metrics.json", result.metrics)
         write_json(out / "info.json", result.info)
         if mcap:
-            sinks.append(McapSink(out / "trial.mcap"))
-    if sinks:
-        from sim.loop import scene_for
-
-        write_all(sinks, result, scene_for(cfg))
-    if out is not None:
+            write_all([McapSink(out / "trial.mcap")], result, scene_for(cfg))
         typer.echo(f"  wrote {out / 'metrics.json'}" + (f" and {out / 'trial.mcap'}" if mcap else ""))
+    if rerun is not None:
+        from sim.rerun_log import RerunUnavailable
+
+        try:
+            write_all(
+                [RerunSink(target, f"{cfg.scene}-{cfg.tool}-{cfg.controller}-{cfg.seed}")], result, scene_for(cfg)
+            )
+        except RerunUnavailable as exc:
+            typer.echo(f"warning: {exc}", err=True)
+            raise typer.Exit(code=1) from None
 
 
 class ExecutorName(StrEnum):
@@ -184,7 +191,9 @@ def campaign(
     config: Annotated[Path, typer.Argument(help="Campaign file (TOML), e.g. experiments/table1.toml.")],
     out: Annotated[Path, typer.Option(help="Output directory (trials/, summary.json, summary.md).")],
     workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. [default: all cores]")] = None,
-    trials: Annotated[int | None, typer.Option(min=1, help="Trials per set-up (overrides the file).")] = None,
+    trials: Annotated[
+        int | None, typer.Option(min=1, max=100_000, help="Trials per set-up (overrides the file).")
+    ] = None,
     resume: Annotated[bool, typer.Option(help="Keep finished trials in OUT and run only the rest.")] = False,
     executor: Annotated[
         ExecutorName, typer.Option(help="process: a local process pool; ray: a Ray cluster (needs the 'ray' extra).")
@@ -221,12 +230,14 @@ def _run_campaign(
     """Plan, run (with a progress bar) and summarise a campaign; returns the summary."""
     from tqdm import tqdm
 
-    from experiments.campaign import default_workers, plan, run_jobs
+    from experiments.campaign import CampaignInterrupted, default_workers, plan, run_jobs, stop_on_signals
     from experiments.summary import write_summary
+    from sim.io import MCAP_BYTES_PER_TRIAL, OutputError, check_output_dir
 
     try:
         todo, done = plan(cfg, out, trials, resume, trace, mcap, rrd)
-    except ConfigError as exc:
+        check_output_dir(out, len(todo) * (MCAP_BYTES_PER_TRIAL * (mcap + 0.7 * rrd) + 0.1e6))
+    except (ConfigError, OutputError) as exc:
         fail(str(exc))
     n_total = len(todo) + len(done)
     n_workers = workers or default_workers()
@@ -243,10 +254,21 @@ def _run_campaign(
         bar.update()
 
     try:
-        run_jobs(todo, n_workers, executor, address, on_result=progress)
+        with stop_on_signals():
+            run_jobs(todo, n_workers, executor, address, on_result=progress)
     except ConfigError as exc:
         bar.close()
         fail(str(exc))
+    except CampaignInterrupted as stop:
+        bar.close()
+        write_summary(cfg, out, trials or cfg.trials, partial=True)
+        done_now = sum(1 for _ in (out / "trials").glob("*/*/metrics.json"))
+        typer.echo(
+            f"{stop}: {done_now} of {n_total} trials finished and kept, the ones in flight discarded; "
+            f"{out / 'summary.json'} is partial. To finish: the same command with --resume",
+            err=True,
+        )
+        raise typer.Exit(code=128 + stop.signum) from None
     bar.close()
     return write_summary(cfg, out, trials or cfg.trials)
 
@@ -428,7 +450,7 @@ def reproduce_martino_cmd(
 def reproduce_sensitivity_cmd(
     out: Annotated[Path, typer.Option(help="Output directory: the campaign, sensitivity.json and sensitivity.png.")],
     trials: Annotated[
-        int | None, typer.Option(min=1, help="Trials per set-up and point. [default: 60, the file's]")
+        int | None, typer.Option(min=1, max=100_000, help="Trials per set-up and point. [default: 60, the file's]")
     ] = None,
     workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. [default: all cores]")] = None,
     resume: Annotated[bool, typer.Option(help="Keep the finished trials in OUT and run only the rest.")] = False,

@@ -262,14 +262,21 @@ def collect_records(cfg: CampaignConfig, out: Path, trials: int) -> list[dict]:
     return records
 
 
-def write_summary(cfg: CampaignConfig, out: Path, trials: int) -> dict:
+def write_summary(cfg: CampaignConfig, out: Path, trials: int, partial: bool = False) -> dict:
+    """summary.json, summary.md (and the ranking); `partial`: the campaign was stopped, and each set-up's
+    entry says so (a finished campaign's summary has no such key, so a resumed one matches a clean one)."""
     records = collect_records(cfg, out, trials)
     runs = cfg.runs()
     deltas = {s: cfg.trial_config(s, 0).modulation.delta_mps for s in runs}
     summary = summarize(records, deltas)
     label_runs(summary, runs)
+    if partial:
+        for entry in summary.values():
+            entry["partial"] = True
     write_json(out / "summary.json", summary)
     text = summary_markdown(cfg, summary)
+    if partial:
+        text = f"**Partial**: the campaign was stopped before its {trials} trials per set-up; resume it.\n\n" + text
     if cfg.ranking:
         rank = ranking(cfg, records, summary)
         write_json(out / "ranking.json", rank)

@@ -5,9 +5,10 @@ the field). Units are in the field names. Everything a trial does follows from t
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Strict as PydanticStrict
 
 from controllers.baselines.axis import (
     HysteresisAxis,
@@ -25,31 +26,36 @@ from scenes.surfaces import SurfaceSpec
 from scenes.tools import get_tool
 from sim.metrics import BounceRules
 
-Vec3 = tuple[float, float, float]
-
 DEFAULT_AIM = {"plane": (0.6, 0.0, 0.2), "fender": (0.6, 0.0, 0.25)}
 
 
+# Numbers from files must be numbers: a string ("0.05") or a boolean is an error, not coerced; and
+# every number must be finite (the base model's allow_inf_nan=False).
+Num = Annotated[float, PydanticStrict()]
+Int = Annotated[int, PydanticStrict()]
+Vec3 = tuple[Num, Num, Num]
+
+
 class Strict(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
 class ModulationConfig(Strict):
     """The paper's modulation parameters (see controllers/modulation.py for their conditions)."""
 
-    rho_m: float = Field(0.05, gt=0, le=0.5)
-    sigma_m: float = Field(0.01, gt=0, le=0.5)
+    rho_m: Num = Field(0.05, gt=0, le=0.5)
+    sigma_m: Num = Field(0.01, gt=0, le=0.5)
     law: Literal["elastic", "inelastic"] = "inelastic"
-    delta_mps: float = Field(-0.01, lt=0, ge=-1.0)
-    nu_mps: float | None = Field(None, gt=0)
-    omega_hz: float | None = Field(None, gt=0)
+    delta_mps: Num = Field(-0.01, lt=0, ge=-1.0)
+    nu_mps: Num | None = Field(None, gt=0)
+    omega_hz: Num | None = Field(None, gt=0)
     omega_rule: Literal["fixed", "proposition1"] = "proposition1"
-    eta_bar_m: float = Field(0.0, ge=0)
+    eta_bar_m: Num = Field(0.0, ge=0)
     # "kinematic": rho from the arm instead of rho_m (controllers/limits.py): deep enough that
     # Proposition 1's omega stays at or below omega_arm / bandwidth_ratio for the fastest normal entry
     # the joint-velocity limits allow, omega_arm the servoed arm's natural frequency along the normal.
     rho_rule: Literal["fixed", "kinematic"] = "fixed"
-    bandwidth_ratio: float = Field(2.0, ge=1.0, le=20.0)
+    bandwidth_ratio: Num = Field(2.0, ge=1.0, le=20.0)
 
     @model_validator(mode="after")
     def _paper_conditions(self) -> ModulationConfig:
@@ -76,9 +82,9 @@ class StartRegion(Strict):
     [-lateral_m, lateral_m] and height uniform in [height_min_m, height_max_m] along the normal.
     """
 
-    lateral_m: tuple[float, float] = (0.05, 0.05)
-    height_min_m: float = Field(0.10, gt=0)
-    height_max_m: float = Field(0.20, gt=0)
+    lateral_m: tuple[Num, Num] = (0.05, 0.05)
+    height_min_m: Num = Field(0.10, gt=0)
+    height_max_m: Num = Field(0.20, gt=0)
 
     @model_validator(mode="after")
     def _ordered(self) -> StartRegion:
@@ -94,10 +100,10 @@ class WipeConfig(Strict):
     the aim point; direction_deg from t1)."""
 
     pattern: Literal["none", "strokes", "circle"] = "strokes"
-    amplitude_m: float = Field(0.04, gt=0, le=0.3)
-    speed_mps: float = Field(0.05, gt=0, le=0.5)
-    direction_deg: float = 0.0
-    duration_s: float = Field(2.0, ge=0, le=120)
+    amplitude_m: Num = Field(0.04, gt=0, le=0.3)
+    speed_mps: Num = Field(0.05, gt=0, le=0.5)
+    direction_deg: Num = 0.0
+    duration_s: Num = Field(2.0, ge=0, le=120)
 
 
 class ContactConfig(Strict):
@@ -107,14 +113,14 @@ class ContactConfig(Strict):
     restitution, timeconst_s: override the tool-surface material pair's coefficient of restitution
     and contact time constant (scenes/materials.py; None: the pair's own), for sensitivity studies."""
 
-    restitution: float | None = Field(None, gt=0, lt=1)
-    timeconst_s: float | None = Field(None, gt=0, le=0.01)
-    press_depth_m: float = Field(0.003, ge=0, lt=0.05)
-    press_omega_hz: float = Field(15.0, gt=0, le=200)
-    force_target_n: float | None = Field(15.0, gt=0, le=200)
-    force_gain_m_per_ns: float = Field(2e-3, ge=0, le=0.1)
-    depth_max_m: float = Field(0.02, gt=0, lt=0.05)
-    settle_s: float = Field(0.3, ge=0, le=60)
+    restitution: Num | None = Field(None, gt=0, lt=1)
+    timeconst_s: Num | None = Field(None, gt=0, le=0.01)
+    press_depth_m: Num = Field(0.003, ge=0, lt=0.05)
+    press_omega_hz: Num = Field(15.0, gt=0, le=200)
+    force_target_n: Num | None = Field(15.0, gt=0, le=200)
+    force_gain_m_per_ns: Num = Field(2e-3, ge=0, le=0.1)
+    depth_max_m: Num = Field(0.02, gt=0, lt=0.05)
+    settle_s: Num = Field(0.3, ge=0, le=60)
 
 
 class HysteresisConfig(Strict):
@@ -122,40 +128,40 @@ class HysteresisConfig(Strict):
     estimate of the axis's stiffness and damping, k_f, and the position PD. The defaults of the three
     baseline configs are their parameter classes' (one source); the bounds are the config's."""
 
-    mass_kg: float = Field(HysteresisParams.mass_kg, gt=0, le=100)
-    k_env_n_per_m: float = Field(HysteresisParams.k_env_n_per_m, gt=0, le=1e7)
-    b_env_ns_per_m: float = Field(HysteresisParams.b_env_ns_per_m, gt=0, le=1e5)
-    force_gain: float = Field(HysteresisParams.force_gain, gt=0, le=100)
-    kp_n_per_m: float = Field(HysteresisParams.kp_n_per_m, gt=0, le=1e6)
-    kd_ns_per_m: float = Field(HysteresisParams.kd_ns_per_m, gt=0, le=1e5)
+    mass_kg: Num = Field(HysteresisParams.mass_kg, gt=0, le=100)
+    k_env_n_per_m: Num = Field(HysteresisParams.k_env_n_per_m, gt=0, le=1e7)
+    b_env_ns_per_m: Num = Field(HysteresisParams.b_env_ns_per_m, gt=0, le=1e5)
+    force_gain: Num = Field(HysteresisParams.force_gain, gt=0, le=100)
+    kp_n_per_m: Num = Field(HysteresisParams.kp_n_per_m, gt=0, le=1e6)
+    kd_ns_per_m: Num = Field(HysteresisParams.kd_ns_per_m, gt=0, le=1e5)
 
 
 class SwitchedConfig(Strict):
     """Heck et al. on the normal axis: admittance mass, k_f, b_f and the contact threshold of the
     wrist sensor."""
 
-    mass_kg: float = Field(SwitchedParams.mass_kg, gt=0, le=100)
-    force_gain: float = Field(SwitchedParams.force_gain, ge=0, le=100)
-    b_f_ns_per_m: float = Field(SwitchedParams.b_f_ns_per_m, ge=0, le=1e5)
-    contact_threshold_n: float = Field(SwitchedParams.contact_threshold_n, gt=0, le=50)
+    mass_kg: Num = Field(SwitchedParams.mass_kg, gt=0, le=100)
+    force_gain: Num = Field(SwitchedParams.force_gain, ge=0, le=100)
+    b_f_ns_per_m: Num = Field(SwitchedParams.b_f_ns_per_m, ge=0, le=1e5)
+    contact_threshold_n: Num = Field(SwitchedParams.contact_threshold_n, gt=0, le=50)
 
 
 class ReachConfig(Strict):
     """Martino and Broucke on the normal axis: Problem 3.1's data for the iiwa (see ReachParams)."""
 
-    mass_kg: float = Field(ReachParams.mass_kg, gt=0, le=100)
-    k_bar_min: float = Field(ReachParams.k_bar_min, gt=0)
-    k_bar_max: float = Field(ReachParams.k_bar_max, gt=0)
-    surface_uncertainty_m: float = Field(ReachParams.surface_uncertainty_m, ge=0, le=0.02)
-    k1: float = Field(ReachParams.k1, gt=0)
-    k2: float = Field(ReachParams.k2, gt=0)
-    f_sw_n: float = Field(ReachParams.f_sw_n, gt=0)
-    mu_sw_mps: float = Field(ReachParams.mu_sw_mps, gt=0, le=1.0)
-    mu1_mps: float = Field(ReachParams.mu1_mps, gt=0, le=2.0)
-    rho0_m: float = Field(ReachParams.rho0_m, lt=0, ge=-1.0)
-    decel_zone_m: float = Field(ReachParams.decel_zone_m, gt=0, le=0.5)
-    rho2_margin_m: float = Field(ReachParams.rho2_margin_m, gt=0, le=0.1)
-    rate_hz: float = Field(ReachParams.rate_hz, gt=0, le=200)
+    mass_kg: Num = Field(ReachParams.mass_kg, gt=0, le=100)
+    k_bar_min: Num = Field(ReachParams.k_bar_min, gt=0)
+    k_bar_max: Num = Field(ReachParams.k_bar_max, gt=0)
+    surface_uncertainty_m: Num = Field(ReachParams.surface_uncertainty_m, ge=0, le=0.02)
+    k1: Num = Field(ReachParams.k1, gt=0)
+    k2: Num = Field(ReachParams.k2, gt=0)
+    f_sw_n: Num = Field(ReachParams.f_sw_n, gt=0)
+    mu_sw_mps: Num = Field(ReachParams.mu_sw_mps, gt=0, le=1.0)
+    mu1_mps: Num = Field(ReachParams.mu1_mps, gt=0, le=2.0)
+    rho0_m: Num = Field(ReachParams.rho0_m, lt=0, ge=-1.0)
+    decel_zone_m: Num = Field(ReachParams.decel_zone_m, gt=0, le=0.5)
+    rho2_margin_m: Num = Field(ReachParams.rho2_margin_m, gt=0, le=0.1)
+    rate_hz: Num = Field(ReachParams.rate_hz, gt=0, le=200)
 
     @model_validator(mode="after")
     def _range(self) -> ReachConfig:
@@ -174,27 +180,27 @@ class TrialConfig(Strict):
     scene: Literal["plane", "fender"] = "plane"
     tool: Literal["metal", "plastic", "metal_wrist", "plastic_wrist"] = "metal"
     controller: Literal["modulated", "nominal", "hysteresis", "switched", "reach"] = "modulated"
-    seed: int = Field(0, ge=0)
+    seed: Int = Field(0, ge=0)
     surface_position_m: Vec3 | None = None  # aim point; default per scene
     surface_rpy_deg: Vec3 = (0.0, 0.0, 0.0)
     controller_surface: Literal["exact", "tangent_plane"] = "exact"
-    surface_error_m: float = 0.0  # the true surface lies this far outside the controller's (eta)
-    physics_dt_s: float = Field(0.00025, gt=0, le=0.001)
-    control_rate_hz: float = Field(200.0, gt=0, le=1000)
+    surface_error_m: Num = 0.0  # the true surface lies this far outside the controller's (eta)
+    physics_dt_s: Num = Field(0.00025, gt=0, le=0.001)
+    control_rate_hz: Num = Field(200.0, gt=0, le=1000)
     modulation: ModulationConfig = ModulationConfig()
     contact: ContactConfig = ContactConfig()
     wipe: WipeConfig = WipeConfig()
     baselines: BaselinesConfig = BaselinesConfig()
-    target_lateral_m: tuple[float, float] = (0.0, 0.0)
+    target_lateral_m: tuple[Num, Num] = (0.0, 0.0)
     start: StartRegion = StartRegion()
-    approach_timeout_s: float = Field(5.0, gt=0, le=120)  # no contact by then: the trial ends
-    debounce_s: float = Field(0.002, ge=0, le=0.1)  # see sim/metrics.py: impacts
-    separation_gap_m: float = Field(1e-5, ge=0, le=0.01)
+    approach_timeout_s: Num = Field(5.0, gt=0, le=120)  # no contact by then: the trial ends
+    debounce_s: Num = Field(0.002, ge=0, le=0.1)  # see sim/metrics.py: impacts
+    separation_gap_m: Num = Field(1e-5, ge=0, le=0.01)
     # The sensor count (sim/metrics.py): the wrist F/T sensor's sample rate and noise floor (1 sigma,
     # N). 1/16 N is of the order of the force resolution listed for wrist sensors of the ATI Mini45
     # class; an assumed figure, not checked against a datasheet here: set it from your sensor's.
-    sensor_rate_hz: float = Field(1000.0, gt=0, le=10000)
-    sensor_noise_n: float = Field(0.0625, gt=0, le=10)
+    sensor_rate_hz: Num = Field(1000.0, gt=0, le=10000)
+    sensor_noise_n: Num = Field(0.0625, gt=0, le=10)
 
     @model_validator(mode="after")
     def _timesteps_divisible(self) -> TrialConfig:

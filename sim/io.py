@@ -36,3 +36,35 @@ def write_atomic(path: str | os.PathLike, data: bytes) -> Path:
 
 def write_json(path: str | os.PathLike, obj: Any) -> Path:
     return write_atomic(path, (json.dumps(_clean(obj), indent=2, sort_keys=False) + "\n").encode())
+
+
+MCAP_BYTES_PER_TRIAL = 2.2e6  # a 3.4 s trial's trial.mcap (README: about 2.2 MB)
+
+
+class OutputError(ValueError):
+    """An output path that cannot take the results: named, before any work is done."""
+
+
+def check_output_dir(path: str | os.PathLike, needed_bytes: float = 0.0) -> Path:
+    """Make sure `path` can hold the results before the first trial runs: it is not a file, it can be
+    created and written (a probe file, since permission bits do not stop root), and its file system has
+    `needed_bytes` free. Raises OutputError naming the problem."""
+    import shutil
+    import tempfile
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"--out {path} is a file, not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".probe-"):
+            pass
+    except OSError as exc:
+        raise OutputError(f"--out {path} cannot be written: {exc.strerror or exc}") from None
+    free = shutil.disk_usage(path).free
+    if free < needed_bytes:
+        raise OutputError(
+            f"--out {path}: {free / 1e6:.0f} MB free, the planned output needs about {needed_bytes / 1e6:.0f} MB "
+            "(use --no-mcap, fewer trials, or another disk)"
+        )
+    return path

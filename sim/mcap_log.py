@@ -28,7 +28,6 @@ import functools
 import io
 import json
 import os
-import struct
 from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -38,7 +37,7 @@ import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.exceptions import EndOfFile, InvalidMagic
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, IndexType, Writer
@@ -445,7 +444,8 @@ def read_trial_mcap(path: str | os.PathLike) -> McapTrial:
     with open(path, "rb") as fh:
         data = fh.read()
     try:
-        for record in StreamReader(io.BytesIO(data), skip_magic=False, emit_chunks=False).records:
+        reader = StreamReader(io.BytesIO(data), skip_magic=False, emit_chunks=False, validate_crcs=True)
+        for record in reader.records:
             if isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
@@ -468,10 +468,15 @@ def read_trial_mcap(path: str | os.PathLike) -> McapTrial:
         damage = "truncated: the file ends inside a record"
     except InvalidMagic:
         damage = "not an MCAP file (bad magic bytes)"
-    except (McapError, ValueError, KeyError, EOFError, struct.error, json.JSONDecodeError) as exc:
+    except Exception as exc:  # noqa: BLE001 - a CRC mismatch, LZ4, protobuf or JSON decode error: damage
         damage = f"corrupt: {type(exc).__name__}: {exc}" if str(exc) else f"corrupt: {type(exc).__name__}"
     if "config" in meta:
-        trial.config = TrialConfig.model_validate_json(meta["config"])
+        try:
+            trial.config = TrialConfig.model_validate_json(meta["config"])
+        except ValueError as exc:  # pydantic's ValidationError, or JSON that does not parse
+            first = str(exc).splitlines()[1:3] if "\n" in str(exc) else [str(exc)]
+            trial.damage = f"its 'trial' metadata holds no valid trial config ({' '.join(first).strip()})"
+            raise McapDamaged(f"{path}: {trial.damage}", trial) from None
     if samples:
         cat = {k: np.concatenate([s[k] for s in samples]) for k, _ in PHYSICS_FIELDS}
         trial.physics = PhysicsRecord(

@@ -10,6 +10,8 @@ import numpy as np
 from sim.loop import SCALAR_SIGNALS, VEC_SIGNALS, ControlRecord, trial_metrics
 from sim.mcap_log import McapDamaged, McapTrial, read_trial_mcap
 
+UNKNOWN_WHEN_PARTIAL = ("stable", "stable_strict", "stable_gap", "stable_sensor", "contact_fraction_after_impact")
+
 
 def trial_record(trial: McapTrial) -> dict:
     """The campaign record of a trial (as `metrics.json`) from its MCAP file's signals and config."""
@@ -40,6 +42,11 @@ def replay_file(path: str | Path) -> tuple[dict, str | None]:
         record = trial_record(trial)
         record["partial"] = True
         record["recorded_until_s"] = float(trial.physics.time_s[-1])
+        # Whether contact was kept to the end lies in the missing tail: unknown, not stable. The impact
+        # counts are those up to the damage (at least that many).
+        for key in UNKNOWN_WHEN_PARTIAL:
+            record[key] = None
+        record["unknown"] = list(UNKNOWN_WHEN_PARTIAL)
         return record, str(exc)
     return trial_record(trial), None
 

@@ -180,17 +180,61 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
         )
 
 
-def record(target: RerunTarget, name: str, cfg, scene, physics: PhysicsRecord, control) -> None:
-    """Log a trial to `target`; a saved .rrd is written as FILE.partial and renamed when complete."""
+RERUN_TIMEOUT_S = 10.0
+DEFAULT_GRPC = ("127.0.0.1", 9876)
+
+
+class RerunUnavailable(RuntimeError):
+    """The viewer could not be reached, spawned or written to (named); the trial's own files are unaffected."""
+
+
+def _grpc_address(url: str | None) -> tuple[str, int]:
+    """host and port of a Rerun gRPC URL (rerun+http://HOST:PORT/proxy), Rerun's default when None."""
+    if not url:
+        return DEFAULT_GRPC
+    from urllib.parse import urlparse
+
+    parsed = urlparse(url.replace("rerun+", "", 1))
+    if not parsed.hostname or not parsed.port:
+        raise RerunUnavailable(f"--rerun connect={url}: not a Rerun gRPC URL (rerun+http://HOST:PORT/proxy)")
+    return parsed.hostname, parsed.port
+
+
+def record(
+    target: RerunTarget, name: str, cfg, scene, physics: PhysicsRecord, control, timeout_s: float = RERUN_TIMEOUT_S
+) -> None:
+    """Log a trial to `target`; a saved .rrd is written as FILE.partial and renamed when complete. A
+    viewer that cannot be reached within `timeout_s` (connect), cannot be started (spawn) or a file that
+    cannot be written (save) raises RerunUnavailable, and nothing is left behind."""
+    import socket
+
     final = None
     if target.kind == "save":
         final = Path(target.arg)
-        final.parent.mkdir(parents=True, exist_ok=True)
+        if final.is_dir():
+            raise RerunUnavailable(f"--rerun save={final}: a directory, not a .rrd file")
+        try:
+            final.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RerunUnavailable(f"--rerun save={final}: {exc.strerror or exc}") from None
         target = RerunTarget("save", str(final.with_name(final.name + ".partial")))
-    rec = open_recording(target, name)
-    log_trial(rec, cfg, scene, physics, control)
-    rec.flush()
-    rec.disconnect()
+    if target.kind == "connect":
+        host, port = _grpc_address(target.arg)
+        try:
+            socket.create_connection((host, port), timeout=timeout_s).close()
+        except OSError as exc:
+            raise RerunUnavailable(
+                f"no Rerun viewer at {host}:{port} ({exc.strerror or exc}); start one with `rerun`, or drop --rerun"
+            ) from None
+    try:
+        rec = open_recording(target, name)
+        log_trial(rec, cfg, scene, physics, control)
+        rec.flush(timeout_sec=timeout_s)
+        rec.disconnect()
+    except Exception as exc:  # noqa: BLE001 - any viewer or file failure, named; the science is elsewhere
+        if final is not None:
+            Path(target.arg).unlink(missing_ok=True)
+        raise RerunUnavailable(f"--rerun {target.kind}: {type(exc).__name__}: {exc}") from None
     if final is not None:
         os.replace(target.arg, final)
 

@@ -342,3 +342,63 @@ def test_an_unrealisable_sweep_point_fails_its_trials_with_the_reason(tmp_path):
     assert (
         record["status"] == "failed" and "RestitutionUnreachable" in record["reason"] and "lowest" in record["reason"]
     )
+
+
+def test_trials_are_capped_and_a_smaller_resume_refuses(tmp_path):
+    t0 = time.monotonic()
+    r = run(write(tmp_path), tmp_path / "big", "--trials", "5000000")
+    assert r.exit_code == 2 and time.monotonic() - t0 < 10  # refused at once, not planned
+    out = tmp_path / "o"
+    assert run(write(tmp_path), out, "--no-mcap").exit_code == 0
+    r = run(write(tmp_path), out, "--no-mcap", "--resume", "--trials", "1")
+    assert r.exit_code == 2 and "beyond the 1 per set-up" in r.output and "--trials 2" in r.output
+
+
+def test_infrastructure_failures_run_again_on_resume(tmp_path):
+    out = tmp_path / "o"
+    assert run(write(tmp_path), out, "--no-mcap").exit_code == 0
+    cfg = load_campaign(write(tmp_path))
+    record = trial_dir(out, "plate", 1) / "metrics.json"
+    good = record.read_text()
+    record.write_text(json.dumps({"setup": "plate", "trial": 1, "status": "failed", "reason": "worker died (signal 9)",
+                                  "infrastructure": True}))  # fmt: skip
+    todo, done = plan(cfg, out, resume=True)
+    assert [(j.setup, j.index) for j in todo] == [("plate", 1)] and len(done) == 3
+    assert run(write(tmp_path), out, "--no-mcap", "--resume").exit_code == 0
+    assert json.loads(record.read_text()) == json.loads(good)  # the same seed, the same result
+
+
+def test_output_checks_name_the_problem(tmp_path):
+    from sim.io import OutputError, check_output_dir
+
+    with pytest.raises(OutputError, match="MB free"):
+        check_output_dir(tmp_path / "o", needed_bytes=1e18)
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(OutputError, match="is a file"):
+        check_output_dir(tmp_path / "f")
+    assert check_output_dir(tmp_path / "new" / "dir").is_dir()
+
+
+def test_a_damaged_config_record_names_the_file_and_the_damage(tmp_path):
+    from sim.mcap_log import McapDamaged, read_trial_mcap
+
+    out = tmp_path / "t"
+    assert runner.invoke(app, ["run", "--out", str(out)]).exit_code == 0
+    data = (out / "trial.mcap").read_bytes()
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(data.replace(b"modulated", b"modulatex", 1))  # same length: the file stays readable
+    with pytest.raises(McapDamaged, match="bad.mcap: its 'trial' metadata holds no valid trial config"):
+        read_trial_mcap(bad)
+
+
+def test_a_stopped_campaign_writes_a_marked_partial_summary(tmp_path):
+    out = tmp_path / "o"
+    assert run(write(tmp_path), out, "--no-mcap").exit_code == 0
+    cfg = load_campaign(write(tmp_path))
+    clean = (out / "summary.json").read_bytes()
+    write_summary(cfg, out, cfg.trials, partial=True)
+    summary = json.loads((out / "summary.json").read_text())
+    assert all(entry["partial"] is True for entry in summary.values())
+    assert (out / "summary.md").read_text().startswith("**Partial**")
+    write_summary(cfg, out, cfg.trials)
+    assert (out / "summary.json").read_bytes() == clean  # no trace of the mark once complete
