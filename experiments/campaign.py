@@ -220,15 +220,18 @@ def run_job(job: Job) -> dict:
         return record
     if job.write_trace:
         write_trace(out / "trace.npz", result)
-    sinks = []
     if job.write_mcap:
-        sinks.append(McapSink(out / "trial.mcap", {"setup": job.setup, "trial": job.index}))
-    if job.write_rrd:
-        from sim.rerun_log import RerunTarget
+        write_all([McapSink(out / "trial.mcap", {"setup": job.setup, "trial": job.index})], result, scene_for(cfg))
+    info = dict(result.info)
+    if job.write_rrd:  # a recording that cannot be saved does not fail the trial; info.json says why
+        from sim.rerun_log import RerunTarget, RerunUnavailable
 
-        sinks.append(RerunSink(RerunTarget("save", str(out / "trial.rrd")), f"{job.setup}-{job.index}"))
-    write_all(sinks, result, scene_for(cfg))
-    write_json(out / "info.json", result.info)
+        try:
+            target = RerunTarget("save", str(out / "trial.rrd"))
+            write_all([RerunSink(target, f"{job.setup}-{job.index}")], result, scene_for(cfg))
+        except RerunUnavailable as exc:
+            info["rrd_error"] = str(exc)
+    write_json(out / "info.json", info)
     record = {**result.metrics, "setup": job.setup, "trial": job.index, "status": "ok"}
     write_json(out / "metrics.json", record)
     return record

@@ -324,10 +324,14 @@ def replay(
         from sim.loop import scene_for
         from sim.mcap_log import read_trial_mcap
         from sim.replay import control_record
-        from sim.rerun_log import record
+        from sim.rerun_log import RerunUnavailable, record
 
         trial = read_trial_mcap(path)
-        record(target, path.stem, trial.config, scene_for(trial.config), trial.physics, control_record(trial))
+        try:
+            record(target, path.stem, trial.config, scene_for(trial.config), trial.physics, control_record(trial))
+        except RerunUnavailable as exc:
+            typer.echo(f"warning: {exc}", err=True)
+            raise typer.Exit(code=1) from None
     if damage is not None:
         typer.echo(f"error: {damage}", err=True)
         raise typer.Exit(code=1)

@@ -213,6 +213,7 @@ def test_sigint_stops_a_ray_campaign_too(clean, tmp_path):
     os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=60) == 130 and time.monotonic() - t0 < 5.0
     assert json.loads((out / "summary.json").read_text())["plate"]["partial"] is True
+
     def raylets() -> bytes:
         return subprocess.run(["pgrep", "-f", "raylet"], capture_output=True).stdout
 
