@@ -187,12 +187,13 @@ def sensor_bounces(
 
 @dataclass(frozen=True)
 class BounceRules:
-    """The thresholds of the gap and sensor counts (TrialConfig fields of the same names)."""
+    """The thresholds of the gap and sensor counts; TrialConfig.bounce_rules() builds them from its
+    fields of the same names (their one source of defaults)."""
 
-    debounce_s: float = 0.002
-    separation_gap_m: float = 1e-5
-    sensor_rate_hz: float = 1000.0
-    sensor_threshold_n: float = 0.1875
+    debounce_s: float
+    separation_gap_m: float
+    sensor_rate_hz: float
+    sensor_threshold_n: float
 
 
 def compute_metrics(
