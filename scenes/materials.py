@@ -19,10 +19,10 @@ A collision of a few physics steps depends on where in a step it begins: with th
 constant, e ranges over about +-0.05 with that phase. The calibration matches the mean over
 `PHASES`, as trials meet the surface at any phase; the drop test reports the range.
 
-Why d = 0.3: a tool resting under its weight settles at a static penetration of about
-(1 - d)/d g tau^2; when that is only a few times g dt^2 (0.6 um at 4 kHz) the contact keeps opening
-and closing in a limit cycle of the time step (about 450 onsets/s, sub-micrometre, for the metal
-tool at d = 0.5 and above; `resting_contact_onsets`); at d = 0.3 both tools come to rest. d only
+Why d = 0.3: with a uniform impedance of 0.5 or more, a tool resting under its weight keeps opening
+and closing its contact (about 450 onsets/s, by a fraction of a micrometre: a limit cycle of the
+discrete contact at the 4 kHz step, measured with `resting_contact_onsets`, not derived); at d = 0.3
+both tools come to rest, and the arm's wipe has 4-5 contact onsets a trial instead of over 1000. d only
 sets how much of the other forces the contact passes while penetrating; the collision itself (e,
 duration) is calibrated for whatever d is.
 """
