@@ -24,13 +24,14 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from experiments.configs import ConfigError, format_validation_error, load_mapping
+from experiments.configs import MAX_TRIALS, ConfigError, format_validation_error, load_mapping
 from sim.config import Int, Num, TrialConfig
 from sim.io import write_atomic, write_json
 from sim.loop import scene_for
@@ -42,9 +43,6 @@ class PaperValues(BaseModel):
     label: str | None = None
     pre_contact_speed: tuple[Num, Num] | None = None  # mean, std (m/s)
     pre_transition_speed: tuple[Num, Num] | None = None
-
-
-MAX_TRIALS = 100_000  # per set-up and point, in a file or from --trials
 
 
 @dataclass(frozen=True)
@@ -98,9 +96,12 @@ class CampaignConfig(BaseModel):
 
     def runs(self) -> dict[str, Run]:
         """Every run, by name: each set-up at each point of the sweep's cartesian product."""
+        return self._run_table
+
+    @cached_property
+    def _run_table(self) -> dict[str, Run]:  # built once: trial_config looks runs up for every trial
         points = [tuple(zip(self.sweep, combo, strict=True)) for combo in itertools.product(*self.sweep.values())]
-        runs = [Run(setup, point) for setup in self.setups for point in points]
-        return {r.name: r for r in runs}
+        return {r.name: r for r in (Run(setup, point) for setup in self.setups for point in points)}
 
     def setup_seed(self, setup: str) -> int:
         return self.setups[setup].get("base_seed", self.base_seed)

@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from experiments.configs import ConfigError, load_mapping, trial_config
+from experiments.configs import MAX_TRIALS, ConfigError, load_mapping, trial_config
 
 app = typer.Typer(
     help="iiwa-wipe: a KUKA LBR iiwa makes contact with, and wipes, metal surfaces without bouncing "
@@ -192,7 +192,7 @@ def campaign(
     out: Annotated[Path, typer.Option(help="Output directory (trials/, summary.json, summary.md).")],
     workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. [default: all cores]")] = None,
     trials: Annotated[
-        int | None, typer.Option(min=1, max=100_000, help="Trials per set-up (overrides the file).")
+        int | None, typer.Option(min=1, max=MAX_TRIALS, help="Trials per set-up (overrides the file).")
     ] = None,
     resume: Annotated[bool, typer.Option(help="Keep finished trials in OUT and run only the rest.")] = False,
     executor: Annotated[
@@ -454,7 +454,7 @@ def reproduce_martino_cmd(
 def reproduce_sensitivity_cmd(
     out: Annotated[Path, typer.Option(help="Output directory: the campaign, sensitivity.json and sensitivity.png.")],
     trials: Annotated[
-        int | None, typer.Option(min=1, max=100_000, help="Trials per set-up and point. [default: 60, the file's]")
+        int | None, typer.Option(min=1, max=MAX_TRIALS, help="Trials per set-up and point. [default: 60, the file's]")
     ] = None,
     workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. [default: all cores]")] = None,
     resume: Annotated[bool, typer.Option(help="Keep the finished trials in OUT and run only the rest.")] = False,

@@ -10,6 +10,8 @@ from pydantic import ValidationError
 
 from sim.config import TrialConfig
 
+MAX_TRIALS = 100_000  # per set-up and sweep point, in a campaign file or from --trials
+
 
 class ConfigError(ValueError):
     """A config file or value that cannot be used; the message names the file and the field."""
