@@ -150,7 +150,8 @@ def sensor_axial_force(
     rec: PhysicsRecord, surface: Surface, tool_mass_kg: float, gravity_mps2: np.ndarray
 ) -> np.ndarray:
     """The wrist sensor's axial force with the tool's load removed: F_z + m (g - a) . axis, axis the
-    inward surface normal at the tip (+ when the surface pushes back)."""
+    inward normal of `surface` at the tip, the surface model the controller holds the tool along
+    (+ when the surface pushes back)."""
     g = surface.gradient(rec.tip_pos_m)
     axis = -g / np.linalg.norm(g, axis=-1, keepdims=True)
     dt = float(rec.time_s[1] - rec.time_s[0]) if rec.time_s.size > 1 else 1.0
@@ -215,7 +216,8 @@ def compute_metrics(
     seps = separations(contact, gap)
     on = np.flatnonzero(contact)
     strict = strict_bounces(contact) if n else (0, False)
-    axial = sensor_axial_force(rec, true_surface, tool_mass_kg, np.asarray(gravity_mps2, dtype=float))
+    # the tool axis is the controller's surface normal (it holds the tool along it), as in tip_clearance
+    axial = sensor_axial_force(rec, controller_surface, tool_mass_kg, np.asarray(gravity_mps2, dtype=float))
     sensor = sensor_bounces(axial, int(on[0]) if on.size else None, dt, rules.sensor_rate_hz, rules.sensor_threshold_n)
     out: dict = {
         "pre_transition_normal_velocity": None,
