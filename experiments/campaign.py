@@ -460,10 +460,14 @@ def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dic
         raise ConfigError("--executor ray needs the optional extra: pip install 'iiwa-wipe[ray]'") from None
     started = not ray.is_initialized()
     if started:
+        # ray.init puts a SIGTERM handler of its own (sys.exit) in place of stop_on_signals'
+        kept = signal.getsignal(signal.SIGTERM) if threading.current_thread() is threading.main_thread() else None
         if address:
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        if kept is not None:
+            signal.signal(signal.SIGTERM, kept)
     pending: dict = {}
     try:
         # Ray retries a task whose worker died (max_retries), as the process pool does
@@ -479,8 +483,12 @@ def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dic
                     reason = f"ray task failed: {type(exc).__name__}: {exc}"
                     yield _record_failure(job, reason, infrastructure=True)
     except BaseException:
-        for ref in pending:
-            ray.cancel(ref, force=True)
+        # Stopped early. A session this function started is shut down below, and Ray kills the tasks
+        # of a driver that leaves. No force-cancel: Ray 2.60 aborts the driver (a failed CHECK in
+        # task_manager.cc, exit 1) when a force-cancelled task's reply is already on its way.
+        if not started:
+            for ref in pending:
+                ray.cancel(ref)
         raise
     finally:
         if started:

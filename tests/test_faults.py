@@ -203,15 +203,20 @@ def test_bad_output_paths_fail_before_the_first_trial(tmp_path):
 
 
 @pytest.mark.timeout(300)
-def test_sigint_stops_a_ray_campaign_too(clean, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signals_stop_a_ray_campaign_too(clean, tmp_path, sig):
     pytest.importorskip("ray")
     cfg, _ = clean
     out = tmp_path / "out"
     proc = _start(_campaign_args(cfg, out, "--executor", "ray"))
     assert _wait_until(lambda: _finished(out) >= 2, 180), "the Ray campaign did not start"
     t0 = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)
-    assert proc.wait(timeout=60) == 130 and time.monotonic() - t0 < 5.0
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)  # Ctrl-C: the whole group
+    else:
+        proc.send_signal(sig)  # a scheduler's SIGTERM: the parent alone
+    code = proc.wait(timeout=60)
+    assert code == 128 + sig and time.monotonic() - t0 < 5.0, proc.stdout.read().decode()[-4000:]
     assert json.loads((out / "summary.json").read_text())["plate"]["partial"] is True
 
     def raylets() -> bytes:
