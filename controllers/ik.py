@@ -73,6 +73,7 @@ class DampedLeastSquaresIK:
         self.q_lo = model.lowerPositionLimit + m
         self.q_hi = model.upperPositionLimit - m
         self._inv_qd_max = 1.0 / self.qd_max
+        self._rhs = np.empty((6, 2), order="F")  # velocity's right-hand sides [twist, J z]
 
     def kinematics(self, q: np.ndarray) -> KinematicState:
         pin.computeJointJacobians(self.model, self.data, q)
@@ -96,13 +97,24 @@ class DampedLeastSquaresIK:
     ) -> np.ndarray:
         """Joint velocity realising the task at q over one period dt_s, within the limits."""
         p = self.params
-        twist = np.concatenate(
-            [
-                v_des_mps + p.position_gain_hz * (x_des_m - kin.position_m),
-                p.orientation_gain_hz * cross3(kin.axis, axis_des),
-            ]
-        )
-        qd = self._dls(q, kin.jacobian, twist, p.posture_gain_hz)
+        # The 200 Hz path: the same arithmetic as `_dls` with `cross3`, into preallocated buffers
+        # (a new array per intermediate costs more than the arithmetic at these sizes).
+        a0, a1, a2 = kin.axis.tolist()
+        b0, b1, b2 = axis_des.tolist()
+        og = p.orientation_gain_hz
+        rhs = self._rhs
+        rhs[:3, 0] = v_des_mps + p.position_gain_hz * (x_des_m - kin.position_m)
+        rhs[3:, 0] = (og * (a1 * b2 - a2 * b1), og * (a2 * b0 - a0 * b2), og * (a0 * b1 - a1 * b0))
+        jac = kin.jacobian
+        jjt = jac @ jac.T
+        jjt.flat[::7] += p.damping**2
+        if p.posture_gain_hz <= 0:
+            qd = jac.T @ lapack.dposv(jjt, rhs[:, 0], overwrite_a=1)[1]
+        else:
+            z = p.posture_gain_hz * (self.q_posture - q)
+            rhs[:, 1] = jac @ z
+            y = lapack.dposv(jjt, rhs, overwrite_a=1, overwrite_b=1)[1]
+            qd = jac.T @ (y[:, 0] - y[:, 1]) + z
         scale = (np.abs(qd) * self._inv_qd_max).max()
         if scale > 1.0:
             qd /= scale

@@ -7,7 +7,7 @@ field paths to lists of values, `"contact.restitution" = [0.2, 0.4]`: every set-
 of their cartesian product, as the run `SETUP@path=value,...` (the set-up's own name without a
 sweep), with the set-up's seeds, so the points of one set-up share their start states. Optional
 `[paper.NAME]` tables give the paper's values for the summary. Each trial writes, atomically,
-`OUT/trials/RUN/INDEX/{config.json, metrics.json, info.json, trace.npz, trial.mcap}`; a trial that
+`OUT/trials/RUN/INDEX/{config.json, metrics.json, info.json, trial.mcap}`; a trial that
 raises is recorded with status "failed" and its reason, and the others go on.
 """
 
@@ -16,24 +16,26 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import platform
 import signal
+import sys
 import threading
 import time
 import traceback
+from collections import deque
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from experiments.configs import MAX_TRIALS, ConfigError, format_validation_error, load_mapping
 from sim.config import Int, Num, TrialConfig
-from sim.io import write_atomic, write_json
+from sim.io import write_json
 from sim.loop import scene_for
 from sim.sinks import McapSink, RerunSink, write_all
 
@@ -162,7 +164,6 @@ class Job:
     index: int
     config_json: str  # TrialConfig as JSON: plain data, so the job pickles small and runs anywhere
     out_dir: str
-    write_trace: bool = True
     write_mcap: bool = True
     write_rrd: bool = False
 
@@ -171,30 +172,37 @@ def trial_dir(out: Path, setup: str, index: int) -> Path:
     return Path(out) / "trials" / setup / f"{index:04d}"
 
 
-def write_trace(path: Path, result) -> None:
-    """Physics-rate signals the report plots (float32): time, true Gamma, normal velocity, force."""
-    import io
+def peak_rss_mb() -> float:
+    """This process's peak resident memory so far (MB)."""
+    import resource
 
-    from sim.metrics import contact_signals
-
-    p = result.physics
-    contact, gap, vn, force = contact_signals(result.config.surface_spec().distance_function(), p)
-    buf = io.BytesIO()
-    np.savez_compressed(
-        buf,
-        time_s=p.time_s.astype(np.float32),
-        gamma_m=gap.astype(np.float32),
-        vn_mps=vn.astype(np.float32),
-        force_n=force.astype(np.float32),
-        contact=contact,
-        ctrl_time_s=result.control.time_s.astype(np.float32),
-        phase=result.control.phase,
-    )
-    write_atomic(path, buf.getvalue())
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024 * 1024 if sys.platform == "darwin" else 1024)  # bytes on macOS, kB elsewhere
 
 
 def run_job(job: Job) -> dict:
-    """Run one trial and write its files; never raises for a trial's own failure."""
+    """Run one trial and write its files; never raises for a trial's own failure. The record it returns
+    is metrics.json's plus PERF_KEY: where the time went and the worker's peak memory (not in any file
+    of the trial: timings differ from run to run, results must not)."""
+    start = time.perf_counter()
+    record = _run_job(job)
+    perf = record.pop(PERF_KEY, {})
+    perf.update(job_s=time.perf_counter() - start, node=_node(), pid=os.getpid(), peak_rss_mb=peak_rss_mb())
+    return {**record, PERF_KEY: perf}
+
+
+PERF_KEY = "_perf"
+
+
+def _node() -> str:
+    """Which machine ran the trial: the Ray node (several can share a host), or the host name."""
+    ray = sys.modules.get("ray")
+    if ray is not None and ray.is_initialized():
+        return "ray-" + ray.get_runtime_context().get_node_id()[:12]
+    return platform.node()
+
+
+def _run_job(job: Job) -> dict:
     from sim.loop import run_trial
 
     out = Path(job.out_dir)
@@ -219,8 +227,6 @@ def run_job(job: Job) -> dict:
         }
         write_json(out / "metrics.json", record)
         return record
-    if job.write_trace:
-        write_trace(out / "trace.npz", result)
     if job.write_mcap:
         write_all([McapSink(out / "trial.mcap", {"setup": job.setup, "trial": job.index})], result, scene_for(cfg))
     info = dict(result.info)
@@ -235,7 +241,7 @@ def run_job(job: Job) -> dict:
     write_json(out / "info.json", info)
     record = {**result.metrics, "setup": job.setup, "trial": job.index, "status": "ok"}
     write_json(out / "metrics.json", record)
-    return record
+    return {**record, PERF_KEY: {"loop_s": result.loop_s}}
 
 
 def read_record(directory: Path) -> dict | None:
@@ -258,7 +264,7 @@ def plan(
     out: Path,
     trials: int | None = None,
     resume: bool = False,
-    write_trace_files: bool = True,
+    *,
     write_mcap: bool = True,
     write_rrd: bool = False,
 ) -> tuple[list[Job], list[dict]]:
@@ -301,8 +307,64 @@ def plan(
                 continue
             for stale in directory.glob("*.partial"):
                 stale.unlink()
-            todo.append(Job(setup, i, config_json, str(directory), write_trace_files, write_mcap, write_rrd))
+            todo.append(Job(setup, i, config_json, str(directory), write_mcap, write_rrd))
     return todo, done
+
+
+@dataclass
+class Throughput:
+    """Where a campaign's time and memory went, from the PERF_KEY of each record (timings vary from run
+    to run: they go to perf.json and the closing line, never into a trial's files or the summary)."""
+
+    workers: int
+    executor: str
+    started: float = field(default_factory=time.perf_counter)
+    trials: int = 0
+    loop_s: float = 0.0
+    job_s: float = 0.0
+    timed: int = 0  # trials that ran their loop (a failed trial has none)
+    worker_rss_mb: dict = field(default_factory=dict)  # peak RSS by worker, "host:pid"
+
+    def add(self, perf: dict) -> None:
+        self.trials += 1
+        if "loop_s" in perf:
+            self.timed += 1
+            self.loop_s += perf["loop_s"]
+            self.job_s += perf["job_s"]
+        if "pid" in perf:
+            key = f"{perf.get('node', '')}:{perf['pid']}"
+            self.worker_rss_mb[key] = max(self.worker_rss_mb.get(key, 0.0), perf["peak_rss_mb"])
+
+    def report(self) -> dict:
+        wall = time.perf_counter() - self.started
+        loop = self.loop_s / self.timed if self.timed else None
+        outside = (self.job_s - self.loop_s) / self.timed if self.timed else None
+        return {
+            "trials": self.trials,
+            "workers": self.workers,
+            "executor": self.executor,
+            "wall_s": wall,
+            "trials_per_s": self.trials / wall if wall > 0 else None,
+            "loop_ms_per_trial": None if loop is None else 1e3 * loop,
+            "outside_loop_ms_per_trial": None if outside is None else 1e3 * outside,
+            "overhead_outside_loop_ratio": None if not loop else outside / loop,
+            "nodes": len({key.rsplit(":", 1)[0] for key in self.worker_rss_mb}),
+            "worker_processes": len(self.worker_rss_mb),
+            "peak_rss_mb_worker": max(self.worker_rss_mb.values(), default=None),
+            "peak_rss_mb_parent": peak_rss_mb(),
+        }
+
+    def line(self) -> str:
+        r = self.report()
+        text = f"{r['trials']} trials in {r['wall_s']:.1f} s: {r['trials_per_s']:.2f} trials/s ({r['workers']} workers)"
+        if r["loop_ms_per_trial"] is not None:
+            loop, rest = r["loop_ms_per_trial"], r["outside_loop_ms_per_trial"]
+            text += f"; a trial: the loop {loop:.0f} ms, the rest {rest:.0f} ms ({100 * rest / loop:.0f} % of the loop)"
+        if r["peak_rss_mb_worker"] is not None:
+            text += (
+                f"; peak memory: {r['peak_rss_mb_worker']:.0f} MB a worker, {r['peak_rss_mb_parent']:.0f} MB the parent"
+            )
+        return text
 
 
 def run_jobs(
@@ -311,10 +373,12 @@ def run_jobs(
     executor: Executor = "process",
     address: str | None = None,
     on_result: Callable[[dict], None] | None = None,
-) -> list[dict]:
-    results = []
+) -> Throughput:
+    """Run the jobs, handing each finished trial's record to `on_result` as it comes (none is kept:
+    the parent's memory does not grow with the campaign); returns where the time and memory went."""
+    stats = Throughput(workers, executor)
     if not jobs:
-        return results
+        return stats
     if executor == "ray":
         iterator = _run_ray(jobs, workers, address)
     elif workers <= 1:
@@ -322,10 +386,10 @@ def run_jobs(
     else:
         iterator = _run_pool(jobs, workers)
     for record in iterator:
-        results.append(record)
+        stats.add(record.pop(PERF_KEY, {}))
         if on_result is not None:
             on_result(record)
-    return results
+    return stats
 
 
 WORKER_TRIES = 3  # a trial whose worker dies is retried in a fresh worker, twice
@@ -371,8 +435,10 @@ def _record_failure(job: Job, reason: str, infrastructure: bool = False) -> dict
 def _die_with_parent(parent_pid: int) -> None:
     """Worker initializer: a worker must not outlive the campaign. On Linux the kernel kills it when the
     parent dies (prctl PR_SET_PDEATHSIG); everywhere a watchdog thread exits once the parent is gone.
-    Ctrl-C reaches the whole process group: the parent handles it, so the worker ignores it."""
+    Ctrl-C reaches the whole process group: the parent handles it, so the worker ignores it; a forked
+    worker also drops the parent's SIGTERM handler (stop_on_signals') for the default, to die."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         import ctypes
 
@@ -397,60 +463,109 @@ def _kill_workers(pool: ProcessPoolExecutor, processes: list) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
-    """The jobs on a process pool. A worker that dies breaks the pool: the finished results are kept,
-    the trials that were in flight count a try and run again in a fresh pool (a trial that kills its
-    worker on every one of WORKER_TRIES tries is recorded failed, `worker died (signal N)`, and
-    `--resume` tries it again), and those that never started are simply queued again."""
+def _start_method():
+    """fork where it is safe, spawn elsewhere. A forked worker starts in milliseconds with the parent's
+    imports (spawn: 0.7-0.9 s a worker, re-importing MuJoCo, Pinocchio and SciPy), and it is safe on
+    Linux from a process with no other thread (no lock another thread holds is copied). The CLI's
+    progress bar runs without its monitor thread for that reason."""
     import multiprocessing as mp
+
+    if sys.platform == "linux" and threading.active_count() == 1:
+        return mp.get_context("fork")
+    return mp.get_context("spawn")
+
+
+IN_FLIGHT_PER_WORKER = 2  # jobs handed to the pool ahead of the results: the parent stays flat in the trials
+
+
+def _hand_out(pool: ProcessPoolExecutor, queue: deque, pending: dict, limit: int) -> bool:
+    """Submit queued jobs until `limit` are pending; False if the pool broke meanwhile (a worker died:
+    submit refuses, and the job goes back to the queue)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    while queue and len(pending) < limit:
+        job = queue.popleft()
+        try:
+            pending[pool.submit(run_job, job)] = job
+        except BrokenProcessPool:
+            queue.appendleft(job)
+            return False
+    return True
+
+
+def _started_since(job: Job, t: float) -> bool:
+    """The trial started at or after t (config.json is run_job's first write; the file clock is coarse)."""
+    config = Path(job.out_dir) / "config.json"
+    return config.is_file() and config.stat().st_mtime >= t - 0.05
+
+
+def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
+    """The jobs on a process pool, at most IN_FLIGHT_PER_WORKER per worker handed out at a time. A
+    worker that dies breaks the pool: the finished results are kept, the trials that were in flight
+    count a try and run again in a fresh pool (a trial that kills its worker on every one of
+    WORKER_TRIES tries is recorded failed, `worker died (signal N)`, and `--resume` tries it again),
+    and those that never started are simply queued again."""
     from concurrent.futures.process import BrokenProcessPool
 
     tries: dict[tuple[str, int], int] = {}
-    queue = list(jobs)
+    queue = deque(jobs)
+    barren = 0  # pool rounds in a row in which no trial even started
     while queue:
         started_at = time.time()
         pool = ProcessPoolExecutor(
             max_workers=workers,
-            mp_context=mp.get_context("spawn"),
+            mp_context=_start_method(),
             initializer=_die_with_parent,
             initargs=(os.getpid(),),
         )
-        futures = {pool.submit(run_job, job): job for job in queue}
+        pending: dict = {}
+        broken = not _hand_out(pool, queue, pending, IN_FLIGHT_PER_WORKER * workers)
         processes = list(pool._processes.values())  # the workers, for their exit codes and to kill them
-        queue = []
-        pending = dict(futures)
+        finished = False
         try:
-            for fut in as_completed(futures):
-                error = fut.exception()
-                if isinstance(error, BrokenProcessPool):
-                    break
-                job = pending.pop(fut)
-                if error is not None:  # not the pool: an unexpected error in the worker's own code
-                    yield _record_failure(job, f"worker error: {type(error).__name__}: {error}")
-                else:
-                    yield fut.result()
+            while pending and not broken:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    error = fut.exception()
+                    if isinstance(error, BrokenProcessPool):
+                        broken = True
+                        break
+                    job = pending.pop(fut)
+                    finished = True
+                    if error is not None:  # not the pool: an unexpected error in the worker's own code
+                        yield _record_failure(job, f"worker error: {type(error).__name__}: {error}")
+                    else:
+                        yield fut.result()
+                if not broken:
+                    broken = not _hand_out(pool, queue, pending, IN_FLIGHT_PER_WORKER * workers)
         except BaseException:
             _kill_workers(pool, processes)
             raise
-        if not pending:
+        if not broken:
             pool.shutdown()
             continue
         _kill_workers(pool, processes)
         signals = sorted({-p.exitcode for p in processes if p.exitcode is not None and p.exitcode < 0})
         reason = "worker died" + (f" (signal {', '.join(map(str, signals))})" if signals else "")
+        barren = 0 if finished or any(_started_since(job, started_at) for job in pending.values()) else barren + 1
+        if barren >= WORKER_TRIES:  # the workers die before any trial: nothing a retry can change
+            raise RuntimeError(
+                f"the worker processes {reason.removeprefix('worker ')} before running any trial, "
+                f"{WORKER_TRIES} times in a row (exit codes {[p.exitcode for p in processes]})"
+            )
+        retry = []
         for fut, job in pending.items():
             if fut.done() and fut.exception() is None:
                 yield fut.result()  # finished before the pool broke
                 continue
-            config = Path(job.out_dir) / "config.json"
-            # it started in this round (config.json is run_job's first write; the file clock is coarse)
-            if config.is_file() and config.stat().st_mtime >= started_at - 0.05:
+            if _started_since(job, started_at):
                 key = (job.setup, job.index)
                 tries[key] = tries.get(key, 0) + 1
                 if tries[key] >= WORKER_TRIES:
                     yield _record_failure(job, f"{reason} on each of {WORKER_TRIES} tries", infrastructure=True)
                     continue
-            queue.append(job)
+            retry.append(job)
+        queue.extendleft(reversed(retry))
 
 
 def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dict]:
@@ -472,8 +587,13 @@ def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dic
     try:
         # Ray retries a task whose worker died (max_retries), as the process pool does
         remote = ray.remote(num_cpus=1, max_retries=WORKER_TRIES - 1)(run_job)
-        pending = {remote.remote(job): job for job in jobs}
-        while pending:
+        # as many tasks out as the cluster has CPUs, and as many again queued (the parent stays flat)
+        limit = IN_FLIGHT_PER_WORKER * max(1, int(ray.cluster_resources().get("CPU", workers)))
+        queue = deque(jobs)
+        while queue or pending:
+            while queue and len(pending) < limit:
+                job = queue.popleft()
+                pending[remote.remote(job)] = job
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 job = pending.pop(ref)

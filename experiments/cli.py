@@ -199,8 +199,9 @@ def campaign(
         ExecutorName, typer.Option(help="process: a local process pool; ray: a Ray cluster (needs the 'ray' extra).")
     ] = ExecutorName.process,
     address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
-    trace: Annotated[bool, typer.Option(help="Write each trial's trace.npz (for `wipe report`).")] = True,
-    mcap: Annotated[bool, typer.Option(help="Write each trial's trial.mcap (for `wipe replay`).")] = True,
+    mcap: Annotated[
+        bool, typer.Option(help="Write each trial's trial.mcap (for `wipe replay` and `wipe report`).")
+    ] = True,
     rrd: Annotated[bool, typer.Option(help="Also save each trial's Rerun recording, trial.rrd.")] = False,
 ) -> None:
     """Run a campaign of seeded trials in parallel; writes per-trial results and the summary."""
@@ -210,7 +211,7 @@ def campaign(
         cfg = load_campaign(config)
     except ConfigError as exc:
         fail(str(exc))
-    _run_campaign(cfg, out, workers, trials, resume, executor.value, address, trace, mcap, rrd)
+    _run_campaign(cfg, out, workers, trials, resume, executor.value, address, mcap, rrd)
     typer.echo((out / "summary.md").read_text())
     typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")
 
@@ -223,7 +224,6 @@ def _run_campaign(
     resume: bool,
     executor: str = "process",
     address: str | None = None,
-    trace: bool = True,
     mcap: bool = True,
     rrd: bool = False,
 ) -> dict:
@@ -232,10 +232,10 @@ def _run_campaign(
 
     from experiments.campaign import CampaignInterrupted, default_workers, plan, run_jobs, stop_on_signals
     from experiments.summary import write_summary
-    from sim.io import MCAP_BYTES_PER_TRIAL, OutputError, check_output_dir
+    from sim.io import MCAP_BYTES_PER_TRIAL, OutputError, check_output_dir, write_json
 
     try:
-        todo, done = plan(cfg, out, trials, resume, trace, mcap, rrd)
+        todo, done = plan(cfg, out, trials, resume, write_mcap=mcap, write_rrd=rrd)
         check_output_dir(out, len(todo) * (MCAP_BYTES_PER_TRIAL * (mcap + 0.7 * rrd) + 0.1e6))
     except (ConfigError, OutputError) as exc:
         fail(str(exc))
@@ -244,6 +244,7 @@ def _run_campaign(
     counts = {"stable": sum(bool(r.get("stable")) for r in done), "failed": sum(r["status"] == "failed" for r in done)}
     if done:
         typer.echo(f"resuming: {len(done)} of {n_total} trials already finished, {len(todo)} to run")
+    tqdm.monitor_interval = 0  # no monitor thread: the pool forks its workers from a single-threaded parent
     bar = tqdm(total=n_total, initial=len(done), desc=cfg.name[:40], unit="trial", dynamic_ncols=True)
     bar.set_postfix(counts)
 
@@ -255,7 +256,7 @@ def _run_campaign(
 
     try:
         with stop_on_signals():
-            run_jobs(todo, n_workers, executor, address, on_result=progress)
+            stats = run_jobs(todo, n_workers, executor, address, on_result=progress)
     except ConfigError as exc:
         bar.close()
         fail(str(exc))
@@ -270,7 +271,10 @@ def _run_campaign(
         )
         raise typer.Exit(code=128 + stop.signum) from None
     bar.close()
-    return write_summary(cfg, out, trials or cfg.trials)
+    summary = write_summary(cfg, out, trials or cfg.trials)
+    write_json(out / "perf.json", stats.report())  # this run's timings and memory (they vary; results don't)
+    typer.echo(stats.line(), err=True)
+    return summary
 
 
 @app.command()
@@ -466,7 +470,7 @@ def reproduce_sensitivity_cmd(
     from sim.io import write_atomic, write_json
 
     cfg = load_campaign(CAMPAIGN)
-    summary = _run_campaign(cfg, out, workers, trials, resume, trace=False, mcap=False)
+    summary = _run_campaign(cfg, out, workers, trials, resume, mcap=False)
     rows = sensitivity_rows(cfg, summary)
     write_json(out / "sensitivity.json", rows)
     sensitivity_figure(rows, out / "sensitivity.png")

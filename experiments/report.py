@@ -25,13 +25,27 @@ def _trials(directory: Path) -> dict[str, list[Path]]:
 
 
 def _traces(trials: list[Path]):
-    """(trace, index of the first contact or None) of every trial that has a trace.npz."""
+    """(signals, index of the first contact or None) of every trial that has a readable trial.mcap:
+    time, Gamma of the tip, its normal velocity and the normal contact force at every physics step,
+    against the true surface (sim.metrics.contact_signals)."""
+    from sim.mcap_log import McapDamaged, read_trial_mcap
+    from sim.metrics import contact_signals
+
     for trial in trials:
-        path = trial / "trace.npz"
-        if path.is_file():
-            tr = np.load(path)
-            contact = np.flatnonzero(tr["contact"])
-            yield tr, (int(contact[0]) if contact.size else None)
+        path = trial / "trial.mcap"
+        if not path.is_file():
+            continue
+        try:
+            log = read_trial_mcap(path, topics={"/physics/samples"})
+        except McapDamaged as exc:
+            log = exc.trial  # what was read before the damage is still worth plotting
+        if log.physics is None or log.config is None:
+            continue
+        surface = log.config.surface_spec().distance_function()
+        contact, gap, vn, force = contact_signals(surface, log.physics)
+        first = np.flatnonzero(contact)
+        signals = {"time_s": log.physics.time_s, "gamma_m": gap, "vn_mps": vn, "force_n": force}
+        yield signals, (int(first[0]) if first.size else None)
 
 
 def write_report(directory: str | Path) -> list[Path]:

@@ -17,6 +17,8 @@ physics step are read back from MuJoCo's sensor history.
 
 from __future__ import annotations
 
+import time
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 
 import mujoco
@@ -77,6 +79,7 @@ class TrialResult:
     physics: PhysicsRecord
     control: ControlRecord
     info: dict = field(default_factory=dict)
+    loop_s: float = 0.0  # wall time of the control loop alone (for throughput reports; never logged)
 
 
 def _surface_frame(surface, aim: np.ndarray, rot: np.ndarray) -> np.ndarray:
@@ -133,20 +136,27 @@ def trial_impact_onsets(cfg: TrialConfig, physics: PhysicsRecord) -> list[int]:
     return impact_onsets(physics.contact_count > 0, gap, cfg.physics_dt_s, cfg.debounce_s, cfg.separation_gap_m)
 
 
-_SCENES: dict = {}
+_SCENES: OrderedDict = OrderedDict()
+SCENE_CACHE = 8  # scenes a process keeps (a sweep over contact figures builds one per point)
 
 
 def scene_for(cfg: TrialConfig) -> Scene:
-    """The trial's scene, built once per process for each (tool, surface, physics step, contact pair) and reused
-    (a Scene is read-only: every trial makes its own MjData and Pinocchio data)."""
+    """The trial's scene, built once per process for each (tool, surface, physics step, contact pair) and
+    reused, the SCENE_CACHE most recently used kept (a Scene is read-only: every trial makes its own
+    MjData and Pinocchio data)."""
     spec = cfg.surface_spec()
     pair = cfg.contact_pair()
     key = (cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair)
-    if key not in _SCENES:
-        _SCENES[key] = build_scene(
-            get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps, contact=pair
-        )
-    return _SCENES[key]
+    if key in _SCENES:
+        _SCENES.move_to_end(key)
+        return _SCENES[key]
+    scene = build_scene(
+        get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps, contact=pair
+    )
+    _SCENES[key] = scene
+    while len(_SCENES) > SCENE_CACHE:
+        _SCENES.popitem(last=False)
+    return scene
 
 
 def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
@@ -291,6 +301,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     contact_seen, contact_tick = False, None
     force_n = 0.0
     end_tick = approach_ticks
+    loop_start = time.perf_counter()
     for k in range(max_ticks):
         q_meas = d.qpos[qpos].copy()
         kin = ik.kinematics(q_cmd)
@@ -317,7 +328,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         tip_vel = sens[k, -1, tip_vel_cols]
         tip_acc = (tip_vel - prev_tip_vel) / dt
         prev_tip_vel = tip_vel
-        force_n = float(sens[k, :, wrist_z].mean() + (tool_weight - tool_mass * tip_acc) @ kin.axis)
+        force_n = float(sens[k, :, wrist_z].sum() / n_sub + (tool_weight - tool_mass * tip_acc) @ kin.axis)  # = .mean()
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
         if not contact_seen and np.any(sens[k, :, contact_col] > 0):
@@ -325,6 +336,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
             end_tick = k + 1 + int(round(cfg.after_contact_s / dt))
         if k + 1 >= end_tick:
             break
+    loop_s = time.perf_counter() - loop_start
     bad = {
         w.name: d.warning[w].number
         for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
@@ -371,4 +383,4 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         "reached_contact_phase": bool(np.any(control.phase != APPROACH)),
         "force_control_switches": None if controller.axis is None else controller.axis.switches,
     }
-    return TrialResult(cfg, metrics, physics, control, info)
+    return TrialResult(cfg, metrics, physics, control, info, loop_s)

@@ -127,6 +127,7 @@ def packed_descriptor(name: str) -> bytes:
     return fds.SerializeToString()
 
 
+@functools.cache
 def _varint(n: int) -> bytes:
     out = bytearray()
     while True:
@@ -157,6 +158,25 @@ def encode_packed(arrays: list[np.ndarray]) -> bytes:
         raw = np.ascontiguousarray(a, dtype="<f8").tobytes()
         parts += [_varint((number << 3) | 2), _varint(len(raw)), raw]
     return b"".join(parts)
+
+
+class PackedBlocks:
+    """`encode_packed` of row ranges of the same arrays, one message per range: each array's bytes are
+    made once, and a message joins slices of them (the same bytes as encode_packed of the slices)."""
+
+    def __init__(self, arrays: list[np.ndarray]) -> None:
+        self.fields = []
+        for number, a in enumerate(arrays, start=1):
+            a = np.ascontiguousarray(a, dtype="<f8")
+            row_bytes = 8 * (a.shape[1] if a.ndim > 1 else 1)
+            self.fields.append((_varint((number << 3) | 2), memoryview(a.tobytes()), row_bytes))
+
+    def message(self, start: int, stop: int) -> bytes:
+        parts = []
+        for key, raw, row_bytes in self.fields:
+            piece = raw[start * row_bytes : stop * row_bytes]
+            parts += (key, _varint(len(piece)), piece)
+        return b"".join(parts)
 
 
 def decode_packed(data: bytes, fields: tuple) -> dict[str, np.ndarray]:
@@ -246,6 +266,38 @@ def contact_sample_indices(contact: np.ndarray, n_sub: int, window: int) -> np.n
     return np.flatnonzero(keep)
 
 
+# The JSON messages, formatted as json.dumps writes them (floats by repr), without a dict per message.
+_TIP_JSON = '{"t": %r, "position_m": [%r, %r, %r], "orientation_wxyz": [%r, %r, %r, %r], "velocity_mps": [%r, %r, %r]}'
+_CONTACT_JSON = (
+    '{"t": %r, "count": %r, "normal_force_n": %r, "force_n": [%r, %r, %r], "normal": [%r, %r, %r], '
+    '"point_m": [%r, %r, %r]}'
+)
+
+
+def _json_rows(template: str, keys: tuple[str, ...], columns: list[np.ndarray]) -> list[bytes]:
+    """One JSON object per row of the column-stacked `columns`: the template where every value is
+    finite, json.dumps of the same object where one is not (NaN, Infinity)."""
+    table = np.column_stack([np.asarray(c, dtype=float).reshape(len(c), -1) for c in columns])
+    rows = table.tolist()
+    if np.isfinite(table).all():
+        return [(template % tuple(row)).encode() for row in rows]
+    widths = [int(np.asarray(c).reshape(len(c), -1).shape[1]) for c in columns]
+    out = []
+    for row in rows:
+        obj, i = {}, 0
+        for key, w in zip(keys, widths, strict=True):
+            obj[key] = row[i] if w == 1 else row[i : i + w]
+            i += w
+        out.append(json.dumps(obj).encode())
+    return out
+
+
+def _joint_states_template() -> tuple[JointStates, list]:
+    js = JointStates()
+    joints = [js.joints.add(name=name) for name in IIWA14_JOINTS]
+    return js, joints
+
+
 def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None = None) -> Path:
     """Write the trial to `path` atomically (`path.partial` until it is finished)."""
     from sim.metrics import normal_force, normal_velocity
@@ -305,24 +357,48 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
         moving = [
             b for b in range(len(names)) if np.ptp(pos[:, b], axis=0).max() > 0 or np.ptp(quat[:, b], axis=0).max() > 0
         ]
+        # One message of each protobuf kind, refilled block by block (a fresh message per block costs
+        # twice as much); every field is set in every block, so each serialises as a fresh one would.
+        transforms = {}
+        for key, bodies in (("all", range(len(names))), ("moving", moving)):
+            tfs = FrameTransforms()
+            transforms[key] = (
+                tfs,
+                [(tfs.transforms.add(parent_frame_id="world", child_frame_id=names[b]), b) for b in bodies],
+            )
+        joints_measured, joints_meas = _joint_states_template()
+        joints_commanded, joints_cmd = _joint_states_template()
         q_meas, q_cmd, qd_cmd = ctrl.q_meas.tolist(), ctrl.q_cmd.tolist(), ctrl.qd_cmd.tolist()
-        tip_pos = phys.tip_pos_m[:: n_sub * BLOCK_TICKS].tolist()
-        tip_vel = phys.tip_vel_mps[:: n_sub * BLOCK_TICKS].tolist()
-        tip_q = tip_quat.tolist()
+        pos_rows, quat_rows = pos.tolist(), quat.tolist()
+        tip_rows = phys.time_s[:: n_sub * BLOCK_TICKS].size
+        tips = _json_rows(
+            _TIP_JSON,
+            ("t", "position_m", "orientation_wxyz", "velocity_mps"),
+            [
+                ctrl.time_s[::BLOCK_TICKS][:tip_rows],
+                phys.tip_pos_m[:: n_sub * BLOCK_TICKS],
+                tip_quat[:tip_rows],
+                phys.tip_vel_mps[:: n_sub * BLOCK_TICKS],
+            ],
+        )
         lam = ctrl.lam_rows()
-        control_arrays = [
-            lam if name == "lambda_row" else getattr(ctrl, "time_s" if name == "t" else name)
-            for name, _ in CONTROL_FIELDS
-        ]
-        physics_arrays = [
-            phys.time_s,
-            phys.tip_pos_m,
-            phys.tip_vel_mps,
-            phys.contact_count,
-            phys.contact_force_n,
-            phys.wrist_force_n,
-            phys.wrist_torque_nm,
-        ]
+        control = PackedBlocks(
+            [
+                lam if name == "lambda_row" else getattr(ctrl, "time_s" if name == "t" else name)
+                for name, _ in CONTROL_FIELDS
+            ]
+        )
+        physics = PackedBlocks(
+            [
+                phys.time_s,
+                phys.tip_pos_m,
+                phys.tip_vel_mps,
+                phys.contact_count,
+                phys.contact_force_n,
+                phys.wrist_force_n,
+                phys.wrist_torque_nm,
+            ]
+        )
 
         surface = cfg.surface_spec().distance_function()
         contact = phys.contact_count > 0
@@ -330,16 +406,11 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
         normals = surface.gradient(phys.tip_pos_m[idx])
         force = np.where(contact[idx], normal_force(surface, phys.tip_pos_m[idx], phys.contact_force_n[idx]), 0.0)
         points = phys.tip_pos_m[idx] - surface.gamma(phys.tip_pos_m[idx])[:, None] * normals
-        contact_rows = list(
-            zip(
-                phys.time_s[idx].tolist(),
-                phys.contact_count[idx].tolist(),
-                force.tolist(),
-                phys.contact_force_n[idx].tolist(),
-                normals.tolist(),
-                points.tolist(),
-                strict=True,
-            )
+        contact_times = phys.time_s[idx].tolist()
+        contacts = _json_rows(
+            _CONTACT_JSON,
+            ("t", "count", "normal_force_n", "force_n", "normal", "point_m"),
+            [phys.time_s[idx], phys.contact_count[idx], force, phys.contact_force_n[idx], normals, points],
         )
         onsets = trial_impact_onsets(cfg, phys)
         next_contact = next_impact = 0
@@ -350,42 +421,30 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
             t = float(ctrl.time_s[k])
             ns = _ns(t)
             sec, nanos = divmod(ns, 1_000_000_000)
-            tfs = FrameTransforms()
-            for b in range(len(names)) if row == 0 else moving:
-                tf = tfs.transforms.add(parent_frame_id="world", child_frame_id=names[b])
-                tf.timestamp.seconds, tf.timestamp.nanos = sec, nanos
-                tf.translation.x, tf.translation.y, tf.translation.z = pos[row, b].tolist()
-                tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = quat[row, b].tolist()
+            tfs, slots = transforms["all" if row == 0 else "moving"]
+            for tf, b in slots:
+                stamp, tr, rot = tf.timestamp, tf.translation, tf.rotation
+                stamp.seconds, stamp.nanos = sec, nanos
+                tr.x, tr.y, tr.z = pos_rows[row][b]
+                rot.w, rot.x, rot.y, rot.z = quat_rows[row][b]
             put(ids["/tf"], ns, tfs.SerializeToString(), ns)
-            for topic, positions, velocities in (
-                ("/joints/measured", q_meas[k], None),
-                ("/joints/commanded", q_cmd[k], qd_cmd[k]),
-            ):
-                js = JointStates()
-                js.timestamp.seconds, js.timestamp.nanos = sec, nanos
-                for j, value in enumerate(positions):
-                    joint = js.joints.add(name=IIWA14_JOINTS[j], position=value)
-                    if velocities is not None:
-                        joint.velocity = velocities[j]
-                put(ids[topic], ns, js.SerializeToString(), ns)
-            tip = {"t": t, "position_m": tip_pos[row], "orientation_wxyz": tip_q[row], "velocity_mps": tip_vel[row]}
-            put(ids["/tool/tip"], ns, json.dumps(tip).encode(), ns)
-            put(ids["/control/ticks"], ns, encode_packed([a[k : k + BLOCK_TICKS] for a in control_arrays]), ns)
+            joints_measured.timestamp.seconds, joints_measured.timestamp.nanos = sec, nanos
+            for joint, value in zip(joints_meas, q_meas[k], strict=True):
+                joint.position = value
+            put(ids["/joints/measured"], ns, joints_measured.SerializeToString(), ns)
+            joints_commanded.timestamp.seconds, joints_commanded.timestamp.nanos = sec, nanos
+            for joint, value, rate in zip(joints_cmd, q_cmd[k], qd_cmd[k], strict=True):
+                joint.position, joint.velocity = value, rate
+            put(ids["/joints/commanded"], ns, joints_commanded.SerializeToString(), ns)
+            put(ids["/tool/tip"], ns, tips[row], ns)
+            put(ids["/control/ticks"], ns, control.message(k, k + BLOCK_TICKS), ns)
             s0, s1 = k * n_sub, (k + BLOCK_TICKS) * n_sub
             first = _ns(float(phys.time_s[s0]))
-            put(ids["/physics/samples"], first, encode_packed([a[s0:s1] for a in physics_arrays]), first)
+            put(ids["/physics/samples"], first, physics.message(s0, s1), first)
             end = float(phys.time_s[min(s1, phys.time_s.size) - 1])
-            while next_contact < len(contact_rows) and contact_rows[next_contact][0] <= end:
-                tc, count, fn, fvec, normal, point = contact_rows[next_contact]
-                msg = {
-                    "t": tc,
-                    "count": count,
-                    "normal_force_n": fn,
-                    "force_n": fvec,
-                    "normal": normal,
-                    "point_m": point,
-                }
-                put(ids["/contact"], _ns(tc), json.dumps(msg).encode(), _ns(tc))
+            while next_contact < len(contacts) and contact_times[next_contact] <= end:
+                tc = _ns(contact_times[next_contact])
+                put(ids["/contact"], tc, contacts[next_contact], tc)
                 next_contact += 1
             while next_impact < len(onsets) and phys.time_s[onsets[next_impact]] <= end:
                 i = onsets[next_impact]
@@ -426,9 +485,10 @@ class McapTrial:
     damage: str | None = None
 
 
-def read_trial_mcap(path: str | os.PathLike) -> McapTrial:
+def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> McapTrial:
     """Read a trial log. A truncated or corrupt file raises McapDamaged naming the file and the damage,
-    carrying every message read before it."""
+    carrying every message read before it. `topics`: decode only these (None: all); every message is
+    still read, counted and CRC-checked."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such MCAP file: {path}")
@@ -456,6 +516,8 @@ def read_trial_mcap(path: str | os.PathLike) -> McapTrial:
                 topic = channels[record.channel_id].topic
                 trial.counts[topic] = trial.counts.get(topic, 0) + 1
                 trial.times.setdefault(topic, []).append(record.log_time / 1e9)
+                if topics is not None and topic not in topics:
+                    continue
                 if topic == "/physics/samples":
                     samples.append(decode_packed(record.data, PHYSICS_FIELDS))
                 elif topic == "/control/ticks":

@@ -16,6 +16,7 @@ from experiments.campaign import load_campaign, plan, run_jobs, trial_dir
 from experiments.cli import app
 from experiments.configs import ConfigError
 from experiments.summary import _rank_key, summarize, write_summary
+from sim.config import TrialConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -88,7 +89,8 @@ def test_campaign_writes_trials_and_summary(tmp_path):
             m = json.loads((d / "metrics.json").read_text())
             assert m["status"] == "ok" and m["setup"] == setup and m["trial"] == i and m["seed"] == 3 + i
             assert {"pre_contact_normal_velocity", "impacts", "stable", "mean_wipe_force"} <= set(m)
-            assert (d / "trace.npz").is_file() and (d / "config.json").is_file()
+            assert (d / "trial.mcap").is_file() and (d / "config.json").is_file()
+            assert not (d / "trace.npz").exists()  # the MCAP is the one per-step store
     summary = json.loads((out / "summary.json").read_text())
     for setup in ("plate", "fender"):
         s = summary[setup]
@@ -122,7 +124,7 @@ def test_resume_keeps_finished_trials_and_runs_the_rest(tmp_path):
     redo = trial_dir(out, "fender", 1)
     reference = json.loads((redo / "metrics.json").read_text())
     (redo / "metrics.json").unlink()  # as if killed before the trial finished
-    (redo / "trace.npz.partial").write_bytes(b"torn")
+    (redo / "trial.mcap.partial").write_bytes(b"torn")
     again = run(cfg_path, out)
     assert again.exit_code == 2 and "--resume" in again.output
     resumed = run(cfg_path, out, "--resume")
@@ -130,7 +132,7 @@ def test_resume_keeps_finished_trials_and_runs_the_rest(tmp_path):
     assert "1 to run" in resumed.output
     assert kept.read_bytes() == kept_bytes and kept.stat().st_mtime_ns == kept_mtime
     assert json.loads((redo / "metrics.json").read_text()) == reference  # same seed, same result
-    assert not (redo / "trace.npz.partial").exists()
+    assert not (redo / "trial.mcap.partial").exists()
 
 
 def test_resume_refuses_a_changed_campaign(tmp_path):
@@ -230,6 +232,36 @@ def test_ray_executor_matches_the_process_pool(tmp_path):
     assert json.loads((a / "summary.json").read_text()) == json.loads((b / "summary.json").read_text())
 
 
+@pytest.mark.timeout(300)
+def test_a_campaign_runs_on_a_two_node_ray_cluster(tmp_path):
+    """The multi-machine recipe (README: `ray start --head`, then `ray start --address` on each other
+    machine, then `wipe campaign --executor ray --address`) on two Ray nodes of one machine, started here."""
+    pytest.importorskip("ray")
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    try:
+        cluster.add_node(num_cpus=1)
+        cluster.wait_for_nodes()
+        out = tmp_path / "ray2"
+        cmd = [sys.executable, "-m", "experiments.cli", "campaign", str(write(tmp_path)), "--out", str(out)]
+        cmd += ["--executor", "ray", "--address", cluster.address, "--no-mcap"]
+        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240)
+        assert done.returncode == 0, done.stderr[-3000:]
+    finally:
+        cluster.shutdown()
+    perf = json.loads((out / "perf.json").read_text())
+    assert perf["executor"] == "ray" and perf["trials"] == 4 and perf["nodes"] == 2  # both nodes ran trials
+    assert "trials/s" in done.stderr
+    cfg = load_campaign(write(tmp_path))
+    local = tmp_path / "local"
+    run_jobs(plan(cfg, local, write_mcap=False)[0], workers=1)
+    for setup in cfg.setups:
+        for i in range(cfg.trials):
+            ma = json.loads((trial_dir(local, setup, i) / "metrics.json").read_text())
+            assert json.loads((trial_dir(out, setup, i) / "metrics.json").read_text()) == ma
+
+
 def test_report_writes_the_plots(tmp_path):
     out = tmp_path / "out"
     assert run(write(tmp_path), out).exit_code == 0
@@ -237,6 +269,16 @@ def test_report_writes_the_plots(tmp_path):
     assert r.exit_code == 0, r.output
     for name in ("normal_velocity.png", "speeds.png", "wipe_force.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the curves come from each trial's MCAP: every trial's, with its first contact
+    from experiments.report import _traces
+    from sim.mcap_log import read_trial_mcap
+
+    trials = sorted((out / "trials" / "plate").iterdir())
+    traces = list(_traces(trials))
+    assert len(traces) == len(trials) == 2 and all(i0 is not None for _, i0 in traces)
+    physics = read_trial_mcap(trials[0] / "trial.mcap").physics
+    np.testing.assert_array_equal(traces[0][0]["time_s"], physics.time_s)
+    assert traces[0][0]["force_n"][traces[0][1]] > 0
     bad = runner.invoke(app, ["report", str(tmp_path / "nothing")])
     assert bad.exit_code == 2 and "no campaign" in bad.output
 
@@ -402,3 +444,41 @@ def test_a_stopped_campaign_writes_a_marked_partial_summary(tmp_path):
     assert (out / "summary.md").read_text().startswith("**Partial**")
     write_summary(cfg, out, cfg.trials)
     assert (out / "summary.json").read_bytes() == clean  # no trace of the mark once complete
+
+
+def _exit_at_start(parent_pid: int) -> None:
+    os._exit(3)
+
+
+def test_workers_that_die_before_any_trial_stop_the_campaign_with_a_reason(tmp_path, monkeypatch):
+    import experiments.campaign as campaign
+
+    if campaign._start_method().get_start_method() != "fork":
+        pytest.skip("needs forked workers, which inherit the patched initializer")
+    monkeypatch.setattr(campaign, "_die_with_parent", _exit_at_start)
+    cfg = load_campaign(write(tmp_path))
+    with pytest.raises(RuntimeError, match="before running any trial, 3 times in a row"):
+        run_jobs(plan(cfg, tmp_path / "out")[0], workers=2)
+    assert not list((tmp_path / "out").rglob("metrics.json"))
+
+
+def test_the_campaign_reports_its_throughput_and_memory_apart_from_the_results(tmp_path):
+    out = tmp_path / "out"
+    assert run(write(tmp_path), out, "--workers", "2").exit_code == 0
+    perf = json.loads((out / "perf.json").read_text())
+    assert perf["trials"] == 4 and perf["trials_per_s"] > 0 and perf["workers"] == 2
+    assert 0 < perf["outside_loop_ms_per_trial"] and 0 < perf["loop_ms_per_trial"] < 1e4
+    assert perf["worker_processes"] == 2 and perf["peak_rss_mb_worker"] > 10 and perf["peak_rss_mb_parent"] > 10
+    for path in out.rglob("*.json"):  # no timing leaks into a result file
+        if path.name != "perf.json":
+            assert "_perf" not in path.read_text() and "loop_s" not in path.read_text(), path
+
+
+def test_a_process_keeps_a_bounded_number_of_scenes():
+    from sim import loop
+
+    cfgs = [TrialConfig(contact={"restitution": 0.3 + 0.02 * i}) for i in range(loop.SCENE_CACHE + 2)]
+    scenes = [loop.scene_for(c) for c in cfgs]
+    assert len(loop._SCENES) <= loop.SCENE_CACHE
+    assert loop.scene_for(cfgs[-1]) is scenes[-1]  # the recent ones are reused
+    assert loop.scene_for(cfgs[0]) is not scenes[0]  # the oldest was dropped and is built again

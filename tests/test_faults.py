@@ -48,12 +48,13 @@ def _start(args: list[str]) -> subprocess.Popen:
 
 
 def _workers(pid: int) -> list[int]:
-    """The campaign's pool workers: its children started by multiprocessing's spawn."""
+    """The campaign's pool workers: its children (forked or spawned), less multiprocessing's resource
+    tracker."""
     out = []
     for task in Path(f"/proc/{pid}/task").glob("*"):
         for child in (task / "children").read_text().split():
             try:
-                if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                if b"resource_tracker" not in Path(f"/proc/{child}/cmdline").read_bytes():
                     out.append(int(child))
             except OSError:
                 pass

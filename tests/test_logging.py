@@ -98,6 +98,40 @@ def test_message_counts_match_duration_and_rates_and_times_are_monotonic(trials)
     np.testing.assert_allclose(back.control["lambda_row"], result.control.lam_rows())
 
 
+def test_packed_blocks_are_encode_packed_of_the_slices():
+    rng = np.random.default_rng(0)
+    arrays = [rng.normal(size=10), rng.normal(size=(10, 3)), rng.normal(size=(10, 7))]
+    blocks = mcap_log.PackedBlocks(arrays)
+    for start, stop in ((0, 4), (4, 8), (8, 12), (10, 14)):  # the last two run past the end
+        assert blocks.message(start, stop) == mcap_log.encode_packed([a[start:stop] for a in arrays])
+    back = mcap_log.decode_packed(blocks.message(2, 5), (("a", 1), ("b", 3), ("c", 7)))
+    np.testing.assert_array_equal(back["c"], arrays[2][2:5])
+
+
+def test_json_messages_are_what_json_dumps_writes():
+    columns = [np.array([0.1, 1e-300]), np.array([[1.0, -2.5, 3.0], [np.pi, 0.0, -0.0]])]
+    rows = mcap_log._json_rows('{"t": %r, "v": [%r, %r, %r]}', ("t", "v"), columns)
+    assert rows == [
+        json.dumps({"t": 0.1, "v": [1.0, -2.5, 3.0]}).encode(),
+        json.dumps({"t": 1e-300, "v": [np.pi, 0.0, -0.0]}).encode(),
+    ]
+    columns[1][0, 1] = np.nan  # not finite: json.dumps's own spelling
+    assert mcap_log._json_rows("unused %r %r %r %r", ("t", "v"), columns)[0] == b'{"t": 0.1, "v": [1.0, NaN, 3.0]}'
+
+
+def test_the_json_channels_hold_the_recorded_values(trials):
+    _, result, _, path = trials["modulated"]
+    _, msgs, _ = _messages(path)
+    phys = result.physics
+    contact = [json.loads(data) for topic, _, _, data in msgs if topic == "/contact"]
+    idx = contact_sample_indices(phys.contact_count > 0, 20, 40)
+    assert [c["t"] for c in contact] == phys.time_s[idx].tolist()
+    assert [c["force_n"] for c in contact] == phys.contact_force_n[idx].tolist()
+    tips = [json.loads(data) for topic, _, _, data in msgs if topic == "/tool/tip"]
+    assert [t["position_m"] for t in tips] == phys.tip_pos_m[:: 20 * BLOCK_TICKS].tolist()
+    assert [t["t"] for t in tips] == result.control.time_s[::BLOCK_TICKS].tolist()
+
+
 def test_rerun_mcap_loader_finds_the_transforms(trials):
     _, _, _, path = trials["modulated"]
     frames, rows = set(), 0
@@ -153,15 +187,15 @@ def test_truncated_and_corrupt_files(trials, tmp_path):
 def test_a_crash_while_writing_leaves_a_partial_file(trials, tmp_path, monkeypatch):
     _, result, scene, _ = trials["modulated"]
     calls = {"n": 0}
-    real = mcap_log.encode_packed
+    real = mcap_log.PackedBlocks.message
 
-    def failing(arrays):
+    def failing(self, start, stop):
         calls["n"] += 1
         if calls["n"] > 20:
             raise RuntimeError("simulated crash")
-        return real(arrays)
+        return real(self, start, stop)
 
-    monkeypatch.setattr(mcap_log, "encode_packed", failing)
+    monkeypatch.setattr(mcap_log.PackedBlocks, "message", failing)
     target = tmp_path / "trial.mcap"
     with pytest.raises(RuntimeError, match="simulated crash"):
         write_trial_mcap(target, result, scene)
