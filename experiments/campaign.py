@@ -5,7 +5,9 @@ A campaign file (TOML) holds `trials`, `base_seed`, `[defaults]` (any TrialConfi
 its own seeds). Trial i of a set-up uses seed base_seed + i. An optional `[sweep]` table maps TrialConfig
 field paths to lists of values, `"contact.restitution" = [0.2, 0.4]`: every set-up runs at every point
 of their cartesian product, as the run `SETUP@path=value,...` (the set-up's own name without a
-sweep), with the set-up's seeds, so the points of one set-up share their start states. Optional
+sweep), with the set-up's seeds, so the points of one set-up share their start states. `[[sweeps]]`
+holds several such tables, each its own product (a fault family swept around the nominal set-up, say),
+and the runs are their union (a point two sweeps share runs once); `[sweep]` counts as one more. Optional
 `[paper.NAME]` tables give the paper's values for the summary. Each trial writes, atomically,
 `OUT/trials/RUN/INDEX/{config.json, metrics.json, info.json, trial.mcap}`; a trial that
 raises is recorded with status "failed" and its reason, and the others go on.
@@ -70,8 +72,10 @@ class CampaignConfig(BaseModel):
     defaults: dict = {}
     setups: dict[str, dict]
     sweep: dict[str, list] = {}
+    sweeps: list[dict[str, list]] = []
     paper: dict[str, PaperValues] = {}
     ranking: bool = False  # summary.md also ranks the controllers (experiments/compare.toml)
+    mcap: bool = True  # write each trial's trial.mcap (the CLI's --mcap/--no-mcap overrides it)
 
     @field_validator("setups")
     @classmethod
@@ -89,12 +93,21 @@ class CampaignConfig(BaseModel):
     @field_validator("sweep")
     @classmethod
     def _sweep(cls, v: dict[str, list]) -> dict[str, list]:
-        for path, values in v.items():
-            if not values:
-                raise ValueError(f"[sweep] {path!r} needs at least one value")
-            if any(isinstance(x, (dict, list)) for x in values):
-                raise ValueError(f"[sweep] {path!r}: each value must be a number, string or boolean")
+        _check_sweep(v, "[sweep]")
         return v
+
+    @field_validator("sweeps")
+    @classmethod
+    def _sweeps(cls, v: list[dict[str, list]]) -> list[dict[str, list]]:
+        for i, table in enumerate(v):
+            if not table:
+                raise ValueError(f"[[sweeps]] number {i + 1} is empty")
+            _check_sweep(table, f"[[sweeps]] number {i + 1}")
+        return v
+
+    def sweep_tables(self) -> list[dict[str, list]]:
+        """Every sweep, each its own cartesian product: `[[sweeps]]`, then `[sweep]` (none: no sweep)."""
+        return [*self.sweeps, *([self.sweep] if self.sweep else [])]
 
     def runs(self) -> dict[str, Run]:
         """Every run, by name: each set-up at each point of the sweep's cartesian product."""
@@ -102,7 +115,12 @@ class CampaignConfig(BaseModel):
 
     @cached_property
     def _run_table(self) -> dict[str, Run]:  # built once: trial_config looks runs up for every trial
-        points = [tuple(zip(self.sweep, combo, strict=True)) for combo in itertools.product(*self.sweep.values())]
+        points: list[tuple] = []
+        for table in self.sweep_tables() or [{}]:
+            for combo in itertools.product(*table.values()):
+                point = tuple(zip(table, combo, strict=True))
+                if point not in points:
+                    points.append(point)
         return {r.name: r for r in (Run(setup, point) for setup in self.setups for point in points)}
 
     def setup_seed(self, setup: str) -> int:
@@ -131,6 +149,14 @@ class CampaignConfig(BaseModel):
         for name in self.paper:
             if name not in self.setups:
                 raise ConfigError(f"[paper.{name}] names no set-up; set-ups: {sorted(self.setups)}")
+
+
+def _check_sweep(table: dict[str, list], where: str) -> None:
+    for path, values in table.items():
+        if not values:
+            raise ValueError(f"{where} {path!r} needs at least one value")
+        if any(isinstance(x, (dict, list)) for x in values):
+            raise ValueError(f"{where} {path!r}: each value must be a number, string or boolean")
 
 
 def _nested(path: str, value) -> dict:

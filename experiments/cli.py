@@ -200,8 +200,11 @@ def campaign(
     ] = ExecutorName.process,
     address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
     mcap: Annotated[
-        bool, typer.Option(help="Write each trial's trial.mcap (for `wipe replay` and `wipe report`).")
-    ] = True,
+        bool | None,
+        typer.Option(
+            help="Write each trial's trial.mcap (for `wipe replay`, `wipe report`). [default: the file's `mcap`, true]"
+        ),
+    ] = None,
     rrd: Annotated[bool, typer.Option(help="Also save each trial's Rerun recording, trial.rrd.")] = False,
 ) -> None:
     """Run a campaign of seeded trials in parallel; writes per-trial results and the summary."""
@@ -211,7 +214,7 @@ def campaign(
         cfg = load_campaign(config)
     except ConfigError as exc:
         fail(str(exc))
-    _run_campaign(cfg, out, workers, trials, resume, executor.value, address, mcap, rrd)
+    _run_campaign(cfg, out, workers, trials, resume, executor.value, address, cfg.mcap if mcap is None else mcap, rrd)
     typer.echo((out / "summary.md").read_text())
     typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")
 

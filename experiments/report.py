@@ -132,4 +132,74 @@ def write_report(directory: str | Path) -> list[Path]:
     out.append(directory / "wipe_force.png")
     fig.savefig(out[-1], dpi=110)
     plt.close(fig)
+    out += sweep_figures(directory)
+    return out
+
+
+def sweep_families(directory: Path) -> list[dict]:
+    """A sweep campaign's families, from its campaign.json and summary.json: for each sweep table, the
+    swept path (the first with more than one value), the fixed ones, and per set-up the values with each
+    point's summary entry (points not in the summary are left out)."""
+    from experiments.campaign import CampaignConfig, Run
+
+    campaign, summary = directory / "campaign.json", directory / "summary.json"
+    if not (campaign.is_file() and summary.is_file()):
+        return []
+    cfg = CampaignConfig.model_validate(json.loads(campaign.read_text())["config"])
+    entries = json.loads(summary.read_text())
+    families = []
+    for table in cfg.sweep_tables():
+        swept = next((p for p, v in table.items() if len(v) > 1), next(iter(table)))
+        fixed = {p: v[0] for p, v in table.items() if p != swept and len(v) == 1}
+        lines = {}
+        for setup in cfg.setups:
+            rows = []
+            for value in table[swept]:
+                point = tuple((p, value if p == swept else table[p][0]) for p in table)
+                name = Run(setup, point).name
+                if name in entries:
+                    rows.append((value, entries[name]))
+            if rows:
+                lines[setup] = rows
+        families.append({"path": swept, "fixed": fixed, "lines": lines})
+    return families
+
+
+def sweep_figures(directory: Path) -> list[Path]:
+    """One figure per sweep family: the stable share (gap rule, solid; strict, dotted) and the
+    pre-contact speed against the swept value, a line per set-up."""
+    import matplotlib.pyplot as plt
+
+    out = []
+    for i, family in enumerate(sweep_families(directory), start=1):
+        fig, (ax_s, ax_v) = plt.subplots(1, 2, figsize=(12, 4.5))
+        for setup, rows in family["lines"].items():
+            x = [v for v, _ in rows]
+            numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in x)
+            xs = x if numeric else list(range(len(x)))
+            share = [e["stable"] / e["n"] if e["n"] else float("nan") for _, e in rows]
+            strict = [e.get("stable_strict", 0) / e["n"] if e["n"] else float("nan") for _, e in rows]
+            speed = [
+                1e3 * e["pre_contact_speed"]["mean"] if e.get("pre_contact_speed") else float("nan") for _, e in rows
+            ]
+            (line,) = ax_s.plot(xs, share, "o-", label=setup)
+            ax_s.plot(xs, strict, ":", color=line.get_color())
+            ax_v.plot(xs, speed, "o-", color=line.get_color(), label=setup)
+            if not numeric:
+                ax_s.set_xticks(xs, [str(v) for v in x])
+                ax_v.set_xticks(xs, [str(v) for v in x])
+        fixed = ", ".join(f"{p} = {v}" for p, v in family["fixed"].items())
+        ax_s.set_title(f"stable share (gap rule; dotted: strict){'; ' + fixed if fixed else ''}", fontsize=9)
+        ax_s.set_ylim(-0.03, 1.03)
+        ax_s.axhline(0.95, color="k", lw=0.6, ls="--")
+        ax_v.set_yscale("log")
+        ax_v.set_title("mean pre-contact speed (mm/s)", fontsize=9)
+        for ax in (ax_s, ax_v):
+            ax.set_xlabel(family["path"])
+            ax.grid(alpha=0.3)
+        ax_s.legend(fontsize=7)
+        fig.tight_layout()
+        out.append(directory / f"sweep_{i:02d}_{family['path'].replace('.', '_')}.png")
+        fig.savefig(out[-1], dpi=110)
+        plt.close(fig)
     return out

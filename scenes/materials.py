@@ -220,8 +220,10 @@ def contact_pair(
     surface_material: str,
     restitution: float | None = None,
     timeconst_s: float | None = None,
+    friction: float | None = None,
 ) -> ContactPair:
-    """The pair's parameters, with a study's override of e or the time constant where given."""
+    """The pair's parameters, with a study's override of e, the time constant or the sliding friction
+    where given."""
     try:
         pair = PAIRS[(tool_material, surface_material)]
     except KeyError:
@@ -233,4 +235,6 @@ def contact_pair(
         pair = replace(pair, restitution=restitution)
     if timeconst_s is not None:
         pair = replace(pair, timeconst_s=timeconst_s)
+    if friction is not None:
+        pair = replace(pair, friction=(friction, *pair.friction[1:]))
     return pair

@@ -111,10 +111,12 @@ class ContactConfig(Strict):
     (None: hold press_depth_m instead). See controllers/transition.py.
 
     restitution, timeconst_s: override the tool-surface material pair's coefficient of restitution
-    and contact time constant (scenes/materials.py; None: the pair's own), for sensitivity studies."""
+    and contact time constant (scenes/materials.py; None: the pair's own), for sensitivity studies;
+    friction: its sliding friction coefficient (the torsional and rolling ones are kept)."""
 
     restitution: Num | None = Field(None, gt=0, lt=1)
     timeconst_s: Num | None = Field(None, gt=0, le=0.01)
+    friction: Num | None = Field(None, gt=0, le=2)  # the pair's sliding friction (None: the pair's own)
     press_depth_m: Num = Field(0.003, ge=0, lt=0.05)
     press_omega_hz: Num = Field(15.0, gt=0, le=200)
     force_target_n: Num | None = Field(15.0, gt=0, le=200)
@@ -170,6 +172,43 @@ class ReachConfig(Strict):
         return self
 
 
+class SensorFaultsConfig(Strict):
+    """The wrist F/T sensor as the robot reads it (sim/faults.py WristSensor): white noise (1 sigma),
+    a bias, a drift from the trial's start, the sensor's own first-order filter, and `sampled`: the
+    controller reads the newest `sensor_rate_hz` sample instead of the mean over its tick (implied by
+    any other fault). The controller and the `sensor` bounce count read the same samples."""
+
+    noise_n: Num = Field(0.0, ge=0, le=20)
+    bias_n: Num = Field(0.0, ge=-50, le=50)
+    drift_n_per_s: Num = Field(0.0, ge=-50, le=50)
+    filter_hz: Num | None = Field(None, gt=0, le=5000)
+    sampled: bool = False
+
+
+class LinkFaultsConfig(Strict):
+    """The position interface between the controller and the servo (sim/faults.py CommandLink)."""
+
+    delay_ticks: Int = Field(0, ge=0, le=20)
+    jitter_ticks: Int = Field(0, ge=0, le=10)
+    drop_rate: Num = Field(0.0, ge=0, lt=1)
+    drop_burst_at_contact: Int = Field(0, ge=0, le=200)
+
+
+class FaultsConfig(Strict):
+    """Faults of a real cell, all off by default; the random ones are drawn from the trial's seed.
+    eta_bar_known: Proposition 1's bound eta_bar is the surface error's size, |surface_error_m| (the
+    cell measured its error bound); tool_mass_scale: the robot's load data give the tool this times its
+    mass (the force tare and the sensor count use it); servo_gain_scale: the joint servo's kp and kv
+    are this times the model's. The surface error itself is `surface_error_m`, the contact's friction
+    and stiffness `contact.friction` and `contact.timeconst_s`."""
+
+    eta_bar_known: bool = False
+    sensor: SensorFaultsConfig = SensorFaultsConfig()
+    link: LinkFaultsConfig = LinkFaultsConfig()
+    tool_mass_scale: Num = Field(1.0, gt=0, le=5)
+    servo_gain_scale: Num = Field(1.0, gt=0, le=10)
+
+
 class BaselinesConfig(Strict):
     hysteresis: HysteresisConfig = HysteresisConfig()
     switched: SwitchedConfig = SwitchedConfig()
@@ -201,6 +240,7 @@ class TrialConfig(Strict):
     # class; an assumed figure, not checked against a datasheet here: set it from your sensor's.
     sensor_rate_hz: Num = Field(1000.0, gt=0, le=10000)
     sensor_noise_n: Num = Field(0.0625, gt=0, le=10)
+    faults: FaultsConfig = FaultsConfig()
 
     @model_validator(mode="after")
     def _timesteps_divisible(self) -> TrialConfig:
@@ -220,13 +260,52 @@ class TrialConfig(Strict):
             raise ValueError(
                 f"contact.press_depth_m={self.contact.press_depth_m} > depth_max_m={self.contact.depth_max_m}"
             )
+        if self.sensor_faults().active and self.substeps % round(per_sample):
+            raise ValueError(
+                f"a faulted sensor is read sample by sample: the control period ({self.substeps} physics steps) "
+                f"must be a whole number of sensor periods ({round(per_sample)} steps)"
+            )
+        if self.faults.eta_bar_known and abs(self.surface_error_m) >= self.modulation.rho_m:
+            raise ValueError(f"faults.eta_bar_known: |surface_error_m| must be < rho_m={self.modulation.rho_m}")
         if abs(self.surface_error_m) >= self.modulation.rho_m:
             raise ValueError(f"|surface_error_m|={abs(self.surface_error_m)} must be < rho_m={self.modulation.rho_m}")
         return self
 
     def bounce_rules(self) -> BounceRules:
-        """The gap and sensor counts' thresholds; the sensor's is three times its noise floor."""
-        return BounceRules(self.debounce_s, self.separation_gap_m, self.sensor_rate_hz, 3.0 * self.sensor_noise_n)
+        """The gap and sensor counts' thresholds; the sensor's is three times its noise floor, with an
+        injected noise (faults.sensor.noise_n) added in quadrature: a robot sets its contact threshold
+        from the noise it sees."""
+        noise = math.hypot(self.sensor_noise_n, self.faults.sensor.noise_n)
+        return BounceRules(self.debounce_s, self.separation_gap_m, self.sensor_rate_hz, 3.0 * noise)
+
+    def sensor_faults(self):
+        from sim.faults import SensorFaults
+
+        return SensorFaults(**self.faults.sensor.model_dump())
+
+    def link_faults(self):
+        from sim.faults import LinkFaults
+
+        return LinkFaults(**self.faults.link.model_dump())
+
+    def servo(self):
+        """The joint servo: the model's gains, times faults.servo_gain_scale (None: the model's own)."""
+        from scenes.builder import ServoSpec
+
+        scale = self.faults.servo_gain_scale
+        if scale == 1.0:
+            return None
+        base = ServoSpec()
+        return ServoSpec(tuple(k * scale for k in base.kp_nm_per_rad), tuple(k * scale for k in base.kv_nms_per_rad))
+
+    def modulation_params(self):
+        """The modulation's parameters, with eta_bar = |surface_error_m| where faults.eta_bar_known."""
+        params = self.modulation.params()
+        if self.faults.eta_bar_known:
+            from dataclasses import replace
+
+            params = replace(params, eta_bar_m=abs(self.surface_error_m))
+        return params
 
     def contact_pair(self) -> ContactPair:
         """The tool-surface material pair, with this config's overrides. Whether MuJoCo can realise it
@@ -234,7 +313,11 @@ class TrialConfig(Strict):
         it cannot realise fails its trials with the reason instead of refusing the whole campaign."""
         spec = self.surface_spec()
         return contact_pair(
-            get_tool(self.tool).material, spec.material, self.contact.restitution, self.contact.timeconst_s
+            get_tool(self.tool).material,
+            spec.material,
+            self.contact.restitution,
+            self.contact.timeconst_s,
+            self.contact.friction,
         )
 
     @property

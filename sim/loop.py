@@ -33,6 +33,7 @@ from controllers.transition import APPROACH, TransitionController
 from scenes.builder import Scene, build_scene
 from scenes.tools import get_tool
 from sim.config import TrialConfig
+from sim.faults import CommandLink, WristSensor
 from sim.metrics import PhysicsRecord, compute_metrics, impact_onsets, tip_clearance
 
 HOME_Q = np.array([0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0])
@@ -114,7 +115,7 @@ def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None 
         trial_rho_m(cfg) if rho_m is None else rho_m,
         cfg.bounce_rules(),
         cfg.contact.settle_s,
-        tool.mass_kg,
+        tool.mass_kg * cfg.faults.tool_mass_scale,  # the robot's load data
         tip_radius_m=tool.tip_radius_m,
     )
     metrics.update(controller=cfg.controller, scene=cfg.scene, tool=cfg.tool, seed=cfg.seed)
@@ -146,12 +147,13 @@ def scene_for(cfg: TrialConfig) -> Scene:
     MjData and Pinocchio data)."""
     spec = cfg.surface_spec()
     pair = cfg.contact_pair()
-    key = (cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair)
+    servo = cfg.servo()
+    key = (cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair, servo)
     if key in _SCENES:
         _SCENES.move_to_end(key)
         return _SCENES[key]
     scene = build_scene(
-        get_tool(cfg.tool), spec, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps, contact=pair
+        get_tool(cfg.tool), spec, servo, physics_dt_s=cfg.physics_dt_s, history_samples=cfg.substeps, contact=pair
     )
     _SCENES[key] = scene
     while len(_SCENES) > SCENE_CACHE:
@@ -176,7 +178,7 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None):
     q0, err = ik.solve_pose(HOME_Q, x0, -frame[:, 2])
     if err > 1e-4:
         raise ValueError(f"start tip position {x0.round(4).tolist()} is not reachable (IK error {err:.3g} m)")
-    params = cfg.modulation.params()
+    params = cfg.modulation_params()
     if cfg.modulation.rho_rule == "kinematic":
         limits = start_axis_limits(scene, ik, q0, frame[:, 2])
         rho = kinematic_rho_m(limits, params.delta_mps, params.eta_bar_m, cfg.modulation.bandwidth_ratio)
@@ -289,10 +291,20 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     # tool's weight along that axis (the joints, not the sensor, compensate gravity): tare it, as the
     # robot's configured load data do.
     wrist_z = scene.sensor_slices["wrist_force"].start + 2
-    tool_weight = scene.tool.mass_kg * np.asarray(m.opt.gravity)
     # It also reads the force that accelerates the tool, m a along the axis: subtract it, with the tip's
     # acceleration over the tick (as a robot does with its load data), so that free motion reads ~0 N.
-    tool_mass = scene.tool.mass_kg
+    # The load data's mass is the tool's, times faults.tool_mass_scale.
+    tool_mass = scene.tool.mass_kg * cfg.faults.tool_mass_scale
+    tool_weight = tool_mass * np.asarray(m.opt.gravity)
+    # Faults (sim/faults.py): the sensor as the robot reads it, and the link to the servo; off, the
+    # loop reads the tick's mean force and the servo takes every command at once.
+    sensor = link = None
+    if cfg.sensor_faults().active:
+        per_tick = n_sub // int(round(1.0 / (cfg.sensor_rate_hz * cfg.physics_dt_s)))
+        sensor = WristSensor(cfg.sensor_faults(), cfg.sensor_rate_hz, cfg.physics_dt_s, cfg.seed, max_ticks * per_tick)
+        readings = np.empty((max_ticks, n_sub))  # each physics step holds the newest reading
+    if cfg.link_faults().active:
+        link = CommandLink(cfg.link_faults(), cfg.seed, max_ticks)
     tip_vel_cols = scene.sensor_slices["tip_linvel"]
     prev_tip_vel = np.zeros(3)
 
@@ -317,9 +329,19 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         row[39:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n, out.mode)
 
         # The servo reference starts the tick at q_cmd and ramps at qd (see robots/iiwa14/iiwa14.xml).
-        d.act[act_adr] = q_cmd
-        d.ctrl[pos_act] = qd
-        d.ctrl[vel_act] = qd
+        if link is None:
+            d.act[act_adr] = q_cmd
+            d.ctrl[pos_act] = qd
+            d.ctrl[vel_act] = qd
+        else:
+            command = link.exchange(k, (q_cmd, qd), contact_seen)
+            if command is None:  # none arrived: the servo holds its reference
+                d.ctrl[pos_act] = 0.0
+                d.ctrl[vel_act] = 0.0
+            else:
+                d.act[act_adr] = command[0]
+                d.ctrl[pos_act] = command[1]
+                d.ctrl[vel_act] = command[1]
         mujoco.mj_step(m, d, nstep=n_sub)
         cursor = int(d.history[cursor_adr])
         sens[k] = d.history[values_at[cursor]]
@@ -328,7 +350,13 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         tip_vel = sens[k, -1, tip_vel_cols]
         tip_acc = (tip_vel - prev_tip_vel) / dt
         prev_tip_vel = tip_vel
-        force_n = float(sens[k, :, wrist_z].sum() / n_sub + (tool_weight - tool_mass * tip_acc) @ kin.axis)  # = .mean()
+        if sensor is None:  # the tick's mean (sum / n = .mean())
+            raw_n = sens[k, :, wrist_z].sum() / n_sub
+        else:  # the newest reading of the faulted sensor
+            new = sensor.feed(sens[k, :, wrist_z])
+            readings[k] = np.repeat(new, sensor.per)
+            raw_n = new[-1]
+        force_n = float(raw_n + (tool_weight - tool_mass * tip_acc) @ kin.axis)
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
         if not contact_seen and np.any(sens[k, :, contact_col] > 0):
@@ -355,6 +383,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         contact_force_n=flat[:, contact_col + 1 : contact_col + 4],
         wrist_force_n=flat[:, sl["wrist_force"]],
         wrist_torque_nm=flat[:, sl["wrist_torque"]],
+        sensor_reading_n=None if sensor is None else readings[:n_ticks].reshape(-1),
     )
     columns, col = {}, 0
     for key, width in VEC_SIGNALS:
@@ -382,5 +411,6 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
         "condition_violations": list(mod.violations),
         "reached_contact_phase": bool(np.any(control.phase != APPROACH)),
         "force_control_switches": None if controller.axis is None else controller.axis.switches,
+        **({} if link is None else link.counts()),
     }
     return TrialResult(cfg, metrics, physics, control, info, loop_s)

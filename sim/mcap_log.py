@@ -94,6 +94,7 @@ PHYSICS_FIELDS = (
     ("contact_force_n", 3),
     ("wrist_force_n", 3),
     ("wrist_torque_nm", 3),
+    ("sensor_reading_n", 1),  # only where the trial had a faulted sensor (sim/faults.py): a field a file lacks
 )
 # /control/ticks, iiwa_wipe.ControlTicks: every control tick (sim/loop.py's ControlRecord + Lambda's row).
 # Field numbers are positions here: new fields go at the end, so files written before them still decode
@@ -397,6 +398,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
                 phys.contact_force_n,
                 phys.wrist_force_n,
                 phys.wrist_torque_nm,
+                *([] if phys.sensor_reading_n is None else [phys.sensor_reading_n]),
             ]
         )
 
@@ -540,7 +542,7 @@ def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> 
             trial.damage = f"its 'trial' metadata holds no valid trial config ({' '.join(first).strip()})"
             raise McapDamaged(f"{path}: {trial.damage}", trial) from None
     if samples:
-        cat = {k: np.concatenate([s[k] for s in samples]) for k, _ in PHYSICS_FIELDS}
+        cat = {k: np.concatenate([s[k] for s in samples]) for k, _ in PHYSICS_FIELDS if all(k in s for s in samples)}
         trial.physics = PhysicsRecord(
             cat["t"],
             cat["tip_pos_m"],
@@ -549,6 +551,7 @@ def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> 
             cat["contact_force_n"],
             cat["wrist_force_n"],
             cat["wrist_torque_nm"],
+            cat.get("sensor_reading_n"),
         )
     if ticks:
         n_ticks = [len(t["t"]) for t in ticks]

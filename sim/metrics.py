@@ -57,6 +57,8 @@ class PhysicsRecord:
     contact_force_n: np.ndarray  # (N, 3) net tool-surface contact force, world frame (MuJoCo sensor)
     wrist_force_n: np.ndarray  # (N, 3) wrist F/T force, sensor frame
     wrist_torque_nm: np.ndarray  # (N, 3)
+    # (N,) the faulted sensor's axial reading the robot had at each step (sim/faults.py), None: ideal
+    sensor_reading_n: np.ndarray | None = None
 
 
 def normal_velocity(surface: Surface, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
@@ -151,12 +153,14 @@ def sensor_axial_force(
 ) -> np.ndarray:
     """The wrist sensor's axial force with the tool's load removed: F_z + m (g - a) . axis, axis the
     inward normal of `surface` at the tip, the surface model the controller holds the tool along
-    (+ when the surface pushes back)."""
+    (+ when the surface pushes back). F_z is the faulted sensor's reading where the record has one
+    (the same samples the controller read), the simulated sensor's force otherwise."""
     g = surface.gradient(rec.tip_pos_m)
     axis = -g / np.linalg.norm(g, axis=-1, keepdims=True)
     dt = float(rec.time_s[1] - rec.time_s[0]) if rec.time_s.size > 1 else 1.0
     accel = np.diff(rec.tip_vel_mps, axis=0, prepend=rec.tip_vel_mps[:1]) / dt
-    return rec.wrist_force_n[:, 2] + tool_mass_kg * np.sum((gravity_mps2 - accel) * axis, axis=-1)
+    raw = rec.wrist_force_n[:, 2] if rec.sensor_reading_n is None else rec.sensor_reading_n
+    return raw + tool_mass_kg * np.sum((gravity_mps2 - accel) * axis, axis=-1)
 
 
 def sensor_samples(wrist_axial_n: np.ndarray, per_sample: int) -> np.ndarray:

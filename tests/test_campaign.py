@@ -482,3 +482,66 @@ def test_a_process_keeps_a_bounded_number_of_scenes():
     assert len(loop._SCENES) <= loop.SCENE_CACHE
     assert loop.scene_for(cfgs[-1]) is scenes[-1]  # the recent ones are reused
     assert loop.scene_for(cfgs[0]) is not scenes[0]  # the oldest was dropped and is built again
+
+
+SWEEPS = """
+name = "fault axes"
+trials = 2
+mcap = false
+[defaults.start]
+lateral_m = [0.01, 0.01]
+height_min_m = 0.08
+height_max_m = 0.09
+[defaults.wipe]
+duration_s = 0.5
+[setups.plate]
+scene = "plane"
+[[sweeps]]
+"faults.link.delay_ticks" = [0, 2]
+[[sweeps]]
+surface_error_m = [0.0, 0.004]
+"faults.eta_bar_known" = [true]
+[[sweeps]]
+"faults.link.delay_ticks" = [2]
+"""
+
+
+def test_sweeps_are_a_union_of_products_and_each_gets_a_report_figure(tmp_path):
+    cfg = load_campaign(write(tmp_path, SWEEPS))
+    assert list(cfg.runs()) == [  # the third table's point is the first's: it runs once
+        "plate@faults.link.delay_ticks=0",
+        "plate@faults.link.delay_ticks=2",
+        "plate@surface_error_m=0.0,faults.eta_bar_known=true",
+        "plate@surface_error_m=0.004,faults.eta_bar_known=true",
+    ]
+    tcfg = cfg.trial_config("plate@surface_error_m=0.004,faults.eta_bar_known=true", 1)
+    assert tcfg.modulation_params().eta_bar_m == 0.004 and tcfg.seed == 1
+    out = tmp_path / "out"
+    result = run(write(tmp_path, SWEEPS), out)  # the file's `mcap = false` holds without --no-mcap
+    assert result.exit_code == 0, result.output
+    assert not list(out.rglob("trial.mcap"))
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["plate@faults.link.delay_ticks=2"]["point"] == {"faults.link.delay_ticks": 2}
+    assert all(entry["n"] == 2 for entry in summary.values())
+    r = runner.invoke(app, ["report", str(out)])
+    assert r.exit_code == 0, r.output
+    figures = sorted(p.name for p in out.glob("sweep_*.png"))
+    assert figures == [
+        "sweep_01_faults_link_delay_ticks.png",
+        "sweep_02_surface_error_m.png",
+        "sweep_03_faults_link_delay_ticks.png",
+    ]
+    from experiments.report import sweep_families
+
+    family = sweep_families(out)[1]
+    assert family["path"] == "surface_error_m" and family["fixed"] == {"faults.eta_bar_known": True}
+    assert [v for v, _ in family["lines"]["plate"]] == [0.0, 0.004]
+
+
+def test_a_bad_sweeps_table_is_named(tmp_path):
+    bad = SWEEPS.replace('"faults.link.delay_ticks" = [2]', '"faults.link.delay_ticks" = []')
+    r = run(write(tmp_path, bad), tmp_path / "o")
+    assert r.exit_code == 2 and "[[sweeps]] number 3" in r.output
+    bad = SWEEPS.replace('"faults.link.delay_ticks" = [2]', '"faults.link.delay_ticks" = [-1]')
+    r = run(write(tmp_path, bad), tmp_path / "o2")
+    assert r.exit_code == 2 and "faults.link.delay_ticks" in r.output
