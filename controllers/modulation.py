@@ -19,6 +19,7 @@ from controllers.surfaces import Surface
 
 Law = Literal["elastic", "inelastic"]
 OmegaRule = Literal["fixed", "proposition1"]
+BeyondSurface = Literal["hold", "search"]
 
 # Below this f^T f (m^2/s^4) the paper's lambda_1j = N f^T q_j / f^T f is ill-conditioned. There we use
 # its limit M f = f + q1 (N - q1^T f), which is what Q Lambda Q^T f equals for every f != 0.
@@ -40,6 +41,13 @@ class ModulationParams:
     omega_rule: "fixed" or "proposition1" (omega from eq. 10 at entry into the region).
     eta_bar_m: bound on the surface-location error, 0 <= eta_bar < rho (Proposition 1).
     omega_min_hz: floor of omega under proposition1 when the entry speed is already below |delta|.
+    beyond_surface: what the inelastic law does in the surface's error band before any contact.
+      "hold" (the paper's): laws (6)-(8) as written, whose fixed point is Gamma = 0, v_n = 0: the
+      reference comes to rest on the modelled surface, so a surface farther than the model (eta < 0)
+      is never reached, whatever eta_bar. "search" (an option, not the paper's): inside the band
+      |Gamma| < eta_bar, moving in (law (8) still takes v_n > 0), where Proposition 1 has brought v_n
+      to delta at Gamma = eta_bar, the normal velocity is held at delta (law (6) with nu = 0), so a
+      surface anywhere in the band is met at |v_n| <= |delta|; beyond -eta_bar, (6)-(8) again.
     """
 
     rho_m: float = 0.05
@@ -51,6 +59,7 @@ class ModulationParams:
     omega_rule: OmegaRule = "proposition1"
     eta_bar_m: float = 0.0
     omega_min_hz: float = 1.0
+    beyond_surface: BeyondSurface = "hold"
 
     def __post_init__(self) -> None:
         def fail(name: str, value: object, rule: str) -> None:
@@ -81,6 +90,10 @@ class ModulationParams:
                 fail("nu_mps", self.nu_mps, "nu > 0 (Theorem 2, eq. 9 with q1^T xdot0 > delta)")
         if not (math.isfinite(self.omega_min_hz) and self.omega_min_hz > 0):
             fail("omega_min_hz", self.omega_min_hz, "omega_min > 0")
+        if self.beyond_surface not in ("hold", "search"):
+            fail("beyond_surface", self.beyond_surface, "beyond_surface in {'hold', 'search'}")
+        if self.beyond_surface == "search" and self.law != "inelastic":
+            fail("beyond_surface", self.beyond_surface, "'search' only with the inelastic law (it uses law (6))")
 
     @property
     def nu(self) -> float:
@@ -112,6 +125,8 @@ def normal_acceleration(params: ModulationParams, gamma: float, vn: float, kappa
     if params.law == "elastic" or vn > 0.0:
         return -kappa - 2.0 * omega * vn - omega * omega * gamma
     delta, nu = params.delta_mps, params.nu
+    if params.beyond_surface == "search" and abs(gamma) < params.eta_bar_m:
+        return -kappa + omega * (delta - vn)  # law (6) with nu = 0: on at delta through the error band
     if vn < delta:
         return -kappa + omega * (-vn + delta + nu)
     return -kappa + omega * ((nu / delta) * vn - omega * (1.0 - vn / delta) * gamma)

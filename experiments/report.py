@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.configs import ConfigError
+from sim.io import write_atomic
 
 
 def _trials(directory: Path) -> dict[str, list[Path]]:
@@ -56,6 +57,11 @@ def write_report(directory: str | Path) -> list[Path]:
 
     directory = Path(directory)
     setups = _trials(directory)
+    if sweep_families(directory):  # a sweep campaign: a figure per family, not a panel per run
+        figures = sweep_figures(directory)
+        text = "# The sweeps: stable trials (gap rule), strict in brackets\n\n" + sweeps_markdown(directory)
+        write_atomic(directory / "sweeps.md", text.encode())
+        return [*figures, directory / "sweeps.md"]
     names = list(setups)
     out = []
 
@@ -132,7 +138,6 @@ def write_report(directory: str | Path) -> list[Path]:
     out.append(directory / "wipe_force.png")
     fig.savefig(out[-1], dpi=110)
     plt.close(fig)
-    out += sweep_figures(directory)
     return out
 
 
@@ -165,6 +170,72 @@ def sweep_families(directory: Path) -> list[dict]:
     return families
 
 
+SURVIVE = 0.95  # the stable share a controller must keep at a fault size to count as surviving it
+
+
+def _default_at(path: str):
+    """The nominal TrialConfig's value at a field path (None where the field is unset)."""
+    from sim.config import TrialConfig
+
+    value = TrialConfig().model_dump()
+    for key in path.split("."):
+        value = value[key]
+    return value
+
+
+def survived_range(path: str, rows: list[tuple]) -> tuple | None:
+    """The values, outward from the nominal one, at which the stable share stays at or above SURVIVE
+    without a break: (lowest, highest). Numeric sweeps only; the nominal is the default config's value
+    or, where that is unset (a filter that is off), the sweep's first, mildest, value. None: the
+    controller does not even survive the nominal point."""
+    values = [v for v, _ in rows]
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return None
+    ok = {v: e["n"] > 0 and e["stable"] / e["n"] >= SURVIVE for v, e in rows}
+    nominal = _default_at(path)
+    start = nominal if nominal in ok else values[0]
+    if not ok.get(start):
+        return None
+    order = sorted(values)
+    i = order.index(start)
+    lo = hi = i
+    while lo > 0 and ok[order[lo - 1]]:
+        lo -= 1
+    while hi < len(order) - 1 and ok[order[hi + 1]]:
+        hi += 1
+    return order[lo], order[hi]
+
+
+def sweeps_markdown(directory: Path) -> str:
+    """A table per sweep family: each set-up's stable share at every value (gap rule / strict), and the
+    range it survives (SURVIVE of its trials stable)."""
+    lines = []
+    for family in sweep_families(directory):
+        values = sorted({v for rows in family["lines"].values() for v, _ in rows}, key=lambda v: (str(type(v)), v))
+        fixed = ", ".join(f"{p} = {v}" for p, v in family["fixed"].items())
+        lines += [f"### {family['path']}" + (f" ({fixed})" if fixed else ""), ""]
+        lines.append("| set-up | " + " | ".join(str(v) for v in values) + f" | stable ≥ {SURVIVE:.0%} over |")
+        lines.append("|---" * (len(values) + 2) + "|")
+        for setup, rows in family["lines"].items():
+            cells = {v: f"{e['stable']}/{e['n']} ({e.get('stable_strict', 0)})" for v, e in rows}
+            span = survived_range(family["path"], rows)
+            numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v, _ in rows)
+            if not numeric:
+                where = "n/a (not a size)"
+            elif span is None:
+                where = "none"
+            else:
+                where = f"{span[0]}" if span[0] == span[1] else f"{span[0]} to {span[1]}"
+            lines.append(f"| {setup} | " + " | ".join(cells.get(v, "") for v in values) + f" | {where} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _mean_mm(stats: dict | None) -> float:
+    """A speed statistic's mean in mm/s (NaN where no trial touched)."""
+    return float("nan") if not stats or stats.get("mean") is None else 1e3 * stats["mean"]
+
+
 def sweep_figures(directory: Path) -> list[Path]:
     """One figure per sweep family: the stable share (gap rule, solid; strict, dotted) and the
     pre-contact speed against the swept value, a line per set-up."""
@@ -179,9 +250,7 @@ def sweep_figures(directory: Path) -> list[Path]:
             xs = x if numeric else list(range(len(x)))
             share = [e["stable"] / e["n"] if e["n"] else float("nan") for _, e in rows]
             strict = [e.get("stable_strict", 0) / e["n"] if e["n"] else float("nan") for _, e in rows]
-            speed = [
-                1e3 * e["pre_contact_speed"]["mean"] if e.get("pre_contact_speed") else float("nan") for _, e in rows
-            ]
+            speed = [_mean_mm(e.get("pre_contact_speed")) for _, e in rows]
             (line,) = ax_s.plot(xs, share, "o-", label=setup)
             ax_s.plot(xs, strict, ":", color=line.get_color())
             ax_v.plot(xs, speed, "o-", color=line.get_color(), label=setup)

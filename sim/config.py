@@ -56,6 +56,9 @@ class ModulationConfig(Strict):
     # the joint-velocity limits allow, omega_arm the servoed arm's natural frequency along the normal.
     rho_rule: Literal["fixed", "kinematic"] = "fixed"
     bandwidth_ratio: Num = Field(2.0, ge=1.0, le=20.0)
+    # below the modelled surface before contact (controllers/modulation.py ModulationParams): "hold",
+    # the paper's laws, or "search": on at delta down to -eta_bar
+    beyond_surface: Literal["hold", "search"] = "hold"
 
     @model_validator(mode="after")
     def _paper_conditions(self) -> ModulationConfig:
@@ -72,6 +75,7 @@ class ModulationConfig(Strict):
             omega_hz=self.omega_hz,
             omega_rule=self.omega_rule,
             eta_bar_m=self.eta_bar_m,
+            beyond_surface=self.beyond_surface,
         )
 
 

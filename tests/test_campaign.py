@@ -525,6 +525,7 @@ def test_sweeps_are_a_union_of_products_and_each_gets_a_report_figure(tmp_path):
     assert all(entry["n"] == 2 for entry in summary.values())
     r = runner.invoke(app, ["report", str(out)])
     assert r.exit_code == 0, r.output
+    assert "stable ≥ 95% over" in (out / "sweeps.md").read_text()
     figures = sorted(p.name for p in out.glob("sweep_*.png"))
     assert figures == [
         "sweep_01_faults_link_delay_ticks.png",
@@ -545,3 +546,20 @@ def test_a_bad_sweeps_table_is_named(tmp_path):
     bad = SWEEPS.replace('"faults.link.delay_ticks" = [2]', '"faults.link.delay_ticks" = [-1]')
     r = run(write(tmp_path, bad), tmp_path / "o2")
     assert r.exit_code == 2 and "faults.link.delay_ticks" in r.output
+
+
+def test_the_survived_range_walks_out_from_the_nominal_value():
+    from experiments.report import survived_range
+
+    def rows(shares):
+        return [(v, {"n": 20, "stable": round(20 * s)}) for v, s in shares]
+
+    eta = rows([(-0.01, 0.5), (-0.005, 1.0), (0.0, 1.0), (0.005, 0.95), (0.01, 1.0)])
+    assert survived_range("surface_error_m", eta) == (-0.005, 0.01)
+    gaps = rows([(-0.01, 1.0), (-0.005, 0.9), (0.0, 1.0), (0.005, 0.5), (0.01, 1.0)])
+    assert survived_range("surface_error_m", gaps) == (0.0, 0.0)  # a break ends the range: 0.01 is not in it
+    scale = rows([(0.5, 0.0), (1.0, 1.0), (2.0, 1.0)])
+    assert survived_range("faults.servo_gain_scale", scale) == (1.0, 2.0)
+    filters = rows([(1000.0, 1.0), (300.0, 1.0), (100.0, 0.2)])  # unset by default: the first is the mildest
+    assert survived_range("faults.sensor.filter_hz", filters) == (300.0, 1000.0)
+    assert survived_range("surface_error_m", rows([(0.0, 0.5)])) is None

@@ -209,3 +209,20 @@ def test_entry_conditions_5_and_9_are_checked():
     out = p.entry_violations(0.05, -0.3, 2.0)
     assert any(v.startswith("(5)") for v in out) and any(v.startswith("(9)") for v in out)
     assert p.entry_violations(0.05, -0.005, 2.0) == []
+
+
+def test_the_search_option_holds_delta_through_the_error_band_only():
+    hold = ModulationParams(eta_bar_m=0.005)
+    search = ModulationParams(eta_bar_m=0.005, beyond_surface="search")
+    omega, kappa = 8.0, 0.3
+    for gamma, vn in ((0.004, -0.02), (0.0, -0.001), (-0.0049, -0.002)):  # inside |Gamma| < eta_bar, v_n <= 0
+        assert normal_acceleration(search, gamma, vn, kappa, omega) == -kappa + omega * (search.delta_mps - vn)
+    for gamma, vn in ((0.006, -0.004), (-0.006, -0.004), (0.02, -0.05)):  # outside: the paper's laws
+        assert normal_acceleration(search, gamma, vn, kappa, omega) == normal_acceleration(
+            hold, gamma, vn, kappa, omega
+        )
+    # the paper's law (7) has its fixed point on the modelled surface: at rest there, no acceleration
+    assert normal_acceleration(hold, 0.0, 0.0, 0.0, omega) == 0.0
+    assert normal_acceleration(search, 0.0, 0.0, 0.0, omega) == omega * search.delta_mps < 0  # search goes on
+    with pytest.raises(ValueError, match="beyond_surface"):
+        ModulationParams(law="elastic", beyond_surface="search", omega_rule="fixed", omega_hz=5.0)
