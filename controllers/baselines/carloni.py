@@ -117,6 +117,7 @@ def choose_p(kc: float, bc: float, kf: float) -> tuple[float, float, float]:
         return -decay_rate(a, b, c, kc, bc, kf)
 
     from scipy.optimize import minimize_scalar  # lazy: scipy.optimize costs 0.3 s to import
+
     res = minimize_scalar(cost, bounds=(-12.0, -1e-9), method="bounded", options={"xatol": 1e-6})
     a, b, c = p_from_eigen(kc, bc, 10.0**res.x)
     return 1.0, b / a, c / a
