@@ -188,10 +188,15 @@ def load_campaign(path: str | Path) -> CampaignConfig:
 class Job:
     setup: str
     index: int
-    config_json: str  # TrialConfig as JSON: plain data, so the job pickles small and runs anywhere
+    run_json: str  # the run's TrialConfig as JSON, seed aside: one string shared by the run's jobs
+    seed: int
     out_dir: str
     write_mcap: bool = True
     write_rrd: bool = False
+
+    def config(self) -> dict:
+        """The trial's TrialConfig as plain data (what config.json holds)."""
+        return {**json.loads(self.run_json), "seed": self.seed}
 
 
 def trial_dir(out: Path, setup: str, index: int) -> Path:
@@ -232,7 +237,8 @@ def _run_job(job: Job) -> dict:
     from sim.loop import run_trial
 
     out = Path(job.out_dir)
-    cfg = TrialConfig.model_validate_json(job.config_json)
+    config = job.config()
+    cfg = TrialConfig.model_validate_json(json.dumps(config))  # as from a file: JSON, strict numbers
     base = {
         "setup": job.setup,
         "trial": job.index,
@@ -241,7 +247,7 @@ def _run_job(job: Job) -> dict:
         "scene": cfg.scene,
         "tool": cfg.tool,
     }
-    write_json(out / "config.json", json.loads(job.config_json))
+    write_json(out / "config.json", config)
     try:
         result = run_trial(cfg, scene_for(cfg))
     except Exception as exc:  # noqa: BLE001 - a failed trial is data, the campaign goes on
@@ -315,16 +321,22 @@ def plan(
                 "or more, or without --trials, so that the summary counts them"
             )
     for setup in cfg.runs():
+        # one config per run (its trials differ only in the seed), validated once and shared by its jobs
+        base = cfg.trial_config(setup, 0)
+        run_json = base.model_dump_json()
         for i in range(n):
-            tcfg = cfg.trial_config(setup, i)
             directory = trial_dir(out, setup, i)
-            config_json = tcfg.model_dump_json()
+            seed = base.seed + i
             record = read_record(directory) if resume else None
             if record is not None and record.get("infrastructure"):
                 record = None  # the worker died, not the trial: run it again
             if record is not None:
-                saved = json.loads((directory / "config.json").read_text())
-                if saved != json.loads(config_json):
+                # compared as configs, so that a field added since (at its default) is no difference
+                try:
+                    saved = TrialConfig.model_validate_json((directory / "config.json").read_text()).model_dump()
+                except (OSError, ValueError):
+                    saved = None
+                if saved != {**base.model_dump(), "seed": seed}:
                     raise ConfigError(
                         f"{directory} was run with a different configuration than {cfg.name!r} "
                         "gives now; resume with the same campaign file or use another --out"
@@ -333,7 +345,7 @@ def plan(
                 continue
             for stale in directory.glob("*.partial"):
                 stale.unlink()
-            todo.append(Job(setup, i, config_json, str(directory), write_mcap, write_rrd))
+            todo.append(Job(setup, i, run_json, seed, str(directory), write_mcap, write_rrd))
     return todo, done
 
 

@@ -31,8 +31,11 @@ def summarize(records: list[dict], deltas: dict[str, float]) -> dict:
     """Per set-up: n, stable, failed, below_delta, speed statistics (magnitudes, m/s, sample std) and
     the contact figures behind them."""
     out = {}
+    by_setup: dict[str, list[dict]] = {}
+    for r in records:
+        by_setup.setdefault(r.get("setup"), []).append(r)
     for setup, delta in deltas.items():
-        rows = [r for r in records if r.get("setup") == setup]
+        rows = by_setup.get(setup, [])
         ok = [r for r in rows if r.get("status") == "ok"]
         contact = [r for r in ok if r.get("pre_contact_normal_velocity") is not None]
         entered = [r for r in ok if r.get("pre_transition_normal_velocity") is not None]
@@ -250,11 +253,12 @@ def compare_figure(rank: dict, summary: dict, records: list[dict], path: Path) -
     return write_atomic(path, buf.getvalue())
 
 
-def collect_records(cfg: CampaignConfig, out: Path, trials: int) -> list[dict]:
+def collect_records(cfg: CampaignConfig, out: Path, trials: int, runs: list[str] | None = None) -> list[dict]:
+    """The finished trials' records of every run (or of `runs`), in run and trial order."""
     from experiments.campaign import trial_dir
 
     records = []
-    for setup in cfg.runs():
+    for setup in cfg.runs() if runs is None else runs:
         for i in range(trials):
             r = read_record(trial_dir(out, setup, i))
             if r is not None:
@@ -265,10 +269,15 @@ def collect_records(cfg: CampaignConfig, out: Path, trials: int) -> list[dict]:
 def write_summary(cfg: CampaignConfig, out: Path, trials: int, partial: bool = False) -> dict:
     """summary.json, summary.md (and the ranking); `partial`: the campaign was stopped, and each set-up's
     entry says so (a finished campaign's summary has no such key, so a resumed one matches a clean one)."""
-    records = collect_records(cfg, out, trials)
     runs = cfg.runs()
     deltas = {s: cfg.trial_config(s, 0).modulation.delta_mps for s in runs}
-    summary = summarize(records, deltas)
+    if cfg.ranking:  # the ranking and its figure compare every trial
+        records = collect_records(cfg, out, trials)
+        summary = summarize(records, deltas)
+    else:  # run by run: the parent never holds more than one run's records
+        summary = {}
+        for run, delta in deltas.items():
+            summary.update(summarize(collect_records(cfg, out, trials, [run]), {run: delta}))
     label_runs(summary, runs)
     if partial:
         for entry in summary.values():

@@ -563,3 +563,19 @@ def test_the_survived_range_walks_out_from_the_nominal_value():
     filters = rows([(1000.0, 1.0), (300.0, 1.0), (100.0, 0.2)])  # unset by default: the first is the mildest
     assert survived_range("faults.sensor.filter_hz", filters) == (300.0, 1000.0)
     assert survived_range("surface_error_m", rows([(0.0, 0.5)])) is None
+
+
+def test_resume_accepts_a_trial_saved_before_a_field_existed_and_refuses_a_changed_one(tmp_path):
+    cfg_path = write(tmp_path)
+    out = tmp_path / "out"
+    assert run(cfg_path, out).exit_code == 0
+    saved = trial_dir(out, "plate", 0) / "config.json"
+    older = json.loads(saved.read_text())
+    del older["faults"]  # as written before the fault models: the field at its default
+    saved.write_text(json.dumps(older))
+    again = run(cfg_path, out, "--resume")
+    assert again.exit_code == 0, again.output
+    older["surface_error_m"] = 0.001
+    saved.write_text(json.dumps(older))
+    refused = run(cfg_path, out, "--resume")
+    assert refused.exit_code == 2 and "different configuration" in refused.output
