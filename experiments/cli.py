@@ -275,8 +275,9 @@ def _run_campaign(
         raise typer.Exit(code=128 + stop.signum) from None
     bar.close()
     summary = write_summary(cfg, out, trials or cfg.trials)
-    write_json(out / "perf.json", stats.report())  # this run's timings and memory (they vary; results don't)
-    typer.echo(stats.line(), err=True)
+    if stats.trials:  # this run's timings and memory (they vary; results don't); none ran: keep the last
+        write_json(out / "perf.json", stats.report())
+        typer.echo(stats.line(), err=True)
     return summary
 
 

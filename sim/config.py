@@ -5,6 +5,7 @@ the field). Units are in the field names. Everything a trial does follows from t
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -24,6 +25,7 @@ from controllers.wipe import WipePattern
 from scenes.materials import ContactPair, contact_pair
 from scenes.surfaces import SurfaceSpec
 from scenes.tools import get_tool
+from sim.faults import LinkFaults, SensorFaults
 from sim.metrics import BounceRules
 
 DEFAULT_AIM = {"plane": (0.6, 0.0, 0.2), "fender": (0.6, 0.0, 0.25)}
@@ -201,10 +203,11 @@ class LinkFaultsConfig(Strict):
 class FaultsConfig(Strict):
     """Faults of a real cell, all off by default; the random ones are drawn from the trial's seed.
     eta_bar_known: Proposition 1's bound eta_bar is the surface error's size, |surface_error_m| (the
-    cell measured its error bound); tool_mass_scale: the robot's load data give the tool this times its
-    mass (the force tare and the sensor count use it); servo_gain_scale: the joint servo's kp and kv
-    are this times the model's. The surface error itself is `surface_error_m`, the contact's friction
-    and stiffness `contact.friction` and `contact.timeconst_s`."""
+    cell measured its error bound; it replaces modulation.eta_bar_m). tool_mass_scale: the robot's load
+    data give the tool this times its mass (the force tare and the sensor count use it).
+    servo_gain_scale: the joint servo's kp and kv are this times the model's. The surface error itself
+    is `surface_error_m`, the contact's friction and stiffness `contact.friction` and
+    `contact.timeconst_s`."""
 
     eta_bar_known: bool = False
     sensor: SensorFaultsConfig = SensorFaultsConfig()
@@ -269,8 +272,6 @@ class TrialConfig(Strict):
                 f"a faulted sensor is read sample by sample: the control period ({self.substeps} physics steps) "
                 f"must be a whole number of sensor periods ({round(per_sample)} steps)"
             )
-        if self.faults.eta_bar_known and abs(self.surface_error_m) >= self.modulation.rho_m:
-            raise ValueError(f"faults.eta_bar_known: |surface_error_m| must be < rho_m={self.modulation.rho_m}")
         if abs(self.surface_error_m) >= self.modulation.rho_m:
             raise ValueError(f"|surface_error_m|={abs(self.surface_error_m)} must be < rho_m={self.modulation.rho_m}")
         return self
@@ -282,14 +283,10 @@ class TrialConfig(Strict):
         noise = math.hypot(self.sensor_noise_n, self.faults.sensor.noise_n)
         return BounceRules(self.debounce_s, self.separation_gap_m, self.sensor_rate_hz, 3.0 * noise)
 
-    def sensor_faults(self):
-        from sim.faults import SensorFaults
-
+    def sensor_faults(self) -> SensorFaults:
         return SensorFaults(**self.faults.sensor.model_dump())
 
-    def link_faults(self):
-        from sim.faults import LinkFaults
-
+    def link_faults(self) -> LinkFaults:
         return LinkFaults(**self.faults.link.model_dump())
 
     def servo(self):
@@ -302,12 +299,11 @@ class TrialConfig(Strict):
         base = ServoSpec()
         return ServoSpec(tuple(k * scale for k in base.kp_nm_per_rad), tuple(k * scale for k in base.kv_nms_per_rad))
 
-    def modulation_params(self):
-        """The modulation's parameters, with eta_bar = |surface_error_m| where faults.eta_bar_known."""
+    def modulation_params(self) -> ModulationParams:
+        """The modulation's parameters, with eta_bar = |surface_error_m| (in place of modulation.eta_bar_m)
+        where faults.eta_bar_known."""
         params = self.modulation.params()
         if self.faults.eta_bar_known:
-            from dataclasses import replace
-
             params = replace(params, eta_bar_m=abs(self.surface_error_m))
         return params
 

@@ -92,10 +92,12 @@ class CommandLink:
     holds its reference, as a real position interface does when a packet is late or lost."""
 
     def __init__(self, faults: LinkFaults, seed: int, max_ticks: int):
-        rng = np.random.default_rng([seed, LINK_STREAM])
-        jitter = rng.integers(0, faults.jitter_ticks + 1, size=max_ticks) if faults.jitter_ticks else 0
+        # jitter and losses on streams of their own: setting one does not move the other's draws
+        jitter_rng = np.random.default_rng([seed, LINK_STREAM, 0])
+        loss_rng = np.random.default_rng([seed, LINK_STREAM, 1])
+        jitter = jitter_rng.integers(0, faults.jitter_ticks + 1, size=max_ticks) if faults.jitter_ticks else 0
         self.lag = faults.delay_ticks + np.zeros(max_ticks, dtype=int) + jitter
-        self.lost = rng.random(max_ticks) < faults.drop_rate if faults.drop_rate else np.zeros(max_ticks, bool)
+        self.lost = loss_rng.random(max_ticks) < faults.drop_rate if faults.drop_rate else np.zeros(max_ticks, bool)
         self.burst = faults.drop_burst_at_contact
         self.burst_from: int | None = None
         self.inbox: dict[int, list] = {}

@@ -302,7 +302,7 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     if cfg.sensor_faults().active:
         per_tick = n_sub // int(round(1.0 / (cfg.sensor_rate_hz * cfg.physics_dt_s)))
         sensor = WristSensor(cfg.sensor_faults(), cfg.sensor_rate_hz, cfg.physics_dt_s, cfg.seed, max_ticks * per_tick)
-        readings = np.empty((max_ticks, n_sub))  # each physics step holds the newest reading
+        readings = np.empty((max_ticks, n_sub))  # each physics step holds its sample period's reading
     if cfg.link_faults().active:
         link = CommandLink(cfg.link_faults(), cfg.seed, max_ticks)
     tip_vel_cols = scene.sensor_slices["tip_linvel"]

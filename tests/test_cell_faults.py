@@ -131,3 +131,12 @@ def test_model_error_faults_reach_the_scene_and_the_load_data():
     )
     with pytest.raises(ValueError, match="whole number of sensor periods"):
         TrialConfig(sensor_rate_hz=1500.0, physics_dt_s=1 / 12000, faults={"sensor": {"noise_n": 1.0}})
+
+
+def test_one_faults_draws_do_not_move_with_anothers_setting():
+    alone = CommandLink(LinkFaults(drop_rate=0.1), seed=3, max_ticks=500)
+    with_jitter = CommandLink(LinkFaults(drop_rate=0.1, jitter_ticks=2), seed=3, max_ticks=500)
+    assert np.array_equal(alone.lost, with_jitter.lost)
+    a = WristSensor(SensorFaults(noise_n=1.0), RATE, DT, 3, 100).disturbance
+    b = WristSensor(SensorFaults(noise_n=1.0, bias_n=0.5), RATE, DT, 3, 100).disturbance
+    np.testing.assert_allclose(b - a, 0.5, atol=1e-12)
