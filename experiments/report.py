@@ -144,7 +144,8 @@ def write_report(directory: str | Path) -> list[Path]:
 def sweep_families(directory: Path) -> list[dict]:
     """A sweep campaign's families, from its campaign.json and summary.json: for each sweep table, the
     swept path (the first with more than one value), the fixed ones, and per set-up the values with each
-    point's summary entry (points not in the summary are left out)."""
+    point's summary entry (points not in the summary are left out). A table with several multi-valued
+    paths is drawn along the first, at the first value of each other."""
     from experiments.campaign import CampaignConfig, Run
 
     campaign, summary = directory / "campaign.json", directory / "summary.json"

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SENSOR_STREAM = 0x5E75  # seed streams: default_rng([seed, stream])
+SENSOR_STREAM = 0x5E75  # seed streams: default_rng([seed, stream, ...]), apart from the start state's default_rng(seed)
 LINK_STREAM = 0x11CC
 
 
