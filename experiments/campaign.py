@@ -324,6 +324,7 @@ def plan(
         # one config per run (its trials differ only in the seed), validated once and shared by its jobs
         base = cfg.trial_config(setup, 0)
         run_json = base.model_dump_json()
+        expected = base.model_dump() if resume else None  # a finished trial's config, seed aside
         for i in range(n):
             directory = trial_dir(out, setup, i)
             seed = base.seed + i
@@ -336,7 +337,7 @@ def plan(
                     saved = TrialConfig.model_validate_json((directory / "config.json").read_text()).model_dump()
                 except (OSError, ValueError):
                     saved = None
-                if saved != {**base.model_dump(), "seed": seed}:
+                if saved != {**expected, "seed": seed}:
                     raise ConfigError(
                         f"{directory} was run with a different configuration than {cfg.name!r} "
                         "gives now; resume with the same campaign file or use another --out"

@@ -57,25 +57,39 @@ def write_report(directory: str | Path) -> list[Path]:
 
     directory = Path(directory)
     setups = _trials(directory)
-    if sweep_families(directory):  # a sweep campaign: a figure per family, not a panel per run
-        figures = sweep_figures(directory)
-        text = "# The sweeps: stable trials (gap rule), strict in brackets\n\n" + sweeps_markdown(directory)
+    families = sweep_families(directory)
+    if families:  # a sweep campaign: a figure per family, not a panel per run
+        figures = sweep_figures(directory, families)
+        text = "# The sweeps: stable trials (gap rule), strict in brackets\n\n" + sweeps_markdown(families)
         write_atomic(directory / "sweeps.md", text.encode())
         return [*figures, directory / "sweeps.md"]
     names = list(setups)
     out = []
 
+    # normal_velocity.png and wipe_force.png are drawn in one pass: each trial's MCAP is read once
     fig, axes = plt.subplots(2, len(names), figsize=(6 * len(names), 8), squeeze=False)
+    fig_f, axes_f = plt.subplots(1, len(names), figsize=(6 * len(names), 4), squeeze=False)
     for col, name in enumerate(names):
         cfg = json.loads((setups[name][0] / "config.json").read_text())
         delta, rho = cfg["modulation"]["delta_mps"], cfg["modulation"]["rho_m"]
-        ax_t, ax_g = axes[0, col], axes[1, col]
+        ax_t, ax_g, ax_f = axes[0, col], axes[1, col], axes_f[0, col]
         for tr, i0 in _traces(setups[name]):
             t0 = tr["time_s"][i0 if i0 is not None else -1]
             keep = slice(None, None, 4)
             ax_t.plot(tr["time_s"][keep] - t0, tr["vn_mps"][keep], lw=0.6, alpha=0.5)
             near = tr["gamma_m"] < 2 * rho
             ax_g.plot(tr["gamma_m"][near][::4], tr["vn_mps"][near][::4], lw=0.6, alpha=0.5)
+            if i0 is not None:
+                ax_f.plot(tr["time_s"][i0::8] - tr["time_s"][i0], tr["force_n"][i0::8], lw=0.5, alpha=0.5)
+        target = cfg["contact"]["force_target_n"]
+        if target is not None:
+            ax_f.axhline(target, color="k", ls="--", lw=1, label=f"target {target} N")
+            ax_f.legend(loc="upper right")
+        ax_f.axvline(cfg["contact"]["settle_s"], color="g", ls=":", lw=1)
+        ax_f.set_xlabel("time from first contact (s)")
+        ax_f.set_ylabel("normal contact force (N)")
+        ax_f.set_title(f"{name}: press, then wipe")
+        ax_f.grid(alpha=0.3)
         for ax in (ax_t, ax_g):
             ax.axhline(delta, color="k", ls="--", lw=1, label=f"δ = {delta} m/s")
             ax.set_ylabel("normal velocity (m/s)")
@@ -118,26 +132,10 @@ def write_report(directory: str | Path) -> list[Path]:
     fig.savefig(out[-1], dpi=110)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4), squeeze=False)
-    for col, name in enumerate(names):
-        cfg = json.loads((setups[name][0] / "config.json").read_text())
-        ax = axes[0, col]
-        for tr, i0 in _traces(setups[name]):
-            if i0 is not None:
-                ax.plot(tr["time_s"][i0::8] - tr["time_s"][i0], tr["force_n"][i0::8], lw=0.5, alpha=0.5)
-        target = cfg["contact"]["force_target_n"]
-        if target is not None:
-            ax.axhline(target, color="k", ls="--", lw=1, label=f"target {target} N")
-            ax.legend(loc="upper right")
-        ax.axvline(cfg["contact"]["settle_s"], color="g", ls=":", lw=1)
-        ax.set_xlabel("time from first contact (s)")
-        ax.set_ylabel("normal contact force (N)")
-        ax.set_title(f"{name}: press, then wipe")
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
+    fig_f.tight_layout()
     out.append(directory / "wipe_force.png")
-    fig.savefig(out[-1], dpi=110)
-    plt.close(fig)
+    fig_f.savefig(out[-1], dpi=110)
+    plt.close(fig_f)
     return out
 
 
@@ -207,11 +205,11 @@ def survived_range(path: str, rows: list[tuple]) -> tuple | None:
     return order[lo], order[hi]
 
 
-def sweeps_markdown(directory: Path) -> str:
-    """A table per sweep family: each set-up's stable share at every value (gap rule / strict), and the
-    range it survives (SURVIVE of its trials stable)."""
+def sweeps_markdown(families: list[dict]) -> str:
+    """A table per sweep family (`sweep_families`): each set-up's stable share at every value (gap rule
+    / strict), and the range it survives (SURVIVE of its trials stable)."""
     lines = []
-    for family in sweep_families(directory):
+    for family in families:
         values = sorted({v for rows in family["lines"].values() for v, _ in rows}, key=lambda v: (str(type(v)), v))
         fixed = ", ".join(f"{p} = {v}" for p, v in family["fixed"].items())
         lines += [f"### {family['path']}" + (f" ({fixed})" if fixed else ""), ""]
@@ -237,13 +235,13 @@ def _mean_mm(stats: dict | None) -> float:
     return float("nan") if not stats or stats.get("mean") is None else 1e3 * stats["mean"]
 
 
-def sweep_figures(directory: Path) -> list[Path]:
+def sweep_figures(directory: Path, families: list[dict]) -> list[Path]:
     """One figure per sweep family: the stable share (gap rule, solid; strict, dotted) and the
     pre-contact speed against the swept value, a line per set-up."""
     import matplotlib.pyplot as plt
 
     out = []
-    for i, family in enumerate(sweep_families(directory), start=1):
+    for i, family in enumerate(families, start=1):
         fig, (ax_s, ax_v) = plt.subplots(1, 2, figsize=(12, 4.5))
         for setup, rows in family["lines"].items():
             x = [v for v, _ in rows]

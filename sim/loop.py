@@ -299,12 +299,13 @@ def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
     # Faults (sim/faults.py): the sensor as the robot reads it, and the link to the servo; off, the
     # loop reads the tick's mean force and the servo takes every command at once.
     sensor = link = None
-    if cfg.sensor_faults().active:
+    sensor_faults, link_faults = cfg.sensor_faults(), cfg.link_faults()
+    if sensor_faults.active:
         per_tick = n_sub // int(round(1.0 / (cfg.sensor_rate_hz * cfg.physics_dt_s)))
-        sensor = WristSensor(cfg.sensor_faults(), cfg.sensor_rate_hz, cfg.physics_dt_s, cfg.seed, max_ticks * per_tick)
+        sensor = WristSensor(sensor_faults, cfg.sensor_rate_hz, cfg.physics_dt_s, cfg.seed, max_ticks * per_tick)
         readings = np.empty((max_ticks, n_sub))  # each physics step holds its sample period's reading
-    if cfg.link_faults().active:
-        link = CommandLink(cfg.link_faults(), cfg.seed, max_ticks)
+    if link_faults.active:
+        link = CommandLink(link_faults, cfg.seed, max_ticks)
     tip_vel_cols = scene.sensor_slices["tip_linvel"]
     prev_tip_vel = np.zeros(3)
 
