@@ -11,10 +11,17 @@ relative to the working directory), in `TrialConfig.controller`, `wipe run --con
 campaign's `controller = "..."`. The class is built with no arguments, once per trial, and is called
 as `controller(state)`. It may set `mode` (an int) for the logs, and it should keep no state between
 trials other than what its constructor sets up. `examples/normal_pd.py` is a small example.
+
+A plug-in is code: a trial or campaign that names one runs it, as a Makefile runs its recipes. Reading
+data never does: validating a config checks only the name's form (`is_plugin_name`), and `wipe replay`
+and `wipe report` recompute everything from the recorded signals without importing anything a file
+names. The module is imported when a trial is set up (`make_controller`), or when `wipe run` and
+`wipe campaign` check it before the first trial (`load_controller`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import importlib.util
 import sys
@@ -54,31 +61,76 @@ def is_plugin_name(name: str) -> bool:
     return bool(sep and module and attr.isidentifier())
 
 
+def _plugin_file(module_name: str) -> bool:
+    return module_name.endswith(".py") or "/" in module_name
+
+
 def load_controller(name: str) -> type:
-    """The class a plug-in name points to; a ValueError names what is missing."""
+    """The class a plug-in name points to, importing its module (this runs the plug-in's code); a
+    ValueError names what is missing or what importing it raised."""
     if not is_plugin_name(name):
         raise ValueError(f"a controller plug-in is named 'module:Class' or 'path/file.py:Class', got {name!r}")
     module_name, _, attr = name.partition(":")
-    if module_name.endswith(".py") or "/" in module_name:
-        path = Path(module_name).resolve()
-        if not path.is_file():
-            raise ValueError(f"controller plug-in {name!r}: no file {path}")
-        key = f"iiwa_wipe_plugin_{abs(hash(str(path)))}"
-        if key not in sys.modules:
-            spec = importlib.util.spec_from_file_location(key, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[key] = module
-            spec.loader.exec_module(module)
-        module = sys.modules[key]
-    else:
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError as exc:
-            raise ValueError(f"controller plug-in {name!r}: cannot import {module_name!r} ({exc})") from None
+    try:
+        if _plugin_file(module_name):
+            path = Path(module_name).resolve()
+            if not path.is_file():
+                raise ValueError(f"controller plug-in {name!r}: no file {path}")
+            key = f"iiwa_wipe_plugin_{hashlib.sha256(str(path).encode()).hexdigest()[:16]}"
+            if key not in sys.modules:
+                spec = importlib.util.spec_from_file_location(key, path)
+                module = importlib.util.module_from_spec(spec)
+                sys.modules[key] = module
+                try:
+                    spec.loader.exec_module(module)
+                except BaseException:
+                    del sys.modules[key]  # a failed import is not cached: the next try sees the error again
+                    raise
+            module = sys.modules[key]
+        else:
+            try:
+                module = importlib.import_module(module_name)
+            except ImportError as exc:
+                raise ValueError(f"controller plug-in {name!r}: cannot import {module_name!r} ({exc})") from None
+    except ValueError:
+        raise
+    except (Exception, SystemExit) as exc:  # the plug-in's own code failed while it was imported
+        raise ValueError(f"controller plug-in {name!r}: importing {module_name} raised {_one_line(exc)}") from None
     cls = getattr(module, attr, None)
     if cls is None or not callable(cls):
         raise ValueError(f"controller plug-in {name!r}: {module_name} has no class {attr!r}")
     return cls
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception as `Type: message` on one line; a SyntaxError with its file and line."""
+    if isinstance(exc, SyntaxError):
+        return f"SyntaxError: {exc.msg} ({exc.filename}, line {exc.lineno})"
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def plugin_digest(name: str) -> str | None:
+    """The SHA-256 of the file a plug-in name points to (its `.py` file, or the installed module's
+    source file, found without importing it where the module is top-level), for a campaign's identity:
+    an edited plug-in is a different experiment. None for a module that cannot be found."""
+    if not is_plugin_name(name):
+        return None
+    module_name = name.partition(":")[0]
+    if _plugin_file(module_name):
+        path = Path(module_name).resolve()
+    else:
+        try:
+            spec = importlib.util.find_spec(module_name)
+        except (ImportError, ValueError):
+            return None
+        if spec is None or not spec.origin or not Path(spec.origin).is_file():
+            return None
+        path = Path(spec.origin)
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
 
 
 def make_controller(name: str) -> Controller:

@@ -7,38 +7,53 @@ field paths to lists of values, `"contact.restitution" = [0.2, 0.4]`: every set-
 of their cartesian product, as the run `SETUP@path=value,...` (the set-up's own name without a
 sweep), with the set-up's seeds, so the points of one set-up share their start states. `[[sweeps]]`
 holds several such tables, each its own product (a fault family swept around the nominal set-up, say),
-and the runs are their union (a point two sweeps share runs once); `[sweep]` counts as one more. Optional
-`[paper.NAME]` tables give the paper's values for the summary. Each trial writes, atomically,
-`OUT/trials/RUN/INDEX/{config.json, metrics.json, info.json, trial.mcap}`; a trial that
-raises is recorded with status "failed" and its reason, and the others go on.
+and the runs are their union (a point two sweeps share runs once, whatever the order of its keys);
+`[sweep]` counts as one more. The seed is the plan's: a sweep over it is an error. Optional
+`[paper.NAME]` tables give the paper's values for the summary; `trial_timeout_s` limits each trial's
+wall time (default: experiments.worker.default_timeout_s).
+
+Each trial writes, atomically, `OUT/trials/RUN/INDEX/{config.json, metrics.json, info.json,
+trial.mcap}`, RUN the run's name as a safe folder name (sim.io.slug); the run's full name and point
+are in summary.json and campaign.json. What counts as a trial's result, and what does not (a signal,
+a file that cannot be written, a dead worker), is experiments/worker.py's; the record and its check,
+experiments/records.py's; one campaign at a time per folder, experiments/lock.py's.
 """
 
 from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
-import platform
-import signal
-import sys
-import threading
-import time
-import traceback
-from collections import deque
-from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from collections.abc import Iterable
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Literal
 
 from iiwa_wipe.experiments.configs import MAX_TRIALS, ConfigError, format_validation_error, load_mapping
+from iiwa_wipe.experiments.executors import DiskFull, Executor, Throughput, run_jobs, stop_on_signals
+from iiwa_wipe.experiments.records import check_record, read_record
+from iiwa_wipe.experiments.worker import (
+    PERF_KEY,
+    CampaignInterrupted,
+    Job,
+    default_timeout_s,
+    peak_rss_mb,
+    run_job,
+)
 from iiwa_wipe.sim.config import Int, Num, TrialConfig
-from iiwa_wipe.sim.io import write_json
-from iiwa_wipe.sim.loop import scene_for
-from iiwa_wipe.sim.sinks import McapSink, RerunSink, write_all
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from iiwa_wipe.sim.io import slug, write_json
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+__all__ = [  # the names other modules and the tests take from here
+    "PERF_KEY", "CampaignInterrupted", "DiskFull", "Executor", "Job", "Throughput", "peak_rss_mb", "read_record",
+    "run_job", "run_jobs", "stop_on_signals",
+]  # fmt: skip
+
+# The most trials one campaign may plan: its runs (set-ups x sweep points) times its trials a run. The
+# size is computed from the tables before any point is expanded.
+MAX_CAMPAIGN_TRIALS = 1_000_000
+PLAN_OWNED = ("seed",)  # fields the plan sets for every trial: a sweep over them would be overridden
 
 
 class PaperValues(BaseModel):
@@ -61,6 +76,11 @@ class Run:
             return self.setup
         return self.setup + "@" + ",".join(f"{path}={json.dumps(value)}" for path, value in self.point)
 
+    @property
+    def folder(self) -> str:
+        """The run's folder under OUT/trials: its name as a safe slug (the name itself where it is one)."""
+        return slug(self.name)
+
 
 class CampaignConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
@@ -75,6 +95,8 @@ class CampaignConfig(BaseModel):
     paper: dict[str, PaperValues] = {}
     ranking: bool = False  # summary.md also ranks the controllers (experiments/compare.toml)
     mcap: bool = True  # write each trial's trial.mcap (the CLI's --mcap/--no-mcap overrides it)
+    # each trial's wall-clock limit (the CLI's --trial-timeout overrides it); None: default_timeout_s
+    trial_timeout_s: Num | None = Field(None, gt=0, le=7 * 86400)
 
     @field_validator("setups")
     @classmethod
@@ -104,6 +126,16 @@ class CampaignConfig(BaseModel):
             _check_sweep(table, f"[[sweeps]] number {i + 1}")
         return v
 
+    @model_validator(mode="after")
+    def _size(self) -> CampaignConfig:
+        check_size(self, self.trials)
+        return self
+
+    def n_points(self) -> int:
+        """How many sweep points the tables give at most (before duplicates are merged), from their
+        sizes alone."""
+        return sum(math.prod(len(v) for v in table.values()) for table in self.sweep_tables()) or 1
+
     def sweep_tables(self) -> list[dict[str, list]]:
         """Every sweep, each its own cartesian product: `[[sweeps]]`, then `[sweep]` (none: no sweep)."""
         return [*self.sweeps, *([self.sweep] if self.sweep else [])]
@@ -114,13 +146,23 @@ class CampaignConfig(BaseModel):
 
     @cached_property
     def _run_table(self) -> dict[str, Run]:  # built once: trial_config looks runs up for every trial
-        points: list[tuple] = []
+        # A point is the same point whatever the order of its keys: keyed by its sorted (path, value)
+        # pairs, each value as JSON (so True and 1 stay apart); the first table to give it names it.
+        points: dict[tuple, tuple] = {}
         for table in self.sweep_tables() or [{}]:
             for combo in itertools.product(*table.values()):
                 point = tuple(zip(table, combo, strict=True))
-                if point not in points:
-                    points.append(point)
-        return {r.name: r for r in (Run(setup, point) for setup in self.setups for point in points)}
+                points.setdefault(tuple(sorted((p, json.dumps(v)) for p, v in point)), point)
+        runs = {}
+        for setup in self.setups:
+            for point in points.values():
+                run = Run(setup, point)
+                runs[run.name] = run
+        folders: dict[str, str] = {}
+        for name, run in runs.items():  # two names, one folder: only a hash collision could do it
+            if folders.setdefault(run.folder, name) != name:
+                raise ConfigError(f"runs {folders[run.folder]!r} and {name!r} would share the folder {run.folder!r}")
+        return runs
 
     def setup_seed(self, setup: str) -> int:
         return self.setups[setup].get("base_seed", self.base_seed)
@@ -150,8 +192,24 @@ class CampaignConfig(BaseModel):
                 raise ConfigError(f"[paper.{name}] names no set-up; set-ups: {sorted(self.setups)}")
 
 
+def check_size(cfg: CampaignConfig, trials: int) -> None:
+    """Refuse a campaign larger than MAX_CAMPAIGN_TRIALS, from the tables' sizes (nothing expanded)."""
+    total = len(cfg.setups) * cfg.n_points() * trials
+    if total > MAX_CAMPAIGN_TRIALS:
+        raise ValueError(
+            f"the campaign plans {total:.3g} trials ({len(cfg.setups)} set-up(s) x {cfg.n_points():.3g} sweep "
+            f"point(s) x {trials} trials), more than the {MAX_CAMPAIGN_TRIALS:,} one campaign may hold; "
+            "split it, or sweep fewer values"
+        )
+
+
 def _check_sweep(table: dict[str, list], where: str) -> None:
     for path, values in table.items():
+        if path in PLAN_OWNED or path.split(".")[0] in PLAN_OWNED:
+            raise ValueError(
+                f"{where} {path!r}: the seed is the plan's (trial i of a set-up has seed base_seed + i); "
+                "to run other seeds, set base_seed (in the file, or in a set-up's table) or trials"
+            )
         if not values:
             raise ValueError(f"{where} {path!r} needs at least one value")
         if any(isinstance(x, (dict, list)) for x in values):
@@ -194,111 +252,62 @@ def load_campaign(path: str | Path) -> CampaignConfig:
     return cfg
 
 
-@dataclass(frozen=True)
-class Job:
-    setup: str
-    index: int
-    run_json: str  # the run's TrialConfig as JSON, seed aside: one string shared by the run's jobs
-    seed: int
-    out_dir: str
-    write_mcap: bool = True
-    write_rrd: bool = False
-
-    def config(self) -> dict:
-        """The trial's TrialConfig as plain data (what config.json holds)."""
-        return {**json.loads(self.run_json), "seed": self.seed}
+def trial_dir(out: Path, run: str, index: int) -> Path:
+    """A trial's folder: OUT/trials/<the run's name as a slug>/<index, 4 digits>."""
+    return Path(out) / "trials" / slug(run) / f"{index:04d}"
 
 
-def trial_dir(out: Path, setup: str, index: int) -> Path:
-    return Path(out) / "trials" / setup / f"{index:04d}"
+def planned_trials(cfg: CampaignConfig, trials: int) -> Iterable[tuple[str, int, Path]]:
+    """(run name, index, folder relative to OUT) of every trial the campaign plans, in order."""
+    for run in cfg.runs():
+        for i in range(trials):
+            yield run, i, trial_dir(Path("."), run, i)
 
 
-def peak_rss_mb() -> float:
-    """This process's peak resident memory so far (MB)."""
-    import resource
-
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return peak / (1024 * 1024 if sys.platform == "darwin" else 1024)  # bytes on macOS, kB elsewhere
-
-
-def run_job(job: Job) -> dict:
-    """Run one trial and write its files; never raises for a trial's own failure. The record it returns
-    is metrics.json's plus PERF_KEY: where the time went and the worker's peak memory (not in any file
-    of the trial: timings differ from run to run, results must not)."""
-    start = time.perf_counter()
-    record = _run_job(job)
-    perf = record.pop(PERF_KEY, {})
-    perf.update(job_s=time.perf_counter() - start, node=_node(), pid=os.getpid(), peak_rss_mb=peak_rss_mb())
-    return {**record, PERF_KEY: perf}
+def write_plan(cfg: CampaignConfig, out: Path, trials: int) -> None:
+    """campaign.json: the campaign's config, its trial count and its runs (name, folder), so that
+    `wipe replay` and `wipe report` know every trial it planned, whatever happens later."""
+    runs = cfg.runs()
+    write_json(
+        out / "campaign.json",
+        {
+            "name": cfg.name,
+            "trials": trials,
+            "runs": list(runs),
+            "folders": {name: run.folder for name, run in runs.items()},
+            "config": json.loads(cfg.model_dump_json()),
+        },
+    )
 
 
-PERF_KEY = "_perf"
+def _plugin_identity(controller: str) -> str | None:
+    """The SHA-256 of a plug-in controller's file (None for a built-in); ConfigError if it has none."""
+    from iiwa_wipe.controllers.plugin import plugin_digest
+    from iiwa_wipe.controllers.transition import CONTROLLERS
 
-
-def _node() -> str:
-    """Which machine ran the trial: the Ray node (several can share a host), or the host name."""
-    ray = sys.modules.get("ray")
-    if ray is not None and ray.is_initialized():
-        return "ray-" + ray.get_runtime_context().get_node_id()[:12]
-    return platform.node()
-
-
-def _run_job(job: Job) -> dict:
-    from iiwa_wipe.sim.loop import run_trial
-
-    out = Path(job.out_dir)
-    config = job.config()
-    cfg = TrialConfig.model_validate_json(json.dumps(config))  # as from a file: JSON, strict numbers
-    base = {
-        "setup": job.setup,
-        "trial": job.index,
-        "seed": cfg.seed,
-        "controller": cfg.controller,
-        "scene": cfg.scene,
-        "tool": cfg.tool,
-    }
-    write_json(out / "config.json", config)
-    try:
-        result = run_trial(cfg, scene_for(cfg))
-    except Exception as exc:  # noqa: BLE001 - a failed trial is data, the campaign goes on
-        record = {
-            **base,
-            "status": "failed",
-            "reason": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(limit=5),
-        }
-        write_json(out / "metrics.json", record)
-        return record
-    if job.write_mcap:
-        write_all([McapSink(out / "trial.mcap", {"setup": job.setup, "trial": job.index})], result, scene_for(cfg))
-    info = dict(result.info)
-    if job.write_rrd:  # a recording that cannot be saved does not fail the trial; info.json says why
-        from iiwa_wipe.sim.rerun_log import RerunTarget, RerunUnavailable
-
-        try:
-            target = RerunTarget("save", str(out / "trial.rrd"))
-            write_all([RerunSink(target, f"{job.setup}-{job.index}")], result, scene_for(cfg))
-        except RerunUnavailable as exc:
-            info["rrd_error"] = str(exc)
-    write_json(out / "info.json", info)
-    record = {**result.metrics, "setup": job.setup, "trial": job.index, "status": "ok"}
-    write_json(out / "metrics.json", record)
-    return {**record, PERF_KEY: {"loop_s": result.loop_s}}
-
-
-def read_record(directory: Path) -> dict | None:
-    """A finished trial's metrics, or None if it has none (never started, or killed before the end)."""
-    path = directory / "metrics.json"
-    if not path.is_file():
+    if controller in CONTROLLERS:
         return None
+    digest = plugin_digest(controller)
+    if digest is None:
+        raise ConfigError(f"controller plug-in {controller!r}: its file cannot be found or read")
+    return digest
+
+
+def _saved_config(directory: Path) -> dict:
+    """The config a finished trial ran with, as a dict; ConfigError naming what is wrong with it."""
+    path = directory / "config.json"
     try:
-        record = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{path} is not valid JSON ({exc}); delete it to run that trial again") from None
-    return record if record.get("status") in ("ok", "failed") else None
-
-
-Executor = Literal["process", "ray"]
+        return TrialConfig.model_validate_json(path.read_text()).model_dump()
+    except FileNotFoundError:
+        raise ConfigError(
+            f"{path} is missing, though the trial's record is there: restore it, or delete {directory} to run "
+            "that trial again"
+        ) from None
+    except (OSError, ValueError) as exc:
+        first = " ".join(str(exc).split())[:200]
+        raise ConfigError(
+            f"{path} is not a readable trial config ({first}); delete {directory} to run it again"
+        ) from None
 
 
 def plan(
@@ -309,9 +318,21 @@ def plan(
     *,
     write_mcap: bool = True,
     write_rrd: bool = False,
+    trial_timeout_s: float | None = None,
+    notes: list[str] | None = None,
 ) -> tuple[list[Job], list[dict]]:
-    """The jobs still to run and the records already finished (with --resume)."""
+    """The jobs still to run and the records already finished (with --resume). A finished trial is kept
+    only if its record verifies (experiments/records.py), its config.json is the config the campaign
+    gives now, and its plug-in file (if any) has the hash it ran with; a record that does not verify is
+    named in `notes` and run again (refused where its trial.mcap, which a sound trial of an MCAP
+    campaign has, is gone too), a timeout under a shorter limit than now is run again, and any other
+    difference is a ConfigError."""
     n = cfg.trials if trials is None else trials
+    try:
+        check_size(cfg, n)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    notes = [] if notes is None else notes
     todo, done = [], []
     existing = (out / "trials").is_dir() and any((out / "trials").rglob("metrics.json"))
     if existing and not resume:
@@ -330,338 +351,63 @@ def plan(
                 f"{len(beyond)} in all): resume with --trials {max(int(b.split('/')[-1]) for b in beyond) + 1} "
                 "or more, or without --trials, so that the summary counts them"
             )
-    for setup in cfg.runs():
+    for run in cfg.runs():
         # one config per run (its trials differ only in the seed), validated once and shared by its jobs
-        base = cfg.trial_config(setup, 0)
+        base = cfg.trial_config(run, 0)
         run_json = base.model_dump_json()
+        digest = _plugin_identity(base.controller)
+        timeout = trial_timeout_s or cfg.trial_timeout_s or default_timeout_s(base)
         expected = base.model_dump() if resume else None  # a finished trial's config, seed aside
         for i in range(n):
-            directory = trial_dir(out, setup, i)
-            seed = base.seed + i
-            record = read_record(directory) if resume else None
-            if record is not None and record.get("infrastructure"):
-                record = None  # the worker died, not the trial: run it again
-            if record is not None:
-                # compared as configs, so that a field added since (at its default) is no difference
-                try:
-                    saved = TrialConfig.model_validate_json((directory / "config.json").read_text()).model_dump()
-                except (OSError, ValueError):
-                    saved = None
-                if saved != {**expected, "seed": seed}:
-                    raise ConfigError(
-                        f"{directory} was run with a different configuration than {cfg.name!r} "
-                        "gives now; resume with the same campaign file or use another --out"
-                    )
-                done.append(record)
+            directory = trial_dir(out, run, i)
+            job = Job(run, i, run_json, base.seed + i, str(directory), write_mcap, write_rrd, timeout, False, digest)
+            if resume and _kept(job, directory, expected, write_mcap, notes, done):
                 continue
-            for stale in directory.glob("*.partial"):
-                stale.unlink()
-            todo.append(Job(setup, i, run_json, seed, str(directory), write_mcap, write_rrd))
+            todo.append(job)
+    # only once the whole plan stands (a refused resume changes nothing): the torn files of the trials
+    # to run, and their infrastructure or damaged records
+    for job in todo if resume else ():
+        directory = Path(job.out_dir)
+        for stale in directory.glob("*.partial"):
+            stale.unlink()
+        (directory / "metrics.json").unlink(missing_ok=True)
     return todo, done
 
 
-@dataclass
-class Throughput:
-    """Where a campaign's time and memory went, from the PERF_KEY of each record (timings vary from run
-    to run: they go to perf.json and the closing line, never into a trial's files or the summary)."""
-
-    workers: int
-    executor: str
-    started: float = field(default_factory=time.perf_counter)
-    trials: int = 0
-    loop_s: float = 0.0
-    job_s: float = 0.0
-    timed: int = 0  # trials that ran their loop (a failed trial has none)
-    worker_rss_mb: dict = field(default_factory=dict)  # peak RSS by worker, "host:pid"
-
-    def add(self, perf: dict) -> None:
-        self.trials += 1
-        if "loop_s" in perf:
-            self.timed += 1
-            self.loop_s += perf["loop_s"]
-            self.job_s += perf["job_s"]
-        if "pid" in perf:
-            key = f"{perf.get('node', '')}:{perf['pid']}"
-            self.worker_rss_mb[key] = max(self.worker_rss_mb.get(key, 0.0), perf["peak_rss_mb"])
-
-    def report(self) -> dict:
-        wall = time.perf_counter() - self.started
-        loop = self.loop_s / self.timed if self.timed else None
-        outside = (self.job_s - self.loop_s) / self.timed if self.timed else None
-        return {
-            "trials": self.trials,
-            "workers": self.workers,
-            "executor": self.executor,
-            "wall_s": wall,
-            "trials_per_s": self.trials / wall if wall > 0 else None,
-            "loop_ms_per_trial": None if loop is None else 1e3 * loop,
-            "outside_loop_ms_per_trial": None if outside is None else 1e3 * outside,
-            "overhead_outside_loop_ratio": None if not loop else outside / loop,
-            "nodes": len({key.rsplit(":", 1)[0] for key in self.worker_rss_mb}),
-            "worker_processes": len(self.worker_rss_mb),
-            "peak_rss_mb_worker": max(self.worker_rss_mb.values(), default=None),
-            "peak_rss_mb_parent": peak_rss_mb(),
-        }
-
-    def line(self) -> str:
-        r = self.report()
-        text = f"{r['trials']} trials in {r['wall_s']:.1f} s: {r['trials_per_s']:.2f} trials/s ({r['workers']} workers)"
-        if r["loop_ms_per_trial"] is not None:
-            loop, rest = r["loop_ms_per_trial"], r["outside_loop_ms_per_trial"]
-            text += f"; a trial: the loop {loop:.0f} ms, the rest {rest:.0f} ms ({100 * rest / loop:.0f} % of the loop)"
-        if r["peak_rss_mb_worker"] is not None:
-            text += (
-                f"; peak memory: {r['peak_rss_mb_worker']:.0f} MB a worker, {r['peak_rss_mb_parent']:.0f} MB the parent"
+def _kept(job: Job, directory: Path, expected: dict, write_mcap: bool, notes: list[str], done: list[dict]) -> bool:
+    """Whether a resumed campaign keeps the trial's finished record (appended to `done`)."""
+    state = check_record(directory, job.setup, job.index)
+    if state.record is None or state.record.get("infrastructure") and state.problem is None:
+        return False  # never finished, or the machine failed it: run it
+    if state.problem is not None:
+        if write_mcap and state.record.get("status") == "ok" and not (directory / "trial.mcap").is_file():
+            raise ConfigError(
+                f"{state.problem}, and its trial.mcap is gone too: the folder was changed by hand; delete "
+                f"{directory} to run that trial again"
             )
-        return text
-
-
-def run_jobs(
-    jobs: list[Job],
-    workers: int,
-    executor: Executor = "process",
-    address: str | None = None,
-    on_result: Callable[[dict], None] | None = None,
-) -> Throughput:
-    """Run the jobs, handing each finished trial's record to `on_result` as it comes (none is kept:
-    the parent's memory does not grow with the campaign); returns where the time and memory went."""
-    stats = Throughput(workers, executor)
-    if not jobs:
-        return stats
-    if executor == "ray":
-        iterator = _run_ray(jobs, workers, address)
-    elif workers <= 1:
-        iterator = (run_job(job) for job in jobs)
-    else:
-        iterator = _run_pool(jobs, workers)
-    for record in iterator:
-        stats.add(record.pop(PERF_KEY, {}))
-        if on_result is not None:
-            on_result(record)
-    return stats
-
-
-WORKER_TRIES = 3  # a trial whose worker dies is retried in a fresh worker, twice
-
-
-class CampaignInterrupted(Exception):
-    """SIGINT or SIGTERM arrived while the campaign ran (see `stop_on_signals`)."""
-
-    def __init__(self, signum: int):
-        super().__init__(f"interrupted by {signal.Signals(signum).name}")
-        self.signum = signum
-
-
-@contextmanager
-def stop_on_signals():
-    """SIGINT and SIGTERM raise CampaignInterrupted in the main thread, so that the pool is torn down
-    at once and the finished trials are summarised (elsewhere than the main thread: nothing)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, _frame):
-        raise CampaignInterrupted(signum)
-
-    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
-
-
-def _record_failure(job: Job, reason: str, infrastructure: bool = False) -> dict:
-    """A trial that could not be run (its own exceptions are caught in run_job): recorded as failed.
-    `infrastructure`: the worker died, not the trial; `--resume` runs it again."""
-    record = {"setup": job.setup, "trial": job.index, "status": "failed", "reason": reason}
-    if infrastructure:
-        record["infrastructure"] = True
-    write_json(Path(job.out_dir) / "metrics.json", record)
-    return record
-
-
-def _die_with_parent(parent_pid: int) -> None:
-    """Worker initializer: a worker must not outlive the campaign. On Linux the kernel kills it when the
-    parent dies (prctl PR_SET_PDEATHSIG); everywhere a watchdog thread exits once the parent is gone.
-    Ctrl-C reaches the whole process group: the parent handles it, so the worker ignores it; a forked
-    worker also drops the parent's SIGTERM handler (stop_on_signals') for the default, to die."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
-    except (OSError, AttributeError):
-        pass
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
-    if os.getppid() != parent_pid:
-        os._exit(1)
-
-
-def _kill_workers(pool: ProcessPoolExecutor, processes: list) -> None:
-    for proc in processes:
-        if proc.is_alive():
-            proc.kill()
-    pool.shutdown(wait=False, cancel_futures=True)
-
-
-def _start_method():
-    """fork where it is safe, spawn elsewhere. A forked worker starts in milliseconds with the parent's
-    imports (spawn: 0.7-0.9 s a worker, re-importing MuJoCo, Pinocchio and SciPy), and it is safe on
-    Linux from a process with no other thread (no lock another thread holds is copied). The CLI's
-    progress bar runs without its monitor thread for that reason."""
-    import multiprocessing as mp
-
-    if sys.platform == "linux" and threading.active_count() == 1:
-        return mp.get_context("fork")
-    return mp.get_context("spawn")
-
-
-IN_FLIGHT_PER_WORKER = 2  # jobs handed to the pool ahead of the results: the parent stays flat in the trials
-
-
-def _hand_out(pool: ProcessPoolExecutor, queue: deque, pending: dict, limit: int) -> bool:
-    """Submit queued jobs until `limit` are pending; False if the pool broke meanwhile (a worker died:
-    submit refuses, and the job goes back to the queue)."""
-    from concurrent.futures.process import BrokenProcessPool
-
-    while queue and len(pending) < limit:
-        job = queue.popleft()
-        try:
-            pending[pool.submit(run_job, job)] = job
-        except BrokenProcessPool:
-            queue.appendleft(job)
-            return False
-    return True
-
-
-def _started_since(job: Job, t: float) -> bool:
-    """The trial started at or after t (config.json is run_job's first write; the file clock is coarse)."""
-    config = Path(job.out_dir) / "config.json"
-    return config.is_file() and config.stat().st_mtime >= t - 0.05
-
-
-def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
-    """The jobs on a process pool, at most IN_FLIGHT_PER_WORKER per worker handed out at a time. A
-    worker that dies breaks the pool: the finished results are kept, the trials that were in flight
-    count a try and run again in a fresh pool (a trial that kills its worker on every one of
-    WORKER_TRIES tries is recorded failed, `worker died (signal N)`, and `--resume` tries it again),
-    and those that never started are simply queued again."""
-    from concurrent.futures.process import BrokenProcessPool
-
-    tries: dict[tuple[str, int], int] = {}
-    queue = deque(jobs)
-    barren = 0  # pool rounds in a row in which no trial even started
-    while queue:
-        started_at = time.time()
-        pool = ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=_start_method(),
-            initializer=_die_with_parent,
-            initargs=(os.getpid(),),
+        notes.append(f"{state.problem}: running that trial again")
+        return False
+    record = state.record
+    # compared as configs, so that a field added since (at its default) is no difference
+    if _saved_config(directory) != {**expected, "seed": job.seed}:
+        raise ConfigError(
+            f"{directory} was run with a different configuration than the campaign gives now; resume with the "
+            "same campaign file or use another --out"
         )
-        pending: dict = {}
-        broken = not _hand_out(pool, queue, pending, IN_FLIGHT_PER_WORKER * workers)
-        processes = list(pool._processes.values())  # the workers, for their exit codes and to kill them
-        finished = False
-        try:
-            while pending and not broken:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    error = fut.exception()
-                    if isinstance(error, BrokenProcessPool):
-                        broken = True
-                        break
-                    job = pending.pop(fut)
-                    finished = True
-                    if error is not None:  # not the pool: an unexpected error in the worker's own code
-                        yield _record_failure(job, f"worker error: {type(error).__name__}: {error}")
-                    else:
-                        yield fut.result()
-                if not broken:
-                    broken = not _hand_out(pool, queue, pending, IN_FLIGHT_PER_WORKER * workers)
-        except BaseException:
-            _kill_workers(pool, processes)
-            raise
-        if not broken:
-            pool.shutdown()
-            continue
-        _kill_workers(pool, processes)
-        signals = sorted({-p.exitcode for p in processes if p.exitcode is not None and p.exitcode < 0})
-        reason = "worker died" + (f" (signal {', '.join(map(str, signals))})" if signals else "")
-        barren = 0 if finished or any(_started_since(job, started_at) for job in pending.values()) else barren + 1
-        if barren >= WORKER_TRIES:  # the workers die before any trial: nothing a retry can change
-            raise RuntimeError(
-                f"the worker processes {reason.removeprefix('worker ')} before running any trial, "
-                f"{WORKER_TRIES} times in a row (exit codes {[p.exitcode for p in processes]})"
-            )
-        retry = []
-        for fut, job in pending.items():
-            if fut.done() and fut.exception() is None:
-                yield fut.result()  # finished before the pool broke
-                continue
-            if _started_since(job, started_at):
-                key = (job.setup, job.index)
-                tries[key] = tries.get(key, 0) + 1
-                if tries[key] >= WORKER_TRIES:
-                    yield _record_failure(job, f"{reason} on each of {WORKER_TRIES} tries", infrastructure=True)
-                    continue
-            retry.append(job)
-        queue.extendleft(reversed(retry))
-
-
-def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dict]:
-    try:
-        import ray
-    except ImportError:
-        raise ConfigError("--executor ray needs the optional extra: pip install 'iiwa-wipe[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        # ray.init puts a SIGTERM handler of its own (sys.exit) in place of stop_on_signals'
-        kept = signal.getsignal(signal.SIGTERM) if threading.current_thread() is threading.main_thread() else None
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        if kept is not None:
-            signal.signal(signal.SIGTERM, kept)
-    pending: dict = {}
-    try:
-        # Ray retries a task whose worker died (max_retries), as the process pool does
-        remote = ray.remote(num_cpus=1, max_retries=WORKER_TRIES - 1)(run_job)
-        # as many tasks out as the cluster has CPUs, and as many again queued (the parent stays flat)
-        limit = IN_FLIGHT_PER_WORKER * max(1, int(ray.cluster_resources().get("CPU", workers)))
-        queue = deque(jobs)
-        while queue or pending:
-            while queue and len(pending) < limit:
-                job = queue.popleft()
-                pending[remote.remote(job)] = job
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            for ref in ready:
-                job = pending.pop(ref)
-                try:
-                    yield ray.get(ref)
-                except Exception as exc:  # noqa: BLE001 - the task or its worker died
-                    reason = f"ray task failed: {type(exc).__name__}: {exc}"
-                    yield _record_failure(job, reason, infrastructure=True)
-    except BaseException:
-        # Stopped early. A session this function started is shut down below, and Ray kills the tasks
-        # of a driver that leaves. No force-cancel: Ray 2.60 aborts the driver (a failed CHECK in
-        # task_manager.cc, exit 1) when a force-cancelled task's reply is already on its way.
-        if not started:
-            for ref in pending:
-                ray.cancel(ref)
-        raise
-    finally:
-        if started:
-            ray.shutdown()
+    if record.get("plugin_sha256") != job.plugin_sha256:
+        raise ConfigError(
+            f"the controller plug-in {json.loads(job.run_json)['controller']!r} has changed since {directory} ran "
+            f"(SHA-256 {str(record.get('plugin_sha256'))[:12]} then, {str(job.plugin_sha256)[:12]} now): resume "
+            "with the plug-in as it was, or use another --out"
+        )
+    if "timeout_s" in record and record["timeout_s"] < job.timeout_s:
+        notes.append(
+            f"{directory} timed out at {record['timeout_s']:g} s; the limit is {job.timeout_s:g} s now: "
+            "running it again"
+        )
+        return False
+    done.append(record)
+    return True
 
 
 def default_workers() -> int:

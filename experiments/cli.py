@@ -14,6 +14,8 @@ from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
 from iiwa_wipe.robots import ROBOTS
 from iiwa_wipe.scenes.surfaces import SURFACES
 from iiwa_wipe.scenes.tools import TOOLS
+from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.io import OutputError
 
 app = typer.Typer(
     help="iiwa-wipe: a KUKA LBR iiwa makes contact with, and wipes, metal surfaces without bouncing "
@@ -72,6 +74,16 @@ def _rerun_target(text: str | None):
         return RerunTarget.parse(text)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+
+
+def check_output_file(path: Path) -> None:
+    """An output file's path can take the file: not a folder, and its folder can be made and written
+    (a probe file, since permission bits do not stop root); OutputError names the problem."""
+    from iiwa_wipe.sim.io import check_output_dir
+
+    if path.is_dir():
+        raise OutputError(f"{path} is a directory; give the path of the file to write")
+    check_output_dir(path.parent if str(path.parent) else Path("."))
 
 
 def fail(message: str) -> None:
@@ -176,27 +188,41 @@ def run(
         given = {"robot": robot, "scene": scene, "tool": tool, "controller": controller, "seed": seed}
         base.update({key: getattr(value, "value", value) for key, value in given.items() if value is not None})
         cfg = trial_config(base, str(config) if config else "command-line options")
+        check_plugins([cfg.controller])
         if out is not None:
-            from iiwa_wipe.sim.io import MCAP_BYTES_PER_TRIAL, check_output_dir
+            from iiwa_wipe.experiments.worker import max_sim_s
+            from iiwa_wipe.sim.io import check_output_dir, trial_output_bytes
 
-            check_output_dir(out, MCAP_BYTES_PER_TRIAL * mcap + 0.1e6)
+            check_output_dir(
+                out, trial_output_bytes(max_sim_s(cfg), cfg.control_rate_hz, cfg.physics_dt_s, mcap, False)
+            )
     except (ConfigError, ValueError) as exc:
         fail(str(exc))
-    from iiwa_wipe.sim.io import write_json
+    import contextlib
+    import io
+
+    from iiwa_wipe.sim.io import write_atomic, write_json
     from iiwa_wipe.sim.loop import run_trial
 
+    printed = io.StringIO()  # a plug-in's print output: the trial's log, not the summary's stdout
     try:
-        if viewer:
-            from iiwa_wipe.sim.viewer import ViewerUnavailable, view_trial
+        with contextlib.redirect_stdout(printed):
+            if viewer:
+                from iiwa_wipe.sim.viewer import ViewerUnavailable, view_trial
 
-            try:
-                result = view_trial(cfg, speed)
-            except ViewerUnavailable as exc:
-                fail(str(exc))
-        else:
-            result = run_trial(cfg)
+                try:
+                    result = view_trial(cfg, speed)
+                except ViewerUnavailable as exc:
+                    fail(str(exc))
+            else:
+                result = run_trial(cfg)
     except ValueError as exc:
         fail(str(exc))
+    finally:
+        if printed.getvalue() and out is not None:
+            write_atomic(out / "trial.log", printed.getvalue().encode())
+        elif printed.getvalue():
+            typer.echo(printed.getvalue(), err=True, nl=False)
     for line in summary_lines(result):
         typer.echo(line)
     from iiwa_wipe.sim.loop import scene_for
@@ -250,8 +276,17 @@ def campaign(
     robot: Annotated[
         RobotName | None, typer.Option(help=ROBOT_HELP + " Every set-up runs on it (overrides the file).")
     ] = None,
+    trial_timeout: Annotated[
+        float | None,
+        typer.Option(
+            min=0.001,
+            help="Wall-clock limit of each trial, s; a trial past it fails as `timeout after S s`. "
+            "\\[default: the file's trial_timeout_s, else 60 s + 10 s per simulated second]",
+        ),
+    ] = None,
 ) -> None:
-    """Run a campaign of seeded trials in parallel; writes per-trial results and the summary."""
+    """Run a campaign of seeded trials in parallel; writes per-trial results and the summary. A campaign
+    file that names a controller plug-in runs that plug-in's code, as a Makefile runs its recipes."""
     from iiwa_wipe.experiments.campaign import load_campaign, with_robot
 
     try:
@@ -260,9 +295,22 @@ def campaign(
             cfg = with_robot(cfg, robot.value)
     except ConfigError as exc:
         fail(str(exc))
-    _run_campaign(cfg, out, workers, trials, resume, executor.value, address, cfg.mcap if mcap is None else mcap, rrd)
+    mcap = cfg.mcap if mcap is None else mcap
+    _run_campaign(cfg, out, workers, trials, resume, executor.value, address, mcap, rrd, trial_timeout)
     typer.echo((out / "summary.md").read_text())
     typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")
+
+
+def check_plugins(controllers) -> None:
+    """Import every plug-in controller named (this runs its code, as running the trials will), so that a
+    missing module, class or import error is one line before the first trial; ConfigError names it."""
+    from iiwa_wipe.controllers.plugin import load_controller
+
+    for name in sorted({c for c in controllers if c not in CONTROLLERS}):
+        try:
+            load_controller(name)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
 
 
 def _run_campaign(
@@ -275,18 +323,63 @@ def _run_campaign(
     address: str | None = None,
     mcap: bool = True,
     rrd: bool = False,
+    trial_timeout: float | None = None,
 ) -> dict:
-    """Plan, run (with a progress bar) and summarise a campaign; returns the summary."""
-    from iiwa_wipe.experiments.campaign import CampaignInterrupted, default_workers, plan, run_jobs, stop_on_signals
-    from iiwa_wipe.experiments.summary import write_summary
-    from iiwa_wipe.sim.io import MCAP_BYTES_PER_TRIAL, OutputError, check_output_dir, write_json
-    from tqdm import tqdm
+    """Plan, run (with a progress bar) and summarise a campaign, holding OUT's lock throughout; returns
+    the summary. Exits 2 on bad input before any trial, 128 + N on signal N, 1 when the disk is full or
+    trials are left without a result (the machine failed them: --resume runs them)."""
+    from iiwa_wipe.experiments.lock import campaign_lock
+    from iiwa_wipe.sim.io import OutputError, check_output_dir
 
     try:
-        todo, done = plan(cfg, out, trials, resume, write_mcap=mcap, write_rrd=rrd)
-        check_output_dir(out, len(todo) * (MCAP_BYTES_PER_TRIAL * (mcap + 0.7 * rrd) + 0.1e6))
+        check_output_dir(out)
+        with campaign_lock(out) as note:
+            if note:
+                typer.echo(f"note: {note}", err=True)
+            return _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd, trial_timeout)
     except (ConfigError, OutputError) as exc:
         fail(str(exc))
+
+
+def _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd, trial_timeout) -> dict:
+    import json as _json
+
+    from iiwa_wipe.experiments.campaign import (
+        CampaignInterrupted,
+        DiskFull,
+        default_workers,
+        plan,
+        run_jobs,
+        write_plan,
+    )
+    from iiwa_wipe.experiments.summary import write_summary
+    from iiwa_wipe.experiments.worker import max_sim_s
+    from iiwa_wipe.sim.io import OutputError, check_output_dir, trial_output_bytes, write_json
+    from tqdm import tqdm
+
+    n_trials = trials or cfg.trials
+    notes: list[str] = []
+    try:
+        todo, done = plan(cfg, out, trials, resume, write_mcap=mcap, write_rrd=rrd, trial_timeout_s=trial_timeout,
+                          notes=notes)  # fmt: skip
+        check_plugins({_json.loads(job.run_json)["controller"] for job in todo})
+
+        def needed(jobs) -> float:
+            sizes: dict[str, float] = {}  # a run's trials share their config: one estimate a run
+            for job in jobs:
+                if job.setup not in sizes:
+                    c = TrialConfig.model_validate_json(job.run_json)
+                    sizes[job.setup] = trial_output_bytes(max_sim_s(c), c.control_rate_hz, c.physics_dt_s, mcap, rrd)
+                yield sizes[job.setup]
+
+        check_output_dir(out, sum(needed(todo)))
+        write_plan(cfg, out, n_trials)
+    except (ConfigError, OutputError) as exc:
+        fail(str(exc))
+    except OSError as exc:
+        fail(f"cannot write to {out}: {exc.strerror or exc}")
+    for line in notes:
+        typer.echo(f"note: {line}", err=True)
     n_total = len(todo) + len(done)
     n_workers = workers or default_workers()
     counts = {"stable": sum(bool(r.get("stable")) for r in done), "failed": sum(r["status"] == "failed" for r in done)}
@@ -295,34 +388,60 @@ def _run_campaign(
     tqdm.monitor_interval = 0  # no monitor thread: the pool forks its workers from a single-threaded parent
     bar = tqdm(total=n_total, initial=len(done), desc=cfg.name[:40], unit="trial", dynamic_ncols=True)
     bar.set_postfix(counts)
+    finished: set[tuple[str, int]] = set()
 
     def progress(record: dict) -> None:
+        finished.add((record["setup"], record["trial"]))
         counts["stable"] += bool(record.get("stable"))
         counts["failed"] += record["status"] == "failed"
         bar.set_postfix(counts)
         bar.update()
 
+    def partial_summary(why: str) -> None:
+        try:
+            write_summary(cfg, out, n_trials, partial=True)
+        except OSError as exc:
+            typer.echo(f"{why}; the partial summary could not be written either ({exc.strerror or exc})", err=True)
+            return
+        done_now = sum(1 for _ in (out / "trials").glob("*/*/metrics.json"))
+        typer.echo(
+            f"{why}: {done_now} of {n_total} trials finished and kept, the ones in flight discarded; "
+            f"{out / 'summary.json'} is partial. To finish: the same command with --resume",
+            err=True,
+        )
+
     try:
-        with stop_on_signals():
-            stats = run_jobs(todo, n_workers, executor, address, on_result=progress)
+        stats = run_jobs(todo, n_workers, executor, address, on_result=progress)
     except ConfigError as exc:
         bar.close()
         fail(str(exc))
     except CampaignInterrupted as stop:
         bar.close()
-        write_summary(cfg, out, trials or cfg.trials, partial=True)
-        done_now = sum(1 for _ in (out / "trials").glob("*/*/metrics.json"))
+        partial_summary(str(stop))
+        raise typer.Exit(code=128 + stop.signum) from None
+    except DiskFull as exc:
+        bar.close()
+        left = sum(needed(job for job in todo if (job.setup, job.index) not in finished))
+        typer.echo(f"error: no space left in {out} ({exc}); the trials left need about {left / 1e6:.0f} MB", err=True)
+        partial_summary("stopped: the disk is full")
+        raise typer.Exit(code=1) from None
+    bar.close()
+    try:
+        summary = write_summary(cfg, out, n_trials)
+        if stats.trials:  # this run's timings and memory (they vary; results don't); none ran: keep the last
+            write_json(out / "perf.json", stats.report())
+            typer.echo(stats.line(), err=True)
+    except OSError as exc:
+        fail(f"cannot write the summary in {out}: {exc.strerror or exc}")
+    missing = sum(entry.get("missing", 0) for entry in summary.values())
+    if missing:
+        typer.echo((out / "summary.md").read_text())
         typer.echo(
-            f"{stop}: {done_now} of {n_total} trials finished and kept, the ones in flight discarded; "
-            f"{out / 'summary.json'} is partial. To finish: the same command with --resume",
+            f"error: {missing} trial(s) have no result: the machine failed them (their metrics.json says why, "
+            f"`infrastructure: true`); {out / 'summary.json'} is partial. The same command with --resume runs them",
             err=True,
         )
-        raise typer.Exit(code=128 + stop.signum) from None
-    bar.close()
-    summary = write_summary(cfg, out, trials or cfg.trials)
-    if stats.trials:  # this run's timings and memory (they vary; results don't); none ran: keep the last
-        write_json(out / "perf.json", stats.report())
-        typer.echo(stats.line(), err=True)
+        raise typer.Exit(code=1)
     return summary
 
 
@@ -333,10 +452,13 @@ def report(
     """PNG plots of a campaign: normal velocity against time and Gamma, speed histograms, wipe force."""
     from iiwa_wipe.experiments.report import write_report
 
+    warnings: list[str] = []
     try:
-        paths = write_report(directory)
+        paths = write_report(directory, warnings)
     except ConfigError as exc:
         fail(str(exc))
+    for w in warnings:
+        typer.echo(f"warning: {w}", err=True)
     for p in paths:
         typer.echo(f"wrote {p}")
 
@@ -361,9 +483,18 @@ def replay(
             fail(str(exc))
         typer.echo(json.dumps(summary, indent=2))
         stored = path / "summary.json"
-        if stored.is_file():
-            same = json.loads(stored.read_text()) == json.loads(json.dumps(summary))
-            typer.echo(f"{'matches' if same else 'DIFFERS FROM'} {stored}", err=True)
+        if not stored.is_file():
+            problems.append(f"{stored} is missing: nothing to compare the recomputed summary with")
+        else:
+            try:
+                same = json.loads(stored.read_text()) == json.loads(json.dumps(summary))
+            except ValueError as exc:
+                same = False
+                problems.append(f"{stored} is not valid JSON ({exc})")
+            if same:
+                typer.echo(f"matches {stored}", err=True)
+            else:
+                problems.append(f"the recomputed summary DIFFERS FROM {stored}")
         for p in problems:
             typer.echo(f"error: {p}", err=True)
         raise typer.Exit(code=1 if problems else 0)
@@ -381,6 +512,8 @@ def replay(
         from iiwa_wipe.sim.rerun_log import RerunUnavailable, record
 
         trial = read_trial_mcap(path)
+        if trial.control is None:
+            fail(f"{path}: no /control/ticks messages, so there is nothing to draw the controller's signals from")
         try:
             record(target, path.stem, trial.config, scene_for(trial.config), trial.physics, control_record(trial))
         except RerunUnavailable as exc:
@@ -409,9 +542,12 @@ def scene_export_cmd(
 
     cfg = trial_config({"robot": robot.value, "scene": scene.value, "tool": tool.value}, "command-line options")
     try:
+        check_output_file(out)
         written = export_scene(scene_for(cfg), out)
+    except OutputError as exc:
+        fail(str(exc))
     except OSError as exc:
-        fail(f"cannot write {out}: {exc}")
+        fail(f"cannot write {out}: {exc.strerror or exc}")
     typer.echo(f"wrote {out} and {len(written) - 1} asset file(s) beside it")
 
 
@@ -600,7 +736,10 @@ def droptest(
 
     try:
         values = _speeds(speeds)
-    except ConfigError as exc:
+        for path in (json_path, plot):  # before the drops, not after them
+            if path is not None:
+                check_output_file(path)
+    except (ConfigError, OutputError) as exc:
         fail(str(exc))
     rows = drop_rows(values, gravity is GravityName.on)
     typer.echo(

@@ -7,27 +7,51 @@ from pathlib import Path
 
 import numpy as np
 from iiwa_wipe.experiments.configs import ConfigError
-from iiwa_wipe.sim.io import write_atomic
+from iiwa_wipe.experiments.records import read_record
+from iiwa_wipe.sim.io import slug, write_atomic
+
+
+def _save(fig, path: Path) -> None:
+    """A figure as a PNG, written atomically."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    write_atomic(path, buf.getvalue())
 
 
 def _trials(directory: Path) -> dict[str, list[Path]]:
+    """The finished trials' folders of each run, by the run's name: from campaign.json's plan where it
+    is there (a run's folder is its name as a slug), else from the folders."""
+    from iiwa_wipe.experiments.campaign import trial_dir
+
     root = directory / "trials"
     if not root.is_dir():
         raise ConfigError(f"{directory} holds no campaign (no trials/ folder)")
-    setups = {
-        p.name: sorted(q for q in p.iterdir() if (q / "metrics.json").is_file())
-        for p in sorted(root.iterdir())
-        if p.is_dir()
-    }
+    try:
+        plan = json.loads((directory / "campaign.json").read_text())
+        runs, n = list(plan["runs"]), int(plan["trials"])
+    except (OSError, ValueError, KeyError, TypeError):
+        runs = None
+    if runs is not None:
+        setups = {r: [trial_dir(directory, r, i) for i in range(n)] for r in runs if isinstance(r, str)}
+        setups = {r: [t for t in trials if (t / "metrics.json").is_file()] for r, trials in setups.items()}
+    else:
+        setups = {
+            p.name: sorted(q for q in p.iterdir() if (q / "metrics.json").is_file())
+            for p in sorted(root.iterdir())
+            if p.is_dir()
+        }
     if not any(setups.values()):
         raise ConfigError(f"{root} holds no finished trials")
-    return setups
+    return {name: trials for name, trials in setups.items() if trials}
 
 
-def _traces(trials: list[Path]):
+def _traces(trials: list[Path], warnings: list[str] | None = None):
     """(signals, index of the first contact or None) of every trial that has a readable trial.mcap:
     time, Gamma of the tip, its normal velocity and the normal contact force at every physics step,
-    against the true surface (sim.metrics.contact_signals)."""
+    against the true surface (sim.metrics.contact_signals). A damaged file is drawn up to its damage,
+    and named in `warnings`."""
     from iiwa_wipe.sim.mcap_log import McapDamaged, read_trial_mcap
     from iiwa_wipe.sim.metrics import contact_signals
 
@@ -39,6 +63,8 @@ def _traces(trials: list[Path]):
             log = read_trial_mcap(path, topics={"/physics/samples"})
         except McapDamaged as exc:
             log = exc.trial  # what was read before the damage is still worth plotting
+            if warnings is not None:
+                warnings.append(f"{exc} (drawn up to the damage)")
         if log.physics is None or log.config is None:
             continue
         surface = log.config.surface_spec().distance_function()
@@ -48,7 +74,9 @@ def _traces(trials: list[Path]):
         yield signals, (int(first[0]) if first.size else None)
 
 
-def write_report(directory: str | Path) -> list[Path]:
+def write_report(directory: str | Path, warnings: list[str] | None = None) -> list[Path]:
+    """The campaign's figures (and sweeps.md for a sweep campaign); `warnings` collects what was drawn
+    from damaged files."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -80,7 +108,7 @@ def write_report(directory: str | Path) -> list[Path]:
         cfg = json.loads((setups[name][0] / "config.json").read_text())
         delta, rho = cfg["modulation"]["delta_mps"], cfg["modulation"]["rho_m"]
         ax_t, ax_g, ax_f = axes[0, col], axes[1, col], axes_f[0, col]
-        for tr, i0 in _traces(setups[name]):
+        for tr, i0 in _traces(setups[name], warnings):
             t0 = tr["time_s"][i0 if i0 is not None else -1]
             keep = slice(None, None, 4)
             ax_t.plot(tr["time_s"][keep] - t0, tr["vn_mps"][keep], lw=0.6, alpha=0.5)
@@ -121,12 +149,12 @@ def write_report(directory: str | Path) -> list[Path]:
         ax_t.legend(loc="lower right")
     fig.tight_layout()
     out.append(directory / "normal_velocity.png")
-    fig.savefig(out[-1], dpi=110)
+    _save(fig, out[-1])
     plt.close(fig)
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     for name in names:
-        ms = [json.loads((t / "metrics.json").read_text()) for t in setups[name]]
+        ms = [m for m in (read_record(t) for t in setups[name]) if m is not None]
         ok = [m for m in ms if m.get("status") == "ok" and m.get("pre_contact_normal_velocity") is not None]
         axes[0].hist([abs(m["pre_contact_normal_velocity"]) * 1000 for m in ok], bins=20, alpha=0.6, label=name)
         axes[1].hist(
@@ -146,12 +174,12 @@ def write_report(directory: str | Path) -> list[Path]:
         ax.grid(alpha=0.3)
     fig.tight_layout()
     out.append(directory / "speeds.png")
-    fig.savefig(out[-1], dpi=110)
+    _save(fig, out[-1])
     plt.close(fig)
 
     fig_f.tight_layout()
     out.append(directory / "wipe_force.png")
-    fig_f.savefig(out[-1], dpi=110)
+    _save(fig_f, out[-1])
     plt.close(fig_f)
     return out
 
@@ -304,7 +332,7 @@ def sweep_figures(directory: Path, families: list[dict]) -> list[Path]:
                 ax.set_xscale("log")
         ax_s.legend(fontsize=7)
         fig.tight_layout()
-        out.append(directory / f"sweep_{i:02d}_{family['path'].replace('.', '_')}.png")
-        fig.savefig(out[-1], dpi=110)
+        out.append(directory / f"sweep_{i:02d}_{slug(family['path'].replace('.', '_'))}.png")
+        _save(fig, out[-1])
         plt.close(fig)
     return out

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -260,21 +259,24 @@ def compare_figure(rank: dict, summary: dict, records: list[dict], path: Path) -
 
 
 def collect_records(cfg: CampaignConfig, out: Path, trials: int, runs: list[str] | None = None) -> list[dict]:
-    """The finished trials' records of every run (or of `runs`), in run and trial order."""
+    """The finished trials' records of every run (or of `runs`), in run and trial order: those that
+    verify and are results (an infrastructure failure is not one: the trial is still to run)."""
     from iiwa_wipe.experiments.campaign import trial_dir
 
     records = []
     for setup in cfg.runs() if runs is None else runs:
         for i in range(trials):
             r = read_record(trial_dir(out, setup, i))
-            if r is not None:
+            if r is not None and not r.get("infrastructure"):
                 records.append(r)
     return records
 
 
 def write_summary(cfg: CampaignConfig, out: Path, trials: int, partial: bool = False) -> dict:
-    """summary.json, summary.md (and the ranking); `partial`: the campaign was stopped, and each set-up's
-    entry says so (a finished campaign's summary has no such key, so a resumed one matches a clean one)."""
+    """summary.json, summary.md (and the ranking). A run with fewer finished trials than planned (the
+    campaign was stopped, or the machine failed some trials) makes the summary partial: each entry says
+    `partial` and how many trials are `missing` (a complete campaign's summary has neither key, so a
+    resumed one matches a clean one byte for byte)."""
     runs = cfg.runs()
     deltas = {s: cfg.trial_config(s, 0).modulation.delta_mps for s in runs}
     if cfg.ranking:  # the ranking and its figure compare every trial
@@ -285,21 +287,26 @@ def write_summary(cfg: CampaignConfig, out: Path, trials: int, partial: bool = F
         for run, delta in deltas.items():
             summary.update(summarize(collect_records(cfg, out, trials, [run]), {run: delta}))
     label_runs(summary, runs)
+    partial = partial or any(entry["n"] < trials for entry in summary.values())
     if partial:
         for entry in summary.values():
             entry["partial"] = True
+            entry["missing"] = trials - entry["n"]
     write_json(out / "summary.json", summary)
     text = summary_markdown(cfg, summary)
     if partial:
-        text = f"**Partial**: the campaign was stopped before its {trials} trials per set-up; resume it.\n\n" + text
+        missing = sum(entry["missing"] for entry in summary.values())
+        text = (
+            f"**Partial**: {missing} of the campaign's {trials * len(summary)} trials have no result yet (it was "
+            "stopped, or the machine failed them); resume it.\n\n" + text
+        )
     if cfg.ranking:
         rank = ranking(cfg, records, summary)
         write_json(out / "ranking.json", rank)
         compare_figure(rank, summary, records, out / "compare.png")
         text += "\n" + "\n".join(ranking_markdown(rank, summary)) + "\nFigure: compare.png\n"
     write_atomic(out / "summary.md", text.encode())
-    write_json(
-        out / "campaign.json",
-        {"name": cfg.name, "trials": trials, "runs": list(runs), "config": json.loads(cfg.model_dump_json())},
-    )
+    from iiwa_wipe.experiments.campaign import write_plan
+
+    write_plan(cfg, out, trials)
     return summary

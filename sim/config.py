@@ -15,7 +15,7 @@ from iiwa_wipe.controllers.baselines.axis import (
     SwitchedParams,
 )
 from iiwa_wipe.controllers.modulation import ModulationParams
-from iiwa_wipe.controllers.plugin import is_plugin_name, load_controller, make_controller
+from iiwa_wipe.controllers.plugin import is_plugin_name, make_controller
 from iiwa_wipe.controllers.transition import CONTROLLERS, ContactParams
 from iiwa_wipe.controllers.wipe import WipePattern
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
@@ -310,11 +310,11 @@ class TrialConfig(Strict):
             raise ValueError(
                 f"controller must be one of {', '.join(CONTROLLERS)} or a plug-in 'module:Class'; got {v!r}"
             )
-        load_controller(v)  # a ValueError names the module or class that is missing
-        return v
+        return v  # the name's form only: validating data never imports (controllers/plugin.py)
 
     def plugin(self):
-        """A fresh instance of the plug-in controller (None for a built-in one)."""
+        """A fresh instance of the plug-in controller (None for a built-in one): this imports and runs
+        the plug-in's code (a ValueError names the module or class that is missing)."""
         return None if self.controller in CONTROLLERS else make_controller(self.controller)
 
     @field_validator("robot")

@@ -107,9 +107,14 @@ class WipeEnv(gym.Env):
     def step(self, action):
         if self._ticks is None:
             raise RuntimeError("call reset() before step()")
-        action = np.asarray(action, dtype=np.float64)
+        try:
+            action = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be {self.action_space.shape} numbers, got {action!r}") from None
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
+        if not np.all(np.isfinite(action)):  # MuJoCo would reset silently and the trial diverge ticks later
+            raise ValueError(f"action must be finite, got {action.tolist()}")
         before = self._view
         view = self._ticks.send((self.action_kind, action))
         self._view = view

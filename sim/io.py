@@ -1,10 +1,16 @@
-"""Atomic file writes: a crash leaves `NAME.partial`, never a truncated file under the final name."""
+"""Files: every file the project writes goes through `atomic_open` (streamed) or `write_atomic` (bytes),
+which write `NAME.partial` and rename it when complete; a failed or interrupted write removes the
+partial file, so no command leaves one behind, and a reader never sees a truncated file under the final
+name. Names that come from data (a run's name, a sweep path) become file names only through `slug`."""
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -22,20 +28,51 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-def write_atomic(path: str | os.PathLike, data: bytes) -> Path:
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike):
+    """A binary file handle that becomes `path` when the block ends without an exception (flushed and
+    fsynced, then renamed over it); on any exception, a signal's included, the partial file is removed
+    and the exception goes on."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(path.name + ".partial")
-    with open(partial, "wb") as fh:
+    try:
+        with open(partial, "wb") as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(partial, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            partial.unlink()
+        raise
+
+
+def write_atomic(path: str | os.PathLike, data: bytes) -> Path:
+    with atomic_open(path) as fh:
         fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(partial, path)
-    return path
+    return Path(path)
 
 
 def write_json(path: str | os.PathLike, obj: Any) -> Path:
     return write_atomic(path, (json.dumps(_clean(obj), indent=2, sort_keys=False) + "\n").encode())
+
+
+SLUG_SAFE = re.compile(r"[^A-Za-z0-9\-_.=@,]+")
+SLUG_MAX = 120  # characters of a slug (a file system allows 255 bytes a name)
+
+
+def slug(name: str, max_len: int = SLUG_MAX) -> str:
+    """`name` as one safe file or folder name: letters, digits and `-_.=@,` only, at most `max_len`
+    characters. A name that is already one is itself; otherwise each run of other characters becomes
+    `_`, the result is cut to length, and `-` and the first 8 hex digits of the name's SHA-256 are
+    appended, so that two names that differ only where characters were dropped stay apart. It never
+    starts with '.' (no `..`, no hidden file) and is never empty."""
+    if SLUG_SAFE.search(name) is None and 0 < len(name) <= max_len and not name.startswith("."):
+        return name
+    digest = hashlib.sha256(name.encode()).hexdigest()[:8]
+    body = SLUG_SAFE.sub("_", name).lstrip(".")[: max_len - 9]
+    return f"{body}-{digest}" if body else digest
 
 
 def export_scene(scene, out: str | os.PathLike) -> list[Path]:
@@ -48,7 +85,24 @@ def export_scene(scene, out: str | os.PathLike) -> list[Path]:
     ]
 
 
-MCAP_BYTES_PER_TRIAL = 2.2e6  # a 3.4 s trial's trial.mcap (README: about 2.2 MB)
+# trial.mcap's size, measured (LZ4, the 7-joint iiwa; 6-joint UR5 the same to 1 %): 2.15 MB for a 3.4 s
+# trial, 13.9 MB for 21.4 s and 39.9 MB for 61.4 s at the 0.25 ms physics step (0.62-0.65 MB a simulated
+# second), 8.4 MB for 21.4 s at 0.5 ms (0.39 MB/s). Per control tick, per physics step and per file,
+# rounded up so that the estimate bounds those files from above (2.39, 14.6 and 8.8 MB for the three
+# 21.4 s-class ones).
+MCAP_BYTES_PER_TICK = 700.0
+MCAP_BYTES_PER_PHYSICS_STEP = 135.0
+MCAP_BYTES_PER_FILE = 50e3
+RRD_SHARE_OF_MCAP = 0.7  # a trial.rrd against its trial.mcap
+RECORD_BYTES_PER_TRIAL = 0.1e6  # config.json, info.json, metrics.json and the file system's blocks
+
+
+def trial_output_bytes(sim_s: float, control_rate_hz: float, physics_dt_s: float, mcap: bool, rrd: bool) -> float:
+    """An upper estimate of what a trial of `sim_s` simulated seconds writes."""
+    mcap_bytes = MCAP_BYTES_PER_FILE + sim_s * (
+        control_rate_hz * MCAP_BYTES_PER_TICK + MCAP_BYTES_PER_PHYSICS_STEP / physics_dt_s
+    )
+    return RECORD_BYTES_PER_TRIAL + mcap_bytes * (mcap + RRD_SHARE_OF_MCAP * rrd)
 
 
 class OutputError(ValueError):

@@ -121,10 +121,11 @@ def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None 
 
 
 def trial_rho_m(cfg: TrialConfig) -> float:
-    """The transition region's depth in force: rho_m, or the kinematic rule's (from the start pose)."""
+    """The transition region's depth in force: rho_m, or the kinematic rule's (from the start pose). It
+    builds no controller, so a replay never imports a plug-in."""
     if cfg.modulation.rho_rule == "fixed":
         return cfg.modulation.rho_m
-    return setup_trial(cfg).controller.modulator.params.rho_m
+    return _trial_params(cfg, _start_state(cfg, scene_for(cfg))).rho_m
 
 
 def trial_impact_onsets(cfg: TrialConfig, physics: PhysicsRecord) -> list[int]:
@@ -178,11 +179,20 @@ class TrialSetup:
     x0: np.ndarray  # the start tip position
 
 
-def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialSetup:
-    """Everything a trial needs, drawn from its config and seed (no physics run yet)."""
+@dataclass(frozen=True)
+class _Start:
+    frame: np.ndarray  # columns t1, t2, n at the aim point
+    target: np.ndarray
+    ik: DampedLeastSquaresIK
+    q0: np.ndarray
+    x0: np.ndarray
+    scene: Scene
+
+
+def _start_state(cfg: TrialConfig, scene: Scene) -> _Start:
+    """The start state drawn from the trial's seed, and the DS target."""
     spec = cfg.surface_spec()
-    scene = scene or scene_for(cfg)
-    true_surface, controller_surface = trial_surfaces(cfg)
+    true_surface = spec.distance_function()
     aim = np.asarray(spec.position_m, dtype=float)
     frame = _surface_frame(true_surface, aim, spec.rotation)
     rng = np.random.default_rng(cfg.seed)
@@ -190,21 +200,37 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialSetup:
     height = rng.uniform(cfg.start.height_min_m, cfg.start.height_max_m)
     x0 = aim + frame @ np.array([lat[0], lat[1], height])
     target = aim + frame @ np.array([cfg.target_lateral_m[0], cfg.target_lateral_m[1], -cfg.contact.press_depth_m])
-    ds = paper_iiwa_ds(target, frame)
     home = scene.robot.home_q
     ik = DampedLeastSquaresIK(scene.pin_model, scene.tip_frame, scene.qd_max_radps, home)
     q0, err = ik.solve_pose(home, x0, -frame[:, 2])
     if err > 1e-4:
         raise ValueError(f"start tip position {x0.round(4).tolist()} is not reachable (IK error {err:.3g} m)")
+    return _Start(frame, target, ik, q0, x0, scene)
+
+
+def _trial_params(cfg: TrialConfig, start: _Start):
+    """The modulation's parameters, with the kinematic rule's rho where it is asked for."""
     params = cfg.modulation_params()
     if cfg.modulation.rho_rule == "kinematic":
-        limits = start_axis_limits(scene, ik, q0, frame[:, 2])
+        limits = start_axis_limits(start.scene, start.ik, start.q0, start.frame[:, 2])
         rho = kinematic_rho_m(limits, params.delta_mps, params.eta_bar_m, cfg.modulation.bandwidth_ratio)
         params = replace(params, rho_m=rho)  # checks the paper's conditions again, for this rho
+    return params
+
+
+def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialSetup:
+    """Everything a trial needs, drawn from its config and seed (no physics run yet). A plug-in
+    controller is imported and built here, and nowhere before."""
+    scene = scene or scene_for(cfg)
+    true_surface, controller_surface = trial_surfaces(cfg)
+    start = _start_state(cfg, scene)
+    ds = paper_iiwa_ds(start.target, start.frame)
+    params = _trial_params(cfg, start)
     controller = TransitionController(
-        cfg.controller, ds, controller_surface, params, cfg.contact_params(), frame, cfg.normal_axis(), cfg.plugin()
-    )
-    return TrialSetup(scene, true_surface, controller_surface, controller, ik, q0, x0)
+        cfg.controller, ds, controller_surface, params, cfg.contact_params(), start.frame, cfg.normal_axis(),
+        cfg.plugin(),
+    )  # fmt: skip
+    return TrialSetup(scene, true_surface, controller_surface, controller, start.ik, start.q0, start.x0)
 
 
 def start_axis_limits(scene: Scene, ik: DampedLeastSquaresIK, q: np.ndarray, normal: np.ndarray) -> AxisLimits:

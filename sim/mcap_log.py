@@ -38,6 +38,7 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.io import atomic_open
 from iiwa_wipe.sim.loop import JOINTS, SCALAR_SIGNALS, VEC_SIGNALS, signal_widths, trial_impact_onsets
 from iiwa_wipe.sim.metrics import PhysicsRecord
 from mcap.exceptions import EndOfFile, InvalidMagic
@@ -368,9 +369,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
 
     cfg, phys, ctrl = result.config, result.physics, result.control
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(path.name + ".partial")
-    with open(partial, "wb") as fh:
+    with atomic_open(path) as fh:
         # 256 kB chunks: a truncated file loses only its last chunk (about 0.3 s of a trial).
         # No per-message index records (chunk, attachment and metadata indexes are kept): readers seek by
         # chunk, and the message indexes cost about a tenth of the writing time.
@@ -521,9 +520,6 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
                 )
                 next_impact += 1
         writer.finish()
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(partial, path)
     return path
 
 

@@ -47,4 +47,6 @@ def replay_file(path: str | Path) -> tuple[dict, str | None]:
             record[key] = None
         record["unknown"] = list(UNKNOWN_WHEN_PARTIAL)
         return record, str(exc)
+    if trial.physics is None:
+        raise ValueError(f"{path}: no /physics/samples messages, so nothing to recompute the metrics from")
     return trial_record(trial), None

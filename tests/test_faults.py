@@ -128,6 +128,7 @@ def test_a_signal_stops_the_campaign_at_once_and_resume_finishes_it(clean, tmp_p
     assert _wait_until(lambda: not any(_alive(w) for w in workers), 5.0), "workers outlived the campaign"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["plate"]["partial"] is True and summary["plate"]["n"] < 16
+    assert not list(out.rglob("*.partial"))  # the workers' torn files went with them
     finished = _finished(out)
     resumed = subprocess.run(_campaign_args(cfg, out, "--resume"), cwd=ROOT, capture_output=True, timeout=240)
     assert resumed.returncode == 0 and f"{finished} of 16 trials already finished" in resumed.stdout.decode()

@@ -183,7 +183,7 @@ def test_truncated_and_corrupt_files(trials, tmp_path):
     assert r.exit_code == 2 and "missing.mcap" in r.output
 
 
-def test_a_crash_while_writing_leaves_a_partial_file(trials, tmp_path, monkeypatch):
+def test_a_crash_while_writing_leaves_no_file(trials, tmp_path, monkeypatch):
     _, result, scene, _ = trials["modulated"]
     calls = {"n": 0}
     real = mcap_log.PackedBlocks.message
@@ -198,7 +198,7 @@ def test_a_crash_while_writing_leaves_a_partial_file(trials, tmp_path, monkeypat
     target = tmp_path / "trial.mcap"
     with pytest.raises(RuntimeError, match="simulated crash"):
         write_trial_mcap(target, result, scene)
-    assert not target.exists() and (tmp_path / "trial.mcap.partial").exists()
+    assert not target.exists() and not (tmp_path / "trial.mcap.partial").exists()  # nothing torn, nothing left
 
 
 EXPECTED_ENTITIES = {

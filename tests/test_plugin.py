@@ -58,9 +58,11 @@ def test_a_bad_plugin_name_is_refused_with_its_reason(monkeypatch, tmp_path):
         ("nosuch.module:X", "cannot import 'nosuch.module'"),
         ("examples/normal_pd.py:Nope", "has no class 'Nope'"),
         ("examples/missing.py:X", "no file"),
-        ("not a name", "module:Class"),
     ):
+        cfg = TrialConfig(controller=name)  # validating data imports nothing: only a name's form is checked
         with pytest.raises(ValueError, match=reason):
-            TrialConfig(controller=name)
+            cfg.plugin()  # setting a trial up imports it
+    with pytest.raises(ValueError, match="module:Class"):
+        TrialConfig(controller="not a name")
     r = runner.invoke(app, ["run", "--controller", "nosuch.module:X"])
     assert r.exit_code == 2 and "cannot import 'nosuch.module'" in r.output

@@ -1,0 +1,271 @@
+"""One campaign trial, run where a worker runs it: its files, its time limit, and what counts as its
+result.
+
+Only a trial's own behaviour is its result:
+- an exception from the trial (the controller, a plug-in's `KeyboardInterrupt` or `sys.exit` among them)
+  fails the trial, with its reason; the campaign goes on;
+- a trial past its time limit fails with `timeout after S s` (a wall-clock limit, set far above what the
+  trial's simulated duration needs: `default_timeout_s`);
+- a stop request (SIGINT, SIGTERM: `CampaignInterrupted`, a BaseException that no trial handler
+  catches) stops the campaign and is never recorded;
+- a file that cannot be written is the machine's failure, not the trial's: the record says
+  `infrastructure: true` (`--resume` runs the trial again), and a full disk (ENOSPC, EDQUOT) also says
+  `disk_full: true`, on which the campaign stops.
+
+The files, in this order: config.json, trial.log (only if the trial printed), trial.mcap, trial.rrd,
+info.json, and metrics.json last, so a trial with a verified metrics.json is complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import io
+import json
+import os
+import signal
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+from iiwa_wipe.experiments.records import check_record, write_record
+from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.io import write_atomic, write_json
+
+PERF_KEY = "_perf"
+# The default time limit of a trial: this floor plus this many wall seconds per simulated second of
+# its longest possible run. A trial's loop runs 5-15 times faster than real time on a loaded 2-core
+# machine (README, Measured), so the limit is some 100-1000 times what a trial needs: it catches a
+# controller that never returns, not a slow machine.
+TIMEOUT_FLOOR_S = 60.0
+TIMEOUT_PER_SIM_S = 10.0
+# After its limit, a trial in a pool or Ray worker that has not returned to Python (stuck in C code,
+# where a signal handler cannot run) gets half its limit again, between 1 and 10 s, then its worker exits.
+HARD_KILL_GRACE_S = (1.0, 10.0)
+
+
+def hard_kill_grace_s(timeout_s: float) -> float:
+    lo, hi = HARD_KILL_GRACE_S
+    return min(hi, max(lo, 0.5 * timeout_s))
+
+
+HARD_KILL_EXIT = 70
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
+
+
+class CampaignInterrupted(BaseException):
+    """SIGINT or SIGTERM arrived while the campaign ran (experiments.campaign.stop_on_signals). A
+    BaseException: the handlers that turn a trial's exceptions into its result never catch it."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+        self.signum = signum
+
+
+class TrialTimeout(BaseException):
+    """The trial ran past its time limit (raised in it by the watchdog's SIGALRM)."""
+
+
+def max_sim_s(cfg: TrialConfig) -> float:
+    """The longest a trial can run in simulated time: the approach's timeout, then the press and wipe."""
+    return cfg.approach_timeout_s + cfg.after_contact_s
+
+
+def default_timeout_s(cfg: TrialConfig) -> float:
+    return TIMEOUT_FLOOR_S + TIMEOUT_PER_SIM_S * max_sim_s(cfg)
+
+
+@dataclass(frozen=True)
+class Job:
+    setup: str  # the run's name (a set-up, at a sweep point)
+    index: int
+    run_json: str  # the run's TrialConfig as JSON, seed aside: one string shared by the run's jobs
+    seed: int
+    out_dir: str
+    write_mcap: bool = True
+    write_rrd: bool = False
+    timeout_s: float = 0.0  # the trial's wall-clock limit (0: none)
+    hard_kill: bool = False  # the worker may exit to end a trial stuck past its limit (pool, Ray)
+    plugin_sha256: str | None = None  # the plug-in file's hash at planning (the run's identity)
+
+    def config(self) -> dict:
+        """The trial's TrialConfig as plain data (what config.json holds)."""
+        return {**json.loads(self.run_json), "seed": self.seed}
+
+
+def peak_rss_mb() -> float:
+    """This process's peak resident memory so far (MB)."""
+    import resource
+    import sys
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024 * 1024 if sys.platform == "darwin" else 1024)  # bytes on macOS, kB elsewhere
+
+
+def _node() -> str:
+    """Which machine ran the trial: the Ray node (several can share a host), or the host name."""
+    import platform
+    import sys
+
+    ray = sys.modules.get("ray")
+    if ray is not None and ray.is_initialized():
+        return "ray-" + ray.get_runtime_context().get_node_id()[:12]
+    return platform.node()
+
+
+def run_job(job: Job) -> dict:
+    """Run one trial and write its files; never raises for a trial's own failure or a file that cannot
+    be written (both are records). The record it returns is metrics.json's plus PERF_KEY: where the
+    time went and the worker's peak memory (in no file of the trial: timings differ from run to run,
+    results must not)."""
+    start = time.perf_counter()
+    record = _run_job(job)
+    perf = record.pop(PERF_KEY, {})
+    perf.update(job_s=time.perf_counter() - start, node=_node(), pid=os.getpid(), peak_rss_mb=peak_rss_mb())
+    return {**record, PERF_KEY: perf}
+
+
+def _base(job: Job) -> dict:
+    cfg = json.loads(job.run_json)
+    base = {"setup": job.setup, "trial": job.index, "seed": job.seed}
+    base.update(controller=cfg["controller"], scene=cfg["scene"], tool=cfg["tool"])
+    if job.plugin_sha256 is not None:
+        base["plugin_sha256"] = job.plugin_sha256
+    return base
+
+
+def io_failure(job: Job, exc: OSError, what: str) -> dict:
+    """The record of a trial whose files could not be written: infrastructure, not a result. It is
+    written if it fits (it often does where a large file did not); either way it is returned."""
+    reason = f"could not write {what}: {exc.strerror or exc}" + (f" (errno {exc.errno})" if exc.errno else "")
+    record = {**_base(job), "status": "failed", "reason": reason, "infrastructure": True}
+    if exc.errno in DISK_FULL:
+        record["disk_full"] = True
+    with contextlib.suppress(OSError):
+        return write_record(Path(job.out_dir), record)
+    return record
+
+
+def _run_job(job: Job) -> dict:
+    from iiwa_wipe.sim.loop import run_trial, scene_for
+
+    out = Path(job.out_dir)
+    base = _base(job)
+    earlier = check_record(out, job.setup, job.index)
+    if earlier.final:  # an earlier try of this job in this run finished it (a retried Ray task, say)
+        return earlier.record
+    config = job.config()
+    cfg = TrialConfig.model_validate_json(json.dumps(config))  # as from a file: JSON, strict numbers
+    try:
+        write_json(out / "config.json", config)
+    except OSError as exc:
+        return io_failure(job, exc, "config.json")
+    printed = io.StringIO()
+    try:
+        with trial_watchdog(job, out), contextlib.redirect_stdout(printed):
+            result = run_trial(cfg, scene_for(cfg))
+    except TrialTimeout:
+        result = None
+        record = {
+            **base,
+            "status": "failed",
+            "reason": f"timeout after {job.timeout_s:g} s",
+            "timeout_s": job.timeout_s,
+        }
+    except (Exception, KeyboardInterrupt, SystemExit) as exc:  # noqa: BLE001 - the trial's own failure is data
+        result = None
+        reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        record = {**base, "status": "failed", "reason": reason}
+        record["traceback"] = traceback.format_exc(limit=5)
+    what = "trial.log"
+    try:
+        if printed.getvalue():  # a plug-in's print output: the trial's log, not the campaign's stdout
+            write_atomic(out / "trial.log", printed.getvalue().encode())
+        if result is not None:
+            record, loop_s = _write_result(job, out, result, cfg)
+        else:
+            loop_s = None
+        what = "metrics.json"
+        record = write_record(out, record)
+    except OSError as exc:
+        return io_failure(job, exc, getattr(exc, "what", what))
+    return record if loop_s is None else {**record, PERF_KEY: {"loop_s": loop_s}}
+
+
+def _write_result(job: Job, out: Path, result, cfg: TrialConfig) -> tuple[dict, float]:
+    """The finished trial's files before its record; an OSError carries `what` (the file it failed on)."""
+    from iiwa_wipe.sim.loop import scene_for
+    from iiwa_wipe.sim.sinks import McapSink, RerunSink, write_all
+
+    def named(what: str, write) -> None:
+        try:
+            write()
+        except OSError as exc:
+            exc.what = what
+            raise
+
+    if job.write_mcap:
+        sink = McapSink(out / "trial.mcap", {"setup": job.setup, "trial": job.index})
+        named("trial.mcap", lambda: write_all([sink], result, scene_for(cfg)))
+    info = dict(result.info)
+    if job.write_rrd:  # a recording that cannot be saved does not fail the trial; info.json says why
+        from iiwa_wipe.sim.rerun_log import RerunTarget, RerunUnavailable
+
+        try:
+            target = RerunTarget("save", str(out / "trial.rrd"))
+            write_all([RerunSink(target, f"{job.setup}-{job.index}")], result, scene_for(cfg))
+        except RerunUnavailable as exc:
+            info["rrd_error"] = str(exc)
+    named("info.json", lambda: write_json(out / "info.json", info))
+    record = {**result.metrics, "setup": job.setup, "trial": job.index, "status": "ok"}
+    if job.plugin_sha256 is not None:
+        record["plugin_sha256"] = job.plugin_sha256
+    return record, result.loop_s
+
+
+@contextlib.contextmanager
+def trial_watchdog(job: Job, out: Path):
+    """Limit the block to job.timeout_s of wall time: SIGALRM raises TrialTimeout in it (main thread
+    only; elsewhere no soft limit). With job.hard_kill (a pool or Ray worker, never the campaign's own
+    process), a trial that has not returned hard_kill_grace_s later, stuck where no signal handler
+    runs, has its timeout recorded by a thread and its worker exits; the executor then finds the
+    record."""
+    if job.timeout_s <= 0:
+        yield
+        return
+    main = threading.current_thread() is threading.main_thread()
+    previous = None
+    if main:
+
+        def alarm(_signum, _frame):
+            raise TrialTimeout()
+
+        previous = signal.signal(signal.SIGALRM, alarm)
+        signal.setitimer(signal.ITIMER_REAL, job.timeout_s)
+    hard = None
+    if job.hard_kill:
+        finished = threading.Event()
+
+        def kill() -> None:
+            if finished.is_set():
+                return
+            reason = f"timeout after {job.timeout_s:g} s (the trial did not return; its worker was ended)"
+            record = {**_base(job), "status": "failed", "reason": reason, "timeout_s": job.timeout_s}
+            with contextlib.suppress(OSError):
+                write_record(out, record)
+            os._exit(HARD_KILL_EXIT)
+
+        hard = threading.Timer(job.timeout_s + hard_kill_grace_s(job.timeout_s), kill)
+        hard.daemon = True
+        hard.start()
+    try:
+        yield
+    finally:
+        if main:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
+        if hard is not None:
+            finished.set()
+            hard.cancel()
