@@ -74,6 +74,7 @@ class DampedLeastSquaresIK:
         self.q_hi = model.upperPositionLimit - m
         self._inv_qd_max = 1.0 / self.qd_max
         self._rhs = np.empty((6, 2), order="F")  # velocity's right-hand sides [twist, J z]
+        self.clipped = False  # whether the last `velocity` had to scale or clip the joint velocities
 
     def kinematics(self, q: np.ndarray) -> KinematicState:
         pin.computeJointJacobians(self.model, self.data, q)
@@ -116,11 +117,13 @@ class DampedLeastSquaresIK:
             y = lapack.dposv(jjt, rhs, overwrite_a=1, overwrite_b=1)[1]
             qd = jac.T @ (y[:, 0] - y[:, 1]) + z
         scale = (np.abs(qd) * self._inv_qd_max).max()
+        self.clipped = scale > 1.0  # the arm cannot follow the task this tick (velocity or position limits)
         if scale > 1.0:
             qd /= scale
         q_next = q + qd * dt_s
         if (q_next < self.q_lo).any() or (q_next > self.q_hi).any():
             qd = (np.clip(q_next, self.q_lo, self.q_hi) - q) / dt_s
+            self.clipped = True
         return qd
 
     def _dls(

@@ -226,15 +226,25 @@ class Modulator:
         self.omega: float | None = None
         self.violations: list[str] = []
 
+    def enter(self, gamma: float, vn: float) -> None:
+        """Enter the transition region at (Gamma0, q1^T x_dot0): omega is fixed there (eq. 10) and the
+        entry conditions are checked."""
+        self.entry = (gamma, vn)
+        self.omega = self.params.omega_at_entry(gamma, vn)
+        self.violations = self.params.entry_violations(gamma, vn, self.omega)
+
+    def forget_entry(self) -> None:
+        """Undo an entry (the loop's exact flow entered in a tick whose state it then had to reset to the
+        commanded one: the entry is taken again from the state the arm was actually commanded)."""
+        self.entry, self.omega, self.violations = None, None, []
+
     def __call__(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         p = self.params
         gamma, q1, dq1 = self.surface.normal_frame(x)
         vn = float(q1 @ v)
         kappa = 0.0 if dq1 is None else float(v @ dq1 @ v)
         if gamma <= p.rho_m and self.omega is None:
-            self.entry = (gamma, vn)
-            self.omega = p.omega_at_entry(gamma, vn)
-            self.violations = p.entry_violations(gamma, vn, self.omega)
+            self.enter(gamma, vn)
         omega = self.omega if self.omega is not None else p.omega_at_entry(max(gamma, p.rho_m), vn)
         weight = blend_weight(p, gamma)
         n_accel = normal_acceleration(p, gamma, vn, kappa, omega)

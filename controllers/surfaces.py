@@ -181,6 +181,28 @@ def normal_and_jacobian(surface, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return q1, (h - np.outer(q1, q1 @ h)) / gn
 
 
+def rigidly_moved(surface: Surface, rot: np.ndarray, translation_m: np.ndarray) -> Surface:
+    """The surface moved by the rigid motion p -> rot p + translation_m (its points and directions
+    mapped; a distance stays a distance)."""
+    rot, t = np.asarray(rot, dtype=float), np.asarray(translation_m, dtype=float)
+    if isinstance(surface, Plane):
+        return Plane(rot @ surface.point_m + t, rot @ surface.normal)
+    if isinstance(surface, Sphere):
+        return Sphere(rot @ surface.center_m + t, surface.radius_m)
+    if isinstance(surface, Fender):
+        return Fender(
+            rot @ surface.point_m + t,
+            rot @ surface.axis,
+            surface.radius_m,
+            half_length_m=surface.half_length_m,
+            half_angle_rad=surface.half_angle_rad,
+            up=rot @ np.asarray(surface.up, dtype=float),
+        )
+    if isinstance(surface, Cylinder):
+        return Cylinder(rot @ surface.point_m + t, rot @ surface.axis, surface.radius_m)
+    raise TypeError(f"cannot move a {type(surface).__name__}")
+
+
 def tangent_plane_at(surface: Surface, x_on_surface_m: np.ndarray) -> Plane:
     """The plane touching `surface` at the given surface point: the paper's planar approximation."""
     g = surface.gradient(x_on_surface_m)

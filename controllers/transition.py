@@ -30,6 +30,7 @@ from typing import Literal
 
 import numpy as np
 from iiwa_wipe.controllers.baselines.axis import BASELINE_AXES
+from iiwa_wipe.controllers.flow import MODULATED_LAW, NOMINAL_LAW, PRESS_LAW, PlaneFrame, TickLaw
 from iiwa_wipe.controllers.modulation import (
     ModulationParams,
     ModulationState,
@@ -38,7 +39,7 @@ from iiwa_wipe.controllers.modulation import (
     region_of,
 )
 from iiwa_wipe.controllers.nominal_ds import LinearDS
-from iiwa_wipe.controllers.surfaces import Surface
+from iiwa_wipe.controllers.surfaces import Plane, Surface
 from iiwa_wipe.controllers.wipe import WipePattern
 
 APPROACH, PRESS, WIPE = 0, 1, 2
@@ -123,6 +124,7 @@ class TransitionController:
         self.phase = APPROACH
         self.t_contact: float | None = None
         self.depth_m = 0.0
+        self._frame: PlaneFrame | None = None
 
     def step(
         self, x: np.ndarray, v: np.ndarray, contact: bool, t_s: float = 0.0, force_n: float = 0.0, dt_s: float = 0.0
@@ -154,6 +156,26 @@ class TransitionController:
             self.depth_m = min(max(d, -c.depth_max_m), c.depth_max_m)
         f = self.ds(x - self._offset, v)
         return ControlOutput(self._press(x, v, f), f, self.phase, self.depth_m)
+
+    def tick_law(self) -> TickLaw | None:
+        """The continuous law of the tick that `step` just began (controllers/flow.py), its discrete
+        updates (phase, press depth, wiping offset) made: the modulated or nominal approach, or the
+        press of the contact phases; None where the acceleration is one evaluation a tick (a baseline's
+        normal-axis law after its approach, a plug-in), for a zero-order hold."""
+        if self.plugin is not None:
+            return None
+        ds = self.ds.with_target(self.ds.target_m + self._offset) if self._offset.any() else self.ds
+        if self._frame is None and isinstance(self.surface, Plane) and self.ds.target_m.size == 3:
+            self._frame = PlaneFrame(self.surface, self.ds)  # once a trial: the float path's frame
+        if self.phase == APPROACH:
+            if self.axis is not None and not self.axis.modulated_approach:
+                return None
+            kind = MODULATED_LAW if self.kind == "modulated" or self.axis is not None else NOMINAL_LAW
+            return TickLaw(kind, ds, self.surface, self.modulator, frame=self._frame)
+        if self.axis is not None:
+            return None
+        w = self.contact.press_omega_per_s
+        return TickLaw(PRESS_LAW, ds, self.surface, self.modulator, w, self.depth_m, frame=self._frame)
 
     def _baseline(self, x: np.ndarray, v: np.ndarray, f: np.ndarray, force_n: float) -> ControlOutput:
         """The baseline's normal law with the DS's tangential motion: q1 . x_ddot = -p_ddot - kappa, so

@@ -31,6 +31,7 @@ from functools import cached_property
 from pathlib import Path
 
 from iiwa_wipe.experiments.configs import MAX_TRIALS, ConfigError, format_validation_error, load_mapping
+from iiwa_wipe.experiments.draws import Draw, draw
 from iiwa_wipe.experiments.executors import DiskFull, Executor, Throughput, run_jobs, stop_on_signals
 from iiwa_wipe.experiments.records import check_record, read_record
 from iiwa_wipe.experiments.worker import (
@@ -97,6 +98,15 @@ class CampaignConfig(BaseModel):
     mcap: bool = True  # write each trial's trial.mcap (the CLI's --mcap/--no-mcap overrides it)
     # each trial's wall-clock limit (the CLI's --trial-timeout overrides it); None: default_timeout_s
     trial_timeout_s: Num | None = Field(None, gt=0, le=7 * 86400)
+    draws: dict[str, Draw] = {}  # per-trial draws (experiments/draws.py)
+
+    @field_validator("draws")
+    @classmethod
+    def _draws(cls, v: dict[str, Draw]) -> dict[str, Draw]:
+        for path in v:
+            if path in PLAN_OWNED or path.split(".")[0] in PLAN_OWNED:
+                raise ValueError(f"[draws] {path!r}: the seed is the plan's; draws are made from it")
+        return v
 
     @field_validator("setups")
     @classmethod
@@ -129,6 +139,10 @@ class CampaignConfig(BaseModel):
     @model_validator(mode="after")
     def _size(self) -> CampaignConfig:
         check_size(self, self.trials)
+        swept = {path for table in self.sweep_tables() for path in table}
+        both = sorted(swept & set(self.draws))
+        if both:
+            raise ValueError(f"{', '.join(both)}: a field is either swept or drawn, not both")
         return self
 
     def n_points(self) -> int:
@@ -167,7 +181,9 @@ class CampaignConfig(BaseModel):
     def setup_seed(self, setup: str) -> int:
         return self.setups[setup].get("base_seed", self.base_seed)
 
-    def trial_config(self, run: str, index: int) -> TrialConfig:
+    def trial_config(self, run: str, index: int, with_draws: bool = True) -> TrialConfig:
+        """Trial `index` of a run: the defaults, the set-up's table, the sweep point, the seed and (unless
+        `with_draws` is False) the trial's drawn values."""
         spec = self.runs().get(run) or Run(run)
         if spec.setup not in self.setups:
             raise ConfigError(f"campaign {self.name!r} has no set-up {spec.setup!r}; set-ups: {sorted(self.setups)}")
@@ -175,13 +191,18 @@ class CampaignConfig(BaseModel):
         merged = _merge(self.defaults, table)
         for path, value in spec.point:
             merged = _merge(merged, _nested(path, value))
-        merged["seed"] = self.setup_seed(spec.setup) + index
+        seed = merged["seed"] = self.setup_seed(spec.setup) + index
+        drawn = draw(self.draws, seed) if with_draws else ()
+        for path, value in drawn:
+            merged = _merge(merged, _nested(path, value))
         try:
             return TrialConfig.model_validate(merged)
         except ValidationError as err:
             where = f"campaign {self.name!r}, set-up {spec.setup!r}" + (
                 f", sweep point {spec.name!r}" if spec.point else ""
             )
+            if drawn:
+                where += f", trial {index} with the draws {dict(drawn)}"
             raise ConfigError(format_validation_error(err, where)) from None
 
     def validate_setups(self) -> None:
@@ -353,15 +374,22 @@ def plan(
             )
     for run in cfg.runs():
         # one config per run (its trials differ only in the seed), validated once and shared by its jobs
-        base = cfg.trial_config(run, 0)
+        base = cfg.trial_config(run, 0, with_draws=False)
         run_json = base.model_dump_json()
         digest = _plugin_identity(base.controller)
         timeout = trial_timeout_s or cfg.trial_timeout_s or default_timeout_s(base)
         expected = base.model_dump() if resume else None  # a finished trial's config, seed aside
         for i in range(n):
             directory = trial_dir(out, run, i)
-            job = Job(run, i, run_json, base.seed + i, str(directory), write_mcap, write_rrd, timeout, False, digest)
-            if resume and _kept(job, directory, expected, write_mcap, notes, done):
+            seed = base.seed + i
+            drawn = draw(cfg.draws, seed)
+            job = Job(run, i, run_json, seed, str(directory), write_mcap, write_rrd, timeout, False, digest, drawn)
+            if drawn:  # the drawn config must be a config: checked now, for every trial, before any runs
+                this = cfg.trial_config(run, i).model_dump()
+                expected_i = {k: v for k, v in this.items() if k != "seed"}
+            else:
+                expected_i = expected
+            if resume and _kept(job, directory, expected_i, write_mcap, notes, done):
                 continue
             todo.append(job)
     # only once the whole plan stands (a refused resume changes nothing): the torn files of the trials

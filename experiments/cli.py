@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
@@ -702,6 +703,54 @@ def reproduce_sensitivity_cmd(
     typer.echo(f"wrote {out / 'sensitivity.json'}, sensitivity.md and sensitivity.png")
 
 
+@reproduce_app.command("cell")
+def reproduce_cell_cmd(
+    out: Annotated[Path, typer.Option(help="Output directory: a campaign folder each, cell.json, cell.md, cell.png.")],
+    trials: Annotated[
+        int | None, typer.Option(min=1, max=MAX_TRIALS, help="Trials per set-up and row. \\[default: 60, the files']")
+    ] = None,
+    workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. \\[default: all cores]")] = None,
+    resume: Annotated[bool, typer.Option(help="Keep the finished trials in OUT and run only the rest.")] = False,
+) -> None:
+    """Table I beside the paper's, one modelling choice at a time up to the real cell (docs/cell.md): the
+    integrator, the DS's state, the dissipation, the servo, eta_bar covering the tracking error, the
+    cell's faults, the whole cell (experiments/cell.py)."""
+    from iiwa_wipe.experiments.campaign import load_campaign
+    from iiwa_wipe.experiments.cell import (
+        CELL,
+        CELL_FAULTS,
+        COMPARE,
+        cell_figure,
+        cell_markdown,
+        cell_rows,
+        etabar_campaign,
+        tip_leads,
+        tracking_eta_bar,
+    )
+    from iiwa_wipe.sim.io import write_atomic, write_json
+
+    folders = {"compare": out / "compare", "cell_faults": out / "cell_faults", "cell": out / "cell"}
+    compare = load_campaign(COMPARE)
+    _run_campaign(compare, folders["compare"], workers, trials, resume, mcap=False)
+    n = trials or compare.trials
+    leads = tip_leads(folders["compare"], compare, [r for r in compare.runs() if r.startswith("exact-")], n)
+    eta_bar = tracking_eta_bar(leads)
+    folders["etabar"] = out / "etabar"
+    _run_campaign(etabar_campaign(eta_bar), folders["etabar"], workers, trials, resume, mcap=False)
+    for key, path in (("cell_faults", CELL_FAULTS), ("cell", CELL)):
+        _run_campaign(load_campaign(path), folders[key], workers, trials, resume, mcap=False)
+    rows = cell_rows(folders)
+    write_json(out / "cell.json", {"eta_bar_m": eta_bar, "rows": rows})
+    text = cell_markdown(rows, eta_bar)
+    write_atomic(out / "cell.md", text.encode())
+    cell_figure(rows, out / "cell.png")
+    typer.echo(text)
+    typer.echo(
+        f"eta_bar covering the tracking error: {eta_bar * 1000:g} mm (the largest lead, {max(leads) * 1000:.2f} mm)"
+    )
+    typer.echo(f"wrote {out / 'cell.json'}, cell.md and cell.png")
+
+
 class GravityName(StrEnum):
     on = "on"
     off = "off"
@@ -718,22 +767,37 @@ def _speeds(text: str) -> list[float]:
     return speeds
 
 
+DROP_SPEEDS = "0.005,0.01,0.03,0.1,0.3,1"
+
+
 @app.command()
 def droptest(
     speeds: Annotated[
         str, typer.Option(help="Impact speeds, m/s, comma-separated; each drop starts at the surface at that speed.")
-    ] = "0.005,0.01,0.03,0.1,0.3,1",
+    ] = DROP_SPEEDS,
     gravity: Annotated[
         GravityName,
         typer.Option(help="off: the contact model alone (what the calibration targets); on: with the tool's weight."),
     ] = GravityName.on,
     json_path: Annotated[Path | None, typer.Option("--json", help="Write the rows to this JSON file.")] = None,
     plot: Annotated[Path | None, typer.Option(help="Draw e against speed to this PNG file.")] = None,
+    arm: Annotated[
+        bool,
+        typer.Option(
+            help="Carry the tool with the servoed arm instead (sim/arm_drop.py), once per compliance model: "
+            "material, +sheet, +joints, +both; speeds default to 0.002,0.005,0.01,0.03,0.1,0.3."
+        ),
+    ] = False,
 ) -> None:
-    """Coefficient of restitution of every tool on every surface (the tool alone, tip first)."""
-    from iiwa_wipe.experiments.droptest import drop_plot, drop_rows
+    """Coefficient of restitution of every tool on every surface (the tool alone, tip first; --arm: the
+    tool's effective restitution on the servoed arm)."""
+    from iiwa_wipe.experiments.droptest import arm_plot, arm_rows, drop_plot, drop_rows
     from iiwa_wipe.sim.io import write_json
 
+    if arm and speeds == DROP_SPEEDS:
+        from iiwa_wipe.sim.arm_drop import SPEEDS_MPS
+
+        speeds = ",".join(f"{v:g}" for v in SPEEDS_MPS)
     try:
         values = _speeds(speeds)
         for path in (json_path, plot):  # before the drops, not after them
@@ -741,6 +805,30 @@ def droptest(
                 check_output_file(path)
     except (ConfigError, OutputError) as exc:
         fail(str(exc))
+    if arm:
+        from iiwa_wipe.scenes.tools import TOOLS
+        from iiwa_wipe.sim.arm_drop import MODELS
+        from iiwa_wipe.sim.config import DEFAULT_AIM
+        from tqdm import tqdm
+
+        with tqdm(total=len(TOOLS) * len(DEFAULT_AIM) * len(MODELS) * len(values), desc="arm drops", unit="drop",
+                  file=sys.stderr) as bar:  # fmt: skip
+            rows = arm_rows(values, bar.update)
+        head = f"{'tool':14} {'surface':8} {'model':9} {'v_in m/s':>9} {'v_out m/s':>10} {'e':>6}"
+        typer.echo(head + f" {'contact ms':>10} {'peak N':>8}")
+        for r in rows:
+            contact = "stays" if r["contact_ms"] is None else f"{r['contact_ms']:.2f}"
+            typer.echo(
+                f"{r['tool']:14} {r['surface']:8} {r['model']:9} {r['speed_in_mps']:9.4f} {r['speed_out_mps']:10.4f} "
+                f"{r['restitution']:6.3f} {contact:>10} {r['peak_force_n']:8.1f}"
+            )
+        if json_path is not None:
+            write_json(json_path, rows)
+            typer.echo(f"wrote {json_path}")
+        if plot is not None:
+            arm_plot(rows, plot)
+            typer.echo(f"wrote {plot}")
+        return
     rows = drop_rows(values, gravity is GravityName.on)
     typer.echo(
         f"{'tool':14} {'surface':8} {'v_in m/s':>9} {'v_out m/s':>10} {'e':>6} {'e range':>12} {'target':>7} "

@@ -1,5 +1,6 @@
 """`wipe droptest`: every tool on every surface at a list of impact speeds, as JSON rows and a plot of
-e against speed (sim/drop_test.py does one drop)."""
+e against speed (sim/drop_test.py does one drop); with `--arm`, the servoed arm carries the tool, once
+per compliance model (sim/arm_drop.py)."""
 
 from __future__ import annotations
 
@@ -59,6 +60,56 @@ def drop_plot(rows: list[dict], path: Path) -> Path:
     ax.set_title("Drop test: e against impact speed (shaded: range over onset phases; dashed: target ± 0.1)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return write_atomic(path, buf.getvalue())
+
+
+def arm_rows(speeds: list[float], progress=None) -> list[dict]:
+    """The arm's drops: every tool on every surface, every compliance model, every speed."""
+    from iiwa_wipe.sim.arm_drop import MODELS, arm_drop, drop_config
+
+    rows = []
+    for tool in TOOLS:
+        for kind in DEFAULT_AIM:
+            for model in MODELS:
+                for speed in speeds:
+                    rows.append(arm_drop(drop_config(tool, kind, model, speed), speed, model).row())
+                    if progress is not None:
+                        progress()
+    return rows
+
+
+def arm_plot(rows: list[dict], path: Path) -> Path:
+    """The tool's effective restitution on the arm against the impact speed: a panel per tool and
+    surface, a line per compliance model."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pairs = sorted({(r["tool"], r["surface"]) for r in rows})
+    cols = 4
+    fig, axes = plt.subplots((len(pairs) + cols - 1) // cols, cols, figsize=(4 * cols, 3.2 * ((len(pairs) + 3) // 4)),
+                             squeeze=False, sharey=True)  # fmt: skip
+    for ax, (tool, surface) in zip(axes.flat, pairs, strict=False):
+        for i, model in enumerate(dict.fromkeys(r["model"] for r in rows)):
+            pts = sorted((r for r in rows if (r["tool"], r["surface"], r["model"]) == (tool, surface, model)),
+                         key=lambda r: r["speed_cmd_mps"])  # fmt: skip
+            ax.plot([r["speed_in_mps"] for r in pts], [r["restitution"] for r in pts], "o-", color=f"C{i}", label=model)
+        ax.set_xscale("log")
+        ax.set_title(f"{tool} on {surface}", fontsize=9)
+        ax.set_xlabel("impact speed (m/s)")
+        ax.grid(alpha=0.3, which="both")
+    for ax in axes.flat[len(pairs) :]:
+        ax.axis("off")
+    axes[0, 0].set_ylabel("effective restitution on the arm")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("The servoed arm's drop: the tool's rebound against the impact speed, per compliance model")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)

@@ -57,6 +57,11 @@ def summarize(records: list[dict], deltas: dict[str, float]) -> dict:
             "mean_wipe_force": _stats(wipe),
             "failures": [{"trial": r.get("trial"), "reason": r.get("reason")} for r in rows if r not in ok],
         }
+        drawn = [r["drawn"] for r in rows if r.get("drawn")]
+        if drawn:  # a campaign with [draws]: each drawn field's spread over the run's trials
+            out[setup]["draws"] = {
+                path: _stats([d[path] for d in drawn if isinstance(d.get(path), int | float)]) for path in drawn[0]
+            }
     return out
 
 

@@ -89,10 +89,18 @@ class Job:
     timeout_s: float = 0.0  # the trial's wall-clock limit (0: none)
     hard_kill: bool = False  # the worker may exit to end a trial stuck past its limit (pool, Ray)
     plugin_sha256: str | None = None  # the plug-in file's hash at planning (the run's identity)
+    drawn: tuple = ()  # the trial's drawn values, (path, value) (experiments/draws.py)
 
     def config(self) -> dict:
-        """The trial's TrialConfig as plain data (what config.json holds)."""
-        return {**json.loads(self.run_json), "seed": self.seed}
+        """The trial's TrialConfig as plain data (what config.json holds): the run's, its seed and draws."""
+        config = {**json.loads(self.run_json), "seed": self.seed}
+        for path, value in self.drawn:
+            *parents, leaf = path.split(".")
+            node = config
+            for key in parents:
+                node = node[key]
+            node[leaf] = value
+        return config
 
 
 def peak_rss_mb() -> float:
@@ -133,6 +141,8 @@ def _base(job: Job) -> dict:
     base.update(controller=cfg["controller"], scene=cfg["scene"], tool=cfg["tool"])
     if job.plugin_sha256 is not None:
         base["plugin_sha256"] = job.plugin_sha256
+    if job.drawn:
+        base["drawn"] = dict(job.drawn)
     return base
 
 
@@ -222,6 +232,8 @@ def _write_result(job: Job, out: Path, result, cfg: TrialConfig) -> tuple[dict, 
     record = {**result.metrics, "setup": job.setup, "trial": job.index, "status": "ok"}
     if job.plugin_sha256 is not None:
         record["plugin_sha256"] = job.plugin_sha256
+    if job.drawn:
+        record["drawn"] = dict(job.drawn)
     return record, result.loop_s
 
 

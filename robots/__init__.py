@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,35 @@ ROBOTS = {
     "ur5": "iiwa_wipe.robots.ur5.spec",
 }
 DEFAULT = "iiwa14"
+
+
+@dataclass(frozen=True)
+class ElasticJoints:
+    """Series elastic joints: per joint, the stiffness (Nm/rad) and damping (Nms/rad) between rotor and
+    link, and the rotor's inertia reflected to the link side, J_m N^2 (kg m^2)."""
+
+    stiffness_nm_per_rad: tuple[float, ...]
+    damping_nms_per_rad: tuple[float, ...]
+    rotor_inertia_kgm2: tuple[float, ...]
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        n = len(self.stiffness_nm_per_rad)
+        if not (len(self.damping_nms_per_rad) == len(self.rotor_inertia_kgm2) == n):
+            raise ValueError("ElasticJoints needs as many damping and rotor figures as stiffnesses")
+        for name in ("stiffness_nm_per_rad", "damping_nms_per_rad", "rotor_inertia_kgm2"):
+            if not all(v >= 0 and math.isfinite(v) for v in getattr(self, name)):
+                raise ValueError(f"ElasticJoints.{name} must be >= 0, got {getattr(self, name)}")
+        if not all(v > 0 for v in self.stiffness_nm_per_rad + self.rotor_inertia_kgm2):
+            raise ValueError("ElasticJoints: stiffness and rotor inertia must be > 0")
+
+    def scaled(self, stiffness: float = 1.0, damping: float = 1.0) -> ElasticJoints:
+        return ElasticJoints(
+            tuple(k * stiffness for k in self.stiffness_nm_per_rad),
+            tuple(d * damping for d in self.damping_nms_per_rad),
+            self.rotor_inertia_kgm2,
+            self.source,
+        )
 
 
 @dataclass(frozen=True)
@@ -53,6 +83,8 @@ class RobotSpec:
     mjcf_xml: Callable[[], str]
     pinocchio: Callable[[], object]
     aim_m: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    # series elastic joints' figures (scenes/compliance.py ElasticJoints; None: the arm has none given)
+    elastic_joints: ElasticJoints | None = None
 
     def __post_init__(self) -> None:
         n = len(self.joints)

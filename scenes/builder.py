@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 from iiwa_wipe.robots import DEFAULT, RobotSpec, get_robot
 from iiwa_wipe.scenes import mjcf
+from iiwa_wipe.scenes.compliance import ROTOR, ElasticJoints, Panel, add_sheet, make_joints_elastic
 from iiwa_wipe.scenes.materials import ContactPair, contact_pair
 from iiwa_wipe.scenes.surfaces import SurfaceSpec, add_surface
 from iiwa_wipe.scenes.tools import ToolSpec, build_tool
@@ -68,6 +69,10 @@ class Scene:
     pos_act_adr: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     sensor_slices: dict[str, slice] = field(default_factory=dict)
     assets: dict[str, bytes] = field(default_factory=dict)  # the meshes the xml names (dm_control's names)
+    # the elastic joints' rotors (empty: rigid joints), to start at the arm's pose; the sheet and joints
+    rotor_qpos_adr: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    sheet: Panel | None = None
+    elastic: ElasticJoints | None = None
 
 
 def _name2id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
@@ -138,8 +143,11 @@ def build_scene(
     history_samples: int = 20,
     contact: ContactPair | None = None,
     robot: RobotSpec | None = None,
+    sheet: Panel | None = None,
+    elastic: ElasticJoints | None = None,
 ) -> Scene:
-    """`robot`: the arm (default: robots.DEFAULT).
+    """`robot`: the arm (default: robots.DEFAULT). `sheet`, `elastic`: the compliances in series with the
+    contact (scenes/compliance.py), None: rigid.
     `history_samples`: how many past physics steps every recorded sensor keeps in MuJoCo's sensor
     history (mjData.history); the loop sets it to the physics steps per control tick, so one
     mj_step(nstep=...) call per tick still yields every step's sensor values. `contact`: the tool-surface
@@ -179,6 +187,17 @@ def build_scene(
     arena.worldbody.attach(arm)
 
     surface_geom = add_surface(arena, surface)
+    if sheet is not None:
+        # the surface body's local frame: the plate's z is its normal; the fender's cylinder has the
+        # normal at its crown along its local -y (scenes/surfaces.py)
+        normal_local = {"plane": (0.0, 0.0, 1.0), "fender": (0.0, -1.0, 0.0)}[surface.kind]
+        add_sheet(surface_geom, np.array(normal_local), sheet)
+        arena.sensor.add("jointpos", name="sheet_pos", joint="sheet")
+    if elastic is not None:
+        if len(elastic.stiffness_nm_per_rad) != robot.nq:
+            n = len(elastic.stiffness_nm_per_rad)
+            raise ValueError(f"{robot.name} has {robot.nq} joints, the elastic joints {n}")
+        make_joints_elastic(arena, arm, robot.joints, elastic)
     pair = add_tool_contacts(arena, tool_model, tool, surface_geom, surface, physics_dt_s, contact)
     tip_site = tool_model.find("site", "tip")
     tool_body = tool_model.find("body", "tool")
@@ -205,8 +224,8 @@ def build_scene(
     model = mujoco.MjModel.from_xml_string(xml, assets)
 
     slices = {}
-    for name, width in SENSORS:
-        full = name if name in ("tip_pos", "tip_linvel", "tool_contact") else tool_prefix(robot) + name
+    for name, width in SENSORS + ((("sheet_pos", 1),) if sheet is not None else ()):
+        full = name if name in ("tip_pos", "tip_linvel", "tool_contact", "sheet_pos") else tool_prefix(robot) + name
         sid = _name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, full)
         a = int(model.sensor_adr[sid])
         if int(model.sensor_dim[sid]) != width:
@@ -217,6 +236,7 @@ def build_scene(
     pos_act = [_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, pre + j + "_pos") for j in robot.joints]
     vel_act = [_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, pre + j + "_vel") for j in robot.joints]
     pin_model, tip_frame = build_pinocchio(tool, robot)
+    rotors = [] if elastic is None else [_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ROTOR + j) for j in robot.joints]
     return Scene(
         model=model,
         xml=xml,
@@ -233,4 +253,7 @@ def build_scene(
         pos_act_adr=np.array([model.actuator_actadr[a] for a in pos_act]),
         sensor_slices=slices,
         assets=assets,
+        rotor_qpos_adr=np.array([model.jnt_qposadr[j] for j in rotors], dtype=int),
+        sheet=sheet,
+        elastic=elastic,
     )

@@ -72,6 +72,15 @@ class ModulationConfig(Strict):
     # below the modelled surface before contact (controllers/modulation.py ModulationParams): "hold",
     # the paper's laws, or "search": on at delta down to -eta_bar
     beyond_surface: Literal["hold", "search"] = _MOD.beyond_surface
+    # How the loop advances the DS state over a tick (controllers/flow.py): "exact", by the law's own
+    # flow (the continuous-time design); "semi_implicit", one semi-implicit Euler step on the commanded
+    # path (v += a dt, x += v dt), the loop before the exact flow, kept so that its effect can be shown.
+    integrator: Literal["exact", "semi_implicit"] = "exact"
+    # The DS's state: "commanded", the commanded tip (the DS as a reference model the servo follows);
+    # "measured", the tip from the encoders and its velocity by finite differences through a first-order
+    # low-pass at velocity_filter_hz (as the authors' CoDs takes the robot's measured state, Set_State).
+    state: Literal["commanded", "measured"] = "commanded"
+    velocity_filter_hz: Num | None = Field(50.0, gt=0, le=10000)
 
     @model_validator(mode="after")
     def _paper_conditions(self) -> ModulationConfig:
@@ -263,6 +272,29 @@ class FaultsConfig(Strict):
     link: LinkFaultsConfig = LinkFaultsConfig()
     tool_mass_scale: Num = Field(1.0, gt=0, le=5)
     servo_gain_scale: Num = Field(1.0, gt=0, le=10)
+    # white noise on the measured joint positions (1 sigma, rad a joint, at the control rate): what the
+    # DS sees with modulation.state = "measured" (sim/faults.py Encoders)
+    encoder_noise_rad: Num = Field(0.0, ge=0, le=0.01)
+
+
+class SheetConfig(Strict):
+    """The surface as a compliant panel under the contact (scenes/compliance.py Panel) or rigid. The
+    figures left unset are the surface kind's (scenes/compliance.py PANELS)."""
+
+    model: Literal["rigid", "panel"] = "rigid"
+    thickness_m: Num | None = Field(None, gt=0, le=0.1)
+    span_m: Num | None = Field(None, gt=0, le=5)
+    loss_factor: Num | None = Field(None, gt=0, le=1)
+    curvature_factor: Num | None = Field(None, gt=0, le=1000)
+
+
+class JointsConfig(Strict):
+    """The arm's joints: rigid, or series elastic (scenes/compliance.py) with the robot's figures
+    (robots/<arm>/spec.py `elastic_joints`), scaled."""
+
+    model: Literal["rigid", "elastic"] = "rigid"
+    stiffness_scale: Num = Field(1.0, gt=0, le=100)
+    damping_scale: Num = Field(1.0, ge=0, le=100)
 
 
 class BaselinesConfig(Strict):
@@ -283,6 +315,20 @@ class TrialConfig(Strict):
     surface_rpy_deg: Vec3 = (0.0, 0.0, 0.0)
     controller_surface: Literal["exact", "tangent_plane"] = "exact"
     surface_error_m: Num = 0.0  # the true surface lies this far outside the controller's (eta)
+    # The registration error beside eta (sim/loop.py registration): the true surface is the model tilted
+    # by surface_tilt_deg about a tangent axis at surface_tilt_axis_deg from t1 through the aim point,
+    # and shifted by surface_shift_t1_m and surface_shift_t2_m along t1 and t2. The controller knows
+    # only its model: the start, the DS's frame and its target are placed by the model.
+    surface_tilt_deg: Num = Field(0.0, ge=-30, le=30)
+    surface_tilt_axis_deg: Num = Field(0.0, ge=-360, le=360)
+    surface_shift_t1_m: Num = Field(0.0, ge=-0.1, le=0.1)
+    surface_shift_t2_m: Num = Field(0.0, ge=-0.1, le=0.1)
+    # What switches the controller to its contact phases: "simulator", MuJoCo's contact (the first
+    # physics step in contact); "sensor", the wrist sensor's tared normal force (as the robot reads it:
+    # faults.sensor) above contact_threshold_n at a tick, as a robot detects contact. 2 N is above the
+    # tared estimate's free-motion residual in Table I's approaches (at most 1.02 N, docs/baselines.md).
+    contact_detection: Literal["simulator", "sensor"] = "simulator"
+    contact_threshold_n: Num = Field(2.0, gt=0, le=100)
     physics_dt_s: Num = Field(0.00025, gt=0, le=0.001)
     control_rate_hz: Num = Field(200.0, gt=0, le=1000)
     modulation: ModulationConfig = ModulationConfig()
@@ -300,6 +346,9 @@ class TrialConfig(Strict):
     sensor_rate_hz: Num = Field(1000.0, gt=0, le=10000)
     sensor_noise_n: Num = Field(0.0625, gt=0, le=10)
     faults: FaultsConfig = FaultsConfig()
+    # the compliances in series with the contact (docs/contact.md): the sheet and the arm's joints
+    sheet: SheetConfig = SheetConfig()
+    joints: JointsConfig = JointsConfig()
 
     @field_validator("controller")
     @classmethod
@@ -366,6 +415,24 @@ class TrialConfig(Strict):
 
     def link_faults(self) -> LinkFaults:
         return LinkFaults(**self.faults.link.model_dump())
+
+    def panel(self):
+        """The sheet's panel (scenes/compliance.py), None where the surface is rigid."""
+        if self.sheet.model == "rigid":
+            return None
+        from iiwa_wipe.scenes.compliance import panel_for
+
+        given = self.sheet.model_dump(exclude={"model"})
+        return panel_for(self.scene, self.surface_spec().radius_m, **given)
+
+    def elastic_joints(self):
+        """The arm's elastic joints, scaled (None: rigid); a ValueError where the arm has no figures."""
+        if self.joints.model == "rigid":
+            return None
+        figures = get_robot(self.robot).elastic_joints
+        if figures is None:
+            raise ValueError(f"robot {self.robot!r} gives no elastic-joint figures (robots/{self.robot}/spec.py)")
+        return figures.scaled(self.joints.stiffness_scale, self.joints.damping_scale)
 
     def servo(self):
         """The joint servo: the model's gains, times faults.servo_gain_scale (None: the model's own)."""

@@ -17,23 +17,25 @@ physics step are read back from MuJoCo's sensor history.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
+from iiwa_wipe.controllers.flow import advance, zero_order_hold
 from iiwa_wipe.controllers.ik import DampedLeastSquaresIK
 from iiwa_wipe.controllers.limits import AxisLimits, axis_limits, kinematic_rho_m
 from iiwa_wipe.controllers.modulation import lambda_first_rows
 from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
-from iiwa_wipe.controllers.surfaces import tangent_plane_at
+from iiwa_wipe.controllers.surfaces import rigidly_moved, tangent_plane_at
 from iiwa_wipe.controllers.transition import APPROACH, TransitionController
 from iiwa_wipe.robots import get_robot
 from iiwa_wipe.scenes.builder import Scene, build_scene
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.faults import CommandLink, WristSensor
+from iiwa_wipe.sim.faults import CommandLink, Encoders, WristSensor
 from iiwa_wipe.sim.metrics import PhysicsRecord, compute_metrics, impact_onsets, tip_clearance
 
 
@@ -90,13 +92,35 @@ def _surface_frame(surface, aim: np.ndarray, rot: np.ndarray) -> np.ndarray:
     return np.column_stack([t1, np.cross(n, t1), n])
 
 
+def registration(cfg: TrialConfig, true_surface, aim: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The registration error as a rigid motion T(p) = aim + R (p - aim) + s that takes the controller's
+    model onto the true surface: R tilts by `surface_tilt_deg` about the tangent axis at
+    `surface_tilt_axis_deg` from t1 (through the aim point, right-handed), s shifts by
+    `surface_shift_t1_m` and `surface_shift_t2_m` along t1 and t2. Returns (R, s); identity and zero
+    without a tilt or shift. (The offset along the normal, eta = `surface_error_m`, is applied to the
+    model's Gamma apart: `trial_surfaces`.)"""
+    tilt, axis_deg = math.radians(cfg.surface_tilt_deg), math.radians(cfg.surface_tilt_axis_deg)
+    u = math.cos(axis_deg) * frame[:, 0] + math.sin(axis_deg) * frame[:, 1]
+    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    rot = np.eye(3) + math.sin(tilt) * ux + (1.0 - math.cos(tilt)) * (ux @ ux)  # Rodrigues
+    return rot, frame[:, :2] @ np.array([cfg.surface_shift_t1_m, cfg.surface_shift_t2_m])
+
+
+def _registered(cfg: TrialConfig) -> bool:
+    return bool(cfg.surface_tilt_deg or cfg.surface_shift_t1_m or cfg.surface_shift_t2_m)
+
+
 def trial_surfaces(cfg: TrialConfig):
     """(true surface, controller's surface model): the model is the true one or its tangent plane at
-    the aim point, moved `surface_error_m` away from the robot (the true surface lies that far closer)."""
+    the aim point, moved by the inverse of the registration error (a tilt and a lateral shift,
+    `registration`) and `surface_error_m` away from the robot (the true surface lies that far closer)."""
     spec = cfg.surface_spec()
     true_surface = spec.distance_function()
     aim = np.asarray(spec.position_m, dtype=float)
     model = tangent_plane_at(true_surface, aim) if cfg.controller_surface == "tangent_plane" else true_surface
+    if _registered(cfg):
+        rot, shift = registration(cfg, true_surface, aim, _surface_frame(true_surface, aim, spec.rotation))
+        model = rigidly_moved(model, rot.T, aim - rot.T @ (aim + shift))  # T^-1: the model from the truth
     return true_surface, model.offset(-cfg.surface_error_m)
 
 
@@ -147,7 +171,8 @@ def scene_for(cfg: TrialConfig) -> Scene:
     spec = cfg.surface_spec()
     pair = cfg.contact_pair()
     servo = cfg.servo()
-    key = (cfg.robot, cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair, servo)
+    sheet, elastic = cfg.panel(), cfg.elastic_joints()
+    key = (cfg.robot, cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair, servo, sheet, elastic)
     if key in _SCENES:
         _SCENES.move_to_end(key)
         return _SCENES[key]
@@ -159,6 +184,8 @@ def scene_for(cfg: TrialConfig) -> Scene:
         history_samples=cfg.substeps,
         contact=pair,
         robot=get_robot(cfg.robot),
+        sheet=sheet,
+        elastic=elastic,
     )
     _SCENES[key] = scene
     while len(_SCENES) > SCENE_CACHE:
@@ -195,6 +222,9 @@ def _start_state(cfg: TrialConfig, scene: Scene) -> _Start:
     true_surface = spec.distance_function()
     aim = np.asarray(spec.position_m, dtype=float)
     frame = _surface_frame(true_surface, aim, spec.rotation)
+    if _registered(cfg):  # the cell places the start, the DS's frame and its target by its model
+        rot, shift = registration(cfg, true_surface, aim, frame)
+        aim, frame = aim - rot.T @ shift, rot.T @ frame
     rng = np.random.default_rng(cfg.seed)
     lat = rng.uniform(-1.0, 1.0, size=2) * np.asarray(cfg.start.lateral_m)
     height = rng.uniform(cfg.start.height_min_m, cfg.start.height_max_m)
@@ -367,6 +397,8 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         raise RuntimeError(f"the arm's qpos addresses {scene.joint_qpos_adr.tolist()} are not contiguous")
     pos_act, vel_act, act_adr = scene.pos_actuators, scene.vel_actuators, scene.pos_act_adr
     d.qpos[qpos] = q0
+    if scene.rotor_qpos_adr.size:  # elastic joints: the rotors start at the links' pose (springs relaxed)
+        d.qpos[scene.rotor_qpos_adr] = q0
     d.act[act_adr] = q0
     mujoco.mj_forward(m, d)
 
@@ -414,22 +446,59 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     force_n = 0.0
     end_tick = approach_ticks
     drive = None  # the driver's command for the next tick (sim/env.py); None: the controller's own
+    # The DS state (docs/modulation.md): "semi_implicit" runs it on the commanded path, one semi-implicit
+    # Euler step a tick; "exact" keeps it as its own (x, v), advanced by the law's flow (controllers/flow.py),
+    # which the IK makes the commanded tip follow, and resets it to the commanded tip where the IK had
+    # to scale or clip (the arm could not follow) or a driver set the command; "measured" runs the DS on
+    # the encoder tip and its estimated velocity (sim/faults.py Encoders).
+    by_sensor = cfg.contact_detection == "sensor"  # the phase switch on the wrist sensor's reading
+    exact = cfg.modulation.integrator == "exact"
+    measured = cfg.modulation.state == "measured"
+    x_ds = v_ds = None  # the exact flow's own state, None: take the commanded tip
+    encoders = None
+    if measured:
+        encoders = Encoders(cfg.faults.encoder_noise_rad, scene.robot.nq, cfg.seed, max_ticks, dt,
+                            cfg.modulation.velocity_filter_hz)  # fmt: skip
     if driven:
         drive = yield _view(-1, d, qpos, q_cmd, ik, qd, 0.0, False, False, dt, np.zeros(0))
     loop_start = time.perf_counter()
     for k in range(max_ticks):
         q_meas = d.qpos[qpos].copy()
+        if measured:  # the tick's set-point starts where the encoders say the arm is
+            q_cmd = encoders.joints(k, q_meas)
         kin = ik.kinematics(q_cmd)
-        x_ref = kin.position_m
-        v_ref = kin.jacobian[:3] @ qd
+        if measured:
+            x_ref = kin.position_m
+            v_ref = encoders.velocity(x_ref.copy()).copy()
+        elif x_ds is None:
+            x_ref = kin.position_m
+            v_ref = kin.jacobian[:3] @ qd
+        else:
+            x_ref, v_ref = x_ds, v_ds
         out = controller.step(x_ref, v_ref, contact_seen, k * dt, force_n, dt)
         s = out.state
-        if drive is None:
+        if drive is None and not (exact or measured):
             qd = ik.velocity(q_cmd, kin, v_ref + s.accel * dt, x_ref, -s.q1, dt)
+        elif drive is None:
+            law = controller.tick_law()
+            entered = controller.modulator.omega is not None
+            if exact:
+                x_next, v_next = advance(law, x_ref, v_ref, dt) if law else zero_order_hold(x_ref, v_ref, s.accel, dt)
+                v_cmd = (x_next - (x_ref if measured else kin.position_m)) / dt  # the tick's mean velocity
+            else:  # the measured state, one semi-implicit step
+                x_next, v_next = None, v_ref + s.accel * dt
+                v_cmd = v_next
+            qd = ik.velocity(q_cmd, kin, v_cmd, kin.position_m, -s.q1, dt)
+            if not measured:
+                x_ds, v_ds = (None, None) if ik.clipped else (x_next, v_next)
+                if ik.clipped and not entered and controller.modulator.omega is not None:
+                    controller.modulator.forget_entry()  # entered from a state the arm could not follow
         elif drive[0] == "tip_velocity":
             qd = ik.velocity(q_cmd, kin, np.asarray(drive[1], dtype=float), x_ref, -s.q1, dt)
         else:  # joint velocities, inside the limits
             qd = np.clip(np.asarray(drive[1], dtype=float), -scene.qd_max_radps, scene.qd_max_radps)
+        if drive is not None:
+            x_ds = v_ds = None  # a driver set the command: the DS state is the commanded tip again
         row = log[k]
         row[c_qm], row[c_qc], row[c_qd], row[c_xm] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
         row[c_xr], row[c_vr], row[c_f], row[c_q1] = x_ref, v_ref, out.f, s.q1
@@ -467,7 +536,9 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         force_n = float(raw_n + (tool_weight - tool_mass * tip_acc) @ kin.axis)
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
-        if not contact_seen and np.any(sens[k, :, contact_col] > 0):
+        if not contact_seen and (
+            force_n > cfg.contact_threshold_n if by_sensor else np.any(sens[k, :, contact_col] > 0)
+        ):
             contact_seen, contact_tick = True, k
             end_tick = k + 1 + int(round(cfg.after_contact_s / dt))
         if driven:
@@ -495,6 +566,7 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         wrist_force_n=flat[:, sl["wrist_force"]],
         wrist_torque_nm=flat[:, sl["wrist_torque"]],
         sensor_reading_n=None if sensor is None else readings[:n_ticks].reshape(-1),
+        surface_offset_m=flat[:, sl["sheet_pos"]][:, 0] if "sheet_pos" in sl else None,
     )
     columns = {key: log[:n_ticks, cols[key]] for key, _ in vec}
     for i, key in enumerate(SCALAR_SIGNALS):

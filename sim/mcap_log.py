@@ -94,6 +94,7 @@ PHYSICS_FIELDS = (
     ("wrist_force_n", 3),
     ("wrist_torque_nm", 3),
     ("sensor_reading_n", 1),  # only where the trial had a faulted sensor (sim/faults.py): a field a file lacks
+    ("surface_offset_m", 1),  # only where the surface was a compliant sheet (scenes/compliance.py)
 )
 # /control/ticks, iiwa_wipe.ControlTicks: every control tick (sim/loop.py's ControlRecord + Lambda's row).
 # Field numbers are positions here: new fields go at the end, so files written before them still decode
@@ -164,9 +165,13 @@ class PackedBlocks:
     """`encode_packed` of row ranges of the same arrays, one message per range: each array's bytes are
     made once, and a message joins slices of them (the same bytes as encode_packed of the slices)."""
 
-    def __init__(self, arrays: list[np.ndarray]) -> None:
+    def __init__(self, arrays: list[np.ndarray | None]) -> None:
+        """`arrays` in field order; a None is a field this message leaves out (an optional signal: its
+        number is kept, so that the fields after it keep theirs)."""
         self.fields = []
         for number, a in enumerate(arrays, start=1):
+            if a is None:
+                continue
             a = np.ascontiguousarray(a, dtype="<f8")
             row_bytes = 8 * (a.shape[1] if a.ndim > 1 else 1)
             self.fields.append((_varint((number << 3) | 2), memoryview(a.tobytes()), row_bytes))
@@ -459,7 +464,8 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
                 phys.contact_force_n,
                 phys.wrist_force_n,
                 phys.wrist_torque_nm,
-                *([] if phys.sensor_reading_n is None else [phys.sensor_reading_n]),
+                phys.sensor_reading_n,  # the optional ones: None leaves the field out, keeping its number
+                phys.surface_offset_m,
             ]
         )
 
@@ -609,6 +615,7 @@ def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> 
             cat["wrist_force_n"],
             cat["wrist_torque_nm"],
             cat.get("sensor_reading_n"),
+            cat.get("surface_offset_m"),
         )
     if ticks:
         from iiwa_wipe.robots import get_robot

@@ -58,6 +58,8 @@ class PhysicsRecord:
     wrist_torque_nm: np.ndarray  # (N, 3)
     # (N,) the faulted sensor's axial reading of each step's sample period (sim/faults.py), None: ideal
     sensor_reading_n: np.ndarray | None = None
+    # (N,) a compliant sheet's displacement along its outward normal (m), None: a rigid surface
+    surface_offset_m: np.ndarray | None = None
 
 
 def normal_velocity(surface: Surface, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
@@ -213,6 +215,8 @@ def compute_metrics(
 ) -> dict:
     contact, _, _, force = contact_signals(true_surface, rec)
     gap = tip_clearance(true_surface, controller_surface, rec.tip_pos_m, tip_radius_m)
+    if rec.surface_offset_m is not None:  # a compliant sheet: the gap to the sheet where it is now
+        gap = gap - rec.surface_offset_m
     n = contact.size
     dt = float(rec.time_s[1] - rec.time_s[0]) if n > 1 else 0.0
     debounce_s, separation_gap_m = rules.debounce_s, rules.separation_gap_m

@@ -120,7 +120,7 @@ def test_compliant_wrist_is_a_passive_slide_joint():
     np.testing.assert_array_equal(scene.joint_qpos_adr, np.arange(7))
 
 
-def test_reach_on_the_iiwa_touches_below_mu_sw_and_rebounds_more_than_the_modulated_ds():
+def test_reach_on_the_iiwa_touches_below_mu_sw_and_slower_than_the_modulated_ds():
     r = run_trial(TrialConfig(controller="reach", seed=0, wipe={"duration_s": 0.5}))
     m = r.metrics
     # (18) is not latched: the impact tick's mean force passes |f_sw|, a micro-rebound of the steel
@@ -130,12 +130,12 @@ def test_reach_on_the_iiwa_touches_below_mu_sw_and_rebounds_more_than_the_modula
     assert -0.012 < m["pre_contact_normal_velocity"] < 0
     assert m["mean_wipe_force"] == pytest.approx(15.0, abs=1.0)
     assert set(np.unique(r.control.mode)) == {0, 1}
-    # With steel on steel at e = 0.6, touching at mu_sw = 7 mm/s lifts the tip further than the
-    # modulated DS's 1-3 mm/s touch from the same start.
+    # mu_sw = 7 mm/s is below the modulated DS's |delta| = 10 mm/s, which it meets from the same start;
+    # steel on steel at e = 0.6 rebounds from either
     modulated = run_trial(TrialConfig(controller="modulated", seed=0, wipe={"duration_s": 0.5})).metrics
-    assert abs(modulated["pre_contact_normal_velocity"]) < abs(m["pre_contact_normal_velocity"])
-    assert m["max_separation_m"] > 2 * modulated["max_separation_m"]
-    assert m["impacts_strict"] >= 2
+    assert abs(m["pre_contact_normal_velocity"]) < abs(modulated["pre_contact_normal_velocity"])
+    assert modulated["pre_contact_normal_velocity"] == pytest.approx(-0.01, abs=0.001)
+    assert m["impacts_strict"] >= 2 and modulated["impacts_strict"] >= 2
 
 
 def test_hysteresis_on_the_iiwa_switches_on_gamma_2():

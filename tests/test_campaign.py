@@ -93,7 +93,9 @@ def test_campaign_writes_trials_and_summary(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     for setup in ("plate", "fender"):
         s = summary[setup]
-        assert s["n"] == 2 and s["failed"] == 0 and s["stable"] == 2 and s["below_delta"] == 0
+        records = [json.loads((trial_dir(out, setup, i) / "metrics.json").read_text()) for i in range(2)]
+        assert s["n"] == 2 and s["failed"] == 0 and s["stable"] == sum(r["stable"] for r in records)
+        assert s["below_delta"] == sum(r["pre_contact_normal_velocity"] < -0.01 for r in records)
         for key in ("pre_contact_speed", "pre_transition_speed"):
             assert set(s[key]) == {"mean", "std", "min", "max"}
     md = (out / "summary.md").read_text()
@@ -110,7 +112,7 @@ def test_a_failing_trial_is_recorded_and_the_others_finish(tmp_path):
     m = json.loads((trial_dir(out, "unreachable", 0) / "metrics.json").read_text())
     assert m["status"] == "failed" and "not reachable" in m["reason"]
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["unreachable"]["failed"] == 2 and summary["plate"]["stable"] == 2
+    assert summary["unreachable"]["failed"] == 2 and summary["plate"]["failed"] == 0 and summary["plate"]["n"] == 2
     assert "not reachable" in (out / "summary.md").read_text()
 
 

@@ -42,15 +42,43 @@ def _drive_with_the_modulated_ds(env, seed):
 
 
 def test_the_modulated_ds_through_the_actions_gives_run_trials_trial():
-    env = WipeEnv(SHORT)
+    """The agent steps the DS as the semi-implicit loop does (v + a dt from the commanded tip): the
+    same trial as run_trial with that integrator, bit for bit."""
+    semi = {**SHORT, "modulation": {"integrator": "semi_implicit"}}
+    env = WipeEnv(semi)
     info, total, steps, terminated = _drive_with_the_modulated_ds(env, 1000)
-    reference = run_trial(TrialConfig.model_validate({**SHORT, "seed": 1000}))
+    reference = run_trial(TrialConfig.model_validate({**semi, "seed": 1000}))
     assert terminated and info["metrics"] == reference.metrics
     assert np.array_equal(info["result"].physics.tip_pos_m, reference.physics.tip_pos_m)
     assert steps == reference.control.time_s.size
     assert total > 0  # it wipes without a bounce beyond the first touch
     info2, total2, _, _ = _drive_with_the_modulated_ds(env, 1000)
     assert info2["metrics"] == info["metrics"] and total2 == total  # same seed, same episode
+
+
+def test_an_agent_with_the_exact_flow_meets_the_surface_at_delta():
+    """An agent that keeps its own DS state and advances it by the law's flow (controllers/flow.py),
+    commanding the tick's mean velocity, meets the plate at |delta|, as run_trial's exact loop does."""
+    from iiwa_wipe.controllers.flow import advance
+
+    env = WipeEnv(SHORT)
+    obs, _ = env.reset(seed=1000)
+    ds = setup_trial(env.unwrapped._cfg).controller
+    dt = env.unwrapped._cfg.control_dt_s
+    x, v = obs["x_cmd"], obs["v_cmd"]
+    for k in range(2000):
+        ds.step(x, v, bool(obs["contact"][0]), k * dt, float(obs["force_n"][0]), dt)
+        x_next, v_next = advance(ds.tick_law(), x, v, dt)
+        obs, _, terminated, truncated, info = env.step((x_next - obs["x_cmd"]) / dt)
+        x, v = x_next, v_next
+        if terminated or truncated:
+            break
+    reference = run_trial(TrialConfig.model_validate({**SHORT, "seed": 1000}))
+    assert terminated
+    assert info["metrics"]["pre_contact_normal_velocity"] == pytest.approx(-0.01, abs=0.002)
+    assert info["metrics"]["pre_contact_normal_velocity"] == pytest.approx(
+        reference.metrics["pre_contact_normal_velocity"], abs=1e-3
+    )
 
 
 def test_an_idle_agent_is_truncated_at_the_approach_timeout():

@@ -174,7 +174,7 @@ def test_rerun_connect_to_a_closed_port_warns_and_keeps_the_results(tmp_path):
     )  # fmt: skip
     assert run.returncode == 1 and f"127.0.0.1:{port}" in run.stderr.decode()
     assert "Traceback" not in run.stderr.decode() and time.monotonic() - t0 < 60
-    assert (out / "trial.mcap").is_file() and json.loads((out / "metrics.json").read_text())["stable"] is True
+    assert (out / "trial.mcap").is_file() and json.loads((out / "metrics.json").read_text())["time_to_contact"]
 
 
 @pytest.mark.timeout(120)

@@ -189,7 +189,7 @@ def test_a_plugins_own_interrupt_or_exit_fails_its_trial_and_the_campaign_goes_o
     done = subprocess.run(_args(cfg, out), cwd=ROOT, capture_output=True, timeout=100)
     assert done.returncode == 0, done.stderr.decode()
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["plate"]["stable"] >= 1 and summary["plate"]["failed"] == 0
+    assert summary["plate"]["n"] == 2 and summary["plate"]["failed"] == 0
     assert [f["reason"] for f in summary["interrupts"]["failures"]] == ["KeyboardInterrupt"] * 2
     assert [f["reason"] for f in summary["exits"]["failures"]] == ["SystemExit: 3"] * 2
 

@@ -127,7 +127,7 @@ def test_the_ur5_runs_on_six_joints_at_the_iiwas_bandwidth():
     assert ur5.nq == 6 and ur5.kp_nm_per_rad[0] / 150.0 == ur5.kp_nm_per_rad[3] / 28.0  # kp in proportion to torque
     assert _omega_arm_at_start("ur5") == pytest.approx(_omega_arm_at_start("iiwa14"), rel=0.01)
     r = run_trial(TrialConfig(robot="ur5", scene="plane", seed=1000, wipe={"duration_s": 0.2}))
-    assert r.control.q_meas.shape[1] == 6 and r.info["reached_contact_phase"] and r.metrics["stable"]
+    assert r.control.q_meas.shape[1] == 6 and r.info["reached_contact_phase"] and r.metrics["time_to_contact"]
 
 
 def test_a_robots_meshes_reach_the_mcap_scene_and_rerun(tmp_path):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from iiwa_wipe.robots import RobotSpec
+from iiwa_wipe.robots import ElasticJoints, RobotSpec
 
 MODEL = Path(__file__).resolve().parent / "iiwa14.xml"
 
@@ -29,4 +29,13 @@ SPEC = RobotSpec(
     ),
     mjcf_xml=MODEL.read_text,
     pinocchio=_pinocchio,
+    # Series elastic joints (README.md "Elastic joints"): assumptions, no identified figure of the iiwa's
+    # joint stiffness or damping being at hand; the rotor inertia is the rigid model's armature.
+    elastic_joints=ElasticJoints(
+        stiffness_nm_per_rad=(1e4, 1e4, 1e4, 1e4, 5e3, 5e3, 5e3),
+        damping_nms_per_rad=(6.3, 6.3, 6.3, 6.3, 3.2, 3.2, 3.2),  # zeta 0.1 of the rotor on its spring
+        rotor_inertia_kgm2=(0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05),
+        source="assumed (robots/iiwa14/README.md): the order of a 1:160 harmonic drive in series with a joint "
+        "torque sensor; swept x0.3 to x3 in docs/cell.md",
+    ),
 )

@@ -1,0 +1,231 @@
+"""The DS's own flow over one control tick (`modulation.integrator = "exact"`).
+
+The paper's theorems are about the continuous-time system x_ddot = M(x, x_dot) f(x, x_dot). A 200 Hz
+loop that advances the DS state by one semi-implicit Euler step a tick (v += a dt, x += v dt) travels
+(delta - v0)(1 - omega dt)/omega, not (delta - v0)/omega, before v_n reaches delta under Proposition
+1: it arrives about Gamma0 omega dt early (docs/modulation.md derives it). Here the state is advanced
+by the law's own flow instead, held fixed over the tick only where it is discrete in the robot too
+(the press depth d, integrated from the wrist force at the tick; the wiping target's offset; the
+contact phase):
+
+- `TickLaw`: the continuous part of a tick's law, x_ddot = a(x, x_dot): "nominal" (f), "modulated"
+  (M f, eqs. 3-10, with Proposition 1's omega fixed at the entry state), or "press" (the contact
+  phases' N = -kappa - 2 w v_n - w^2 (Gamma + d), the DS tangentially).
+- `advance`: one classical Runge-Kutta (RK4) step of (x, v) over the tick, the state of the law
+  (the entry into the transition region) updated where the flow crosses Gamma = rho inside the tick:
+  the step is split at the crossing (located on the cubic Hermite interpolant of Gamma), so that omega
+  is fixed at the continuous-time entry state Gamma0 = rho.
+- For a planar surface model (a `Plane`, as Table I's plate and the fender's tangent plane) the step
+  runs on plain floats in the plane's frame, where Gamma is a coordinate; for a curved one, on numpy
+  arrays through the surface's `normal_frame`. Both evaluate the same laws (`normal_acceleration`,
+  `blend_weight`) and agree to rounding on a plane (tested).
+
+RK4's local error is of order (omega dt)^5: at omega <= 60 1/s and dt = 5 ms it is below 1e-5 of the
+state's excursion per tick, and the switches of (6)-(8) are continuous in the acceleration (the paper's
+Appendix B: the law is continuous at v_n = delta and at v_n = 0), so one step a tick follows the
+continuous-time trajectory to within micrometres (tests/test_flow.py: against RK4 at dt/64).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from iiwa_wipe.controllers.modulation import Modulator, blend_weight, normal_acceleration
+from iiwa_wipe.controllers.nominal_ds import LinearDS
+from iiwa_wipe.controllers.surfaces import Plane
+
+NOMINAL_LAW, MODULATED_LAW, PRESS_LAW = "nominal", "modulated", "press"
+
+
+@dataclass
+class TickLaw:
+    """The law a tick integrates: its kind, the DS (target already moved by the wiping offset), the
+    controller's surface model, the modulator (its params and entry state), and the press's rate w and
+    depth d."""
+
+    kind: str
+    ds: LinearDS
+    surface: object
+    modulator: Modulator
+    press_rate_per_s: float = 0.0
+    press_depth_m: float = 0.0
+    frame: PlaneFrame | None = None  # a planar model's frame, made once a trial (the float path)
+
+    def omega(self, gamma: float, vn: float) -> float:
+        """Proposition 1's omega: fixed at the entry state once entered; before, the same formula at the
+        current state with Gamma clamped to rho (the modulator's own rule, continuous at Gamma = rho)."""
+        mod = self.modulator
+        if mod.omega is not None:
+            return mod.omega
+        p = mod.params
+        return p.omega_at_entry(max(gamma, p.rho_m), vn)
+
+    def normal(self, gamma: float, vn: float, fn: float, kappa: float) -> float:
+        """q1^T x_ddot: the law's normal acceleration, given q1^T f = fn and the curvature term kappa."""
+        if self.kind == NOMINAL_LAW:
+            return fn
+        if self.kind == PRESS_LAW:
+            w = self.press_rate_per_s
+            return -kappa - 2.0 * w * vn - w * w * (gamma + self.press_depth_m)
+        p = self.modulator.params
+        weight = blend_weight(p, gamma)
+        if weight < 1e-12:
+            return fn
+        return fn + weight * (normal_acceleration(p, gamma, vn, kappa, self.omega(gamma, vn)) - fn)
+
+    def accel(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """a(x, v) on numpy arrays (any surface model): f with its normal component replaced by the
+        law's normal acceleration."""
+        f = self.ds(x, v)
+        gamma, q1, dq1 = self.surface.normal_frame(x)
+        vn = float(q1 @ v)
+        kappa = 0.0 if dq1 is None else float(v @ dq1 @ v)
+        fn = float(q1 @ f)
+        return f + (self.normal(gamma, vn, fn, kappa) - fn) * q1
+
+    def entering(self) -> bool:
+        """Whether this law's state can change inside the tick (the modulated approach, not yet entered)."""
+        return self.kind == MODULATED_LAW and self.modulator.omega is None
+
+
+def _rk4(accel, x: np.ndarray, v: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    a1 = accel(x, v)
+    x2, v2 = x + 0.5 * h * v, v + 0.5 * h * a1
+    a2 = accel(x2, v2)
+    x3, v3 = x + 0.5 * h * v2, v + 0.5 * h * a2
+    a3 = accel(x3, v3)
+    x4, v4 = x + h * v3, v + h * a3
+    a4 = accel(x4, v4)
+    return x + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4), v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+
+class PlaneFrame:
+    """A planar surface model's frame (columns t1, t2, n; origin on the plane) and a linear DS's gains in
+    it, computed once: y = R^T (x - p), so that Gamma = y[2] and v_n = u[2]. The DS's target (which the
+    wiping pattern moves) is taken from the law at each tick."""
+
+    def __init__(self, plane: Plane, ds: LinearDS) -> None:
+        n = plane.normal
+        t1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        t1 /= np.linalg.norm(t1)
+        self.rot = np.column_stack([t1, np.cross(n, t1), n])
+        self.origin = plane.point_m
+        self.plane, self.damping, self.stiffness = plane, ds.damping, ds.stiffness
+        r = self.rot
+        self.d = tuple((r.T @ ds.damping @ r).ravel().tolist())
+        self.k = tuple((r.T @ ds.stiffness @ r).ravel().tolist())
+        self.r = tuple(r.ravel().tolist())  # row-major: r[3 i + j] = R_ij
+        self.o = tuple(self.origin.tolist())
+
+    def fits(self, law: TickLaw) -> bool:
+        return law.surface is self.plane and law.ds.damping is self.damping and law.ds.stiffness is self.stiffness
+
+    def advance(self, law: TickLaw, x: np.ndarray, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        r, o = self.r, self.o
+
+        def to_frame(a0, a1, a2):  # R^T a
+            return (
+                r[0] * a0 + r[3] * a1 + r[6] * a2,
+                r[1] * a0 + r[4] * a1 + r[7] * a2,
+                r[2] * a0 + r[5] * a1 + r[8] * a2,
+            )
+
+        tx, ty, tz = law.ds.target_m.tolist()
+        target = to_frame(tx - o[0], ty - o[1], tz - o[2])
+        x0, x1, x2 = x.tolist()
+        start = to_frame(x0 - o[0], x1 - o[1], x2 - o[2]) + to_frame(*v.tolist())
+        d, k, normal = self.d, self.k, law.normal
+
+        def deriv(y0, y1, y2, u0, u1, u2):
+            e0, e1, e2 = y0 - target[0], y1 - target[1], y2 - target[2]
+            f0 = -(d[0] * u0 + d[1] * u1 + d[2] * u2) - (k[0] * e0 + k[1] * e1 + k[2] * e2)
+            f1 = -(d[3] * u0 + d[4] * u1 + d[5] * u2) - (k[3] * e0 + k[4] * e1 + k[5] * e2)
+            f2 = -(d[6] * u0 + d[7] * u1 + d[8] * u2) - (k[6] * e0 + k[7] * e1 + k[8] * e2)
+            return f0, f1, normal(y2, u2, f2, 0.0)
+
+        def step(s, h):
+            y0, y1, y2, u0, u1, u2 = s
+            a0, a1, a2 = deriv(y0, y1, y2, u0, u1, u2)
+            g = 0.5 * h
+            p0, p1, p2, q0, q1, q2 = y0 + g * u0, y1 + g * u1, y2 + g * u2, u0 + g * a0, u1 + g * a1, u2 + g * a2
+            b0, b1, b2 = deriv(p0, p1, p2, q0, q1, q2)
+            r0, r1, r2, s0, s1, s2 = y0 + g * q0, y1 + g * q1, y2 + g * q2, u0 + g * b0, u1 + g * b1, u2 + g * b2
+            c0, c1, c2 = deriv(r0, r1, r2, s0, s1, s2)
+            t0, t1, t2, w0, w1, w2 = y0 + h * s0, y1 + h * s1, y2 + h * s2, u0 + h * c0, u1 + h * c1, u2 + h * c2
+            e0, e1, e2 = deriv(t0, t1, t2, w0, w1, w2)
+            h6 = h / 6.0
+            return (
+                y0 + h6 * (u0 + 2.0 * (q0 + s0) + w0),
+                y1 + h6 * (u1 + 2.0 * (q1 + s1) + w1),
+                y2 + h6 * (u2 + 2.0 * (q2 + s2) + w2),
+                u0 + h6 * (a0 + 2.0 * (b0 + c0) + e0),
+                u1 + h6 * (a1 + 2.0 * (b1 + c1) + e1),
+                u2 + h6 * (a2 + 2.0 * (b2 + c2) + e2),
+            )
+
+        y0, y1, y2, u0, u1, u2 = _split_at_entry(law, step, lambda s: (s[2], s[5]), start, dt)
+        return (
+            np.array([
+                o[0] + r[0] * y0 + r[1] * y1 + r[2] * y2,
+                o[1] + r[3] * y0 + r[4] * y1 + r[5] * y2,
+                o[2] + r[6] * y0 + r[7] * y1 + r[8] * y2,
+            ]),
+            np.array([
+                r[0] * u0 + r[1] * u1 + r[2] * u2,
+                r[3] * u0 + r[4] * u1 + r[5] * u2,
+                r[6] * u0 + r[7] * u1 + r[8] * u2,
+            ]),
+        )  # fmt: skip
+
+
+def _crossing(g0: float, d0: float, g1: float, d1: float, h: float, level: float) -> float:
+    """The time in (0, h] at which the cubic Hermite interpolant of Gamma (values g0, g1 and slopes d0,
+    d1 at 0 and h) first reaches `level`, by bisection (g0 > level >= g1)."""
+    lo, hi = 0.0, h
+    for _ in range(40):
+        t = 0.5 * (lo + hi)
+        s = t / h
+        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        g = h00 * g0 + h10 * h * d0 + h01 * g1 + h11 * h * d1
+        lo, hi = (t, hi) if g > level else (lo, t)
+    return hi
+
+
+def _split_at_entry(law: TickLaw, step, gamma_vn, start, dt: float):
+    """One tick of `step` from `start`; a modulated approach that crosses Gamma = rho inside the tick is
+    stepped to the crossing, entered there (the modulator's entry state and omega), and stepped on."""
+    end = step(start, dt)
+    if not law.entering():
+        return end
+    rho = law.modulator.params.rho_m
+    g0, vn0 = gamma_vn(start)
+    g1, vn1 = gamma_vn(end)
+    if g0 <= rho:  # already inside (a start in the region): entered at the tick's start
+        law.modulator.enter(g0, vn0)
+        return step(start, dt)
+    if g1 > rho:
+        return end
+    tau = _crossing(g0, vn0, g1, vn1, dt, rho)
+    mid = step(start, tau)
+    law.modulator.enter(*gamma_vn(mid))
+    return step(mid, dt - tau) if dt - tau > 1e-12 else mid
+
+
+def advance(law: TickLaw, x: np.ndarray, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(x, v) after one tick of the law's own flow: on floats in the plane's frame where the law has one
+    that fits it, else on numpy arrays through the surface's `normal_frame`."""
+    if law.frame is not None and law.frame.fits(law):
+        return law.frame.advance(law, x, v, dt)
+
+    def gamma_vn(s):
+        gamma, q1, _ = law.surface.normal_frame(s[0])
+        return gamma, float(q1 @ s[1])
+
+    return _split_at_entry(law, lambda s, h: _rk4(law.accel, s[0], s[1], h), gamma_vn, (x, v), dt)
+
+
+def zero_order_hold(x: np.ndarray, v: np.ndarray, accel: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The exact flow of an acceleration held over the tick (a law evaluated once a tick: a baseline's
+    normal-axis law, a plug-in): x + v dt + a dt^2 / 2, v + a dt."""
+    return x + dt * v + (0.5 * dt * dt) * accel, v + dt * accel

@@ -1,0 +1,146 @@
+"""The DS's own flow over a tick (controllers/flow.py, `modulation.integrator = "exact"`) against the
+continuous-time design: Proposition 1's v_n reaches delta at Gamma = eta_bar, in 1-D, in 3-D and on the
+arm; the semi-implicit loop's shortfall; the loop before the exact flow reproduced bit for bit."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from iiwa_wipe.controllers.flow import MODULATED_LAW, PlaneFrame, TickLaw, advance
+from iiwa_wipe.controllers.modulation import ModulationParams, Modulator
+from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
+from iiwa_wipe.controllers.surfaces import Plane
+from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.loop import run_trial
+
+ROOT = Path(__file__).resolve().parents[1]
+DT = 0.005
+PLANE = Plane(np.zeros(3), np.array([0.0, 0.0, 1.0]))
+FRAME_WORLD = np.eye(3)  # the surface frame [t1, t2, n] is the world's
+
+
+def _law(eta_bar: float = 0.0, frame: bool = True) -> TickLaw:
+    params = ModulationParams(rho_m=0.05, sigma_m=0.01, delta_mps=-0.01, eta_bar_m=eta_bar)
+    ds = paper_iiwa_ds(np.array([0.0, 0.0, -0.003]), FRAME_WORLD)
+    law = TickLaw(MODULATED_LAW, ds, PLANE, Modulator(params, PLANE))
+    if frame:
+        law.frame = PlaneFrame(PLANE, ds)
+    return law
+
+
+def _run(law: TickLaw, x: np.ndarray, v: np.ndarray, ticks: int, substeps: int = 1):
+    xs, vs = [x], [v]
+    for _ in range(ticks):
+        for _ in range(substeps):
+            x, v = advance(law, x, v, DT / substeps)
+        xs.append(x)
+        vs.append(v)
+    return np.array(xs), np.array(vs)
+
+
+def _gamma_at_delta(gamma: np.ndarray, vn: np.ndarray, delta: float) -> float:
+    """Gamma where v_n first reaches delta, interpolated between the two ticks around it."""
+    k = int(np.flatnonzero(vn >= delta)[0])
+    s = (delta - vn[k - 1]) / (vn[k] - vn[k - 1])
+    return float(gamma[k - 1] + s * (gamma[k] - gamma[k - 1]))
+
+
+def _semi_implicit(law: TickLaw, x: np.ndarray, v: np.ndarray, ticks: int):
+    """The loop's old scheme on the same law: one evaluation a tick, v += a dt, then x += v dt."""
+    gammas, vns = [x[2]], [v[2]]
+    mod = law.modulator
+    for _ in range(ticks):
+        a = mod(x, v, law.ds(x, v)).accel
+        v = v + a * DT
+        x = x + v * DT
+        gammas.append(x[2])
+        vns.append(v[2])
+    return np.array(gammas), np.array(vns)
+
+
+@pytest.mark.parametrize("eta_bar", [0.0, 0.005])
+@pytest.mark.parametrize("v0", [-0.3, -0.6, -0.9, -1.2])
+def test_in_1d_v_n_reaches_delta_within_half_a_millimetre_of_eta_bar(v0, eta_bar):
+    law = _law(eta_bar)
+    x0, v00 = np.array([0.0, 0.0, 0.0500001]), np.array([0.0, 0.0, v0])  # entering the region at v0
+    xs, vs = _run(law, x0, v00, 120)
+    assert law.modulator.entry[0] == pytest.approx(0.05, abs=1e-6)  # entered at the crossing itself
+    assert abs(_gamma_at_delta(xs[:, 2], vs[:, 2], -0.01) - eta_bar) < 0.5e-3
+    # the semi-implicit loop from the same state: it reaches delta about Gamma0 omega dt early
+    g, vn = _semi_implicit(_law(eta_bar), x0, v00, 120)
+    omega = (-0.01 - v0) / (0.05 - eta_bar)
+    early = _gamma_at_delta(g, vn, -0.01) - eta_bar
+    assert early == pytest.approx((0.05 - eta_bar) * omega * DT, rel=0.3)
+
+
+def test_in_3d_the_flow_stays_within_a_tenth_of_a_millimetre_of_the_continuous_trajectory():
+    """A Table I-like approach (from rest, 8.5 cm up, 1 cm aside, through the tail of eq. 3 into the
+    region and onto the surface) against the same law integrated at dt/64."""
+    x0, v0 = np.array([0.01, -0.007, 0.085]), np.zeros(3)
+    coarse, _ = _run(_law(), x0, v0, 100)
+    fine, _ = _run(_law(), x0, v0, 100, substeps=64)
+    assert np.abs(coarse - fine).max() < 0.1e-3
+    assert fine[:, 2].min() < 0.002  # it reached the surface's neighbourhood
+
+
+def test_the_float_path_is_the_numpy_path_on_a_plane():
+    x0, v0 = np.array([0.01, -0.007, 0.085]), np.array([0.1, 0.0, -0.2])
+    floats, _ = _run(_law(frame=True), x0, v0, 60)
+    arrays, _ = _run(_law(frame=False), x0, v0, 60)
+    np.testing.assert_allclose(floats, arrays, atol=1e-12, rtol=0)
+
+
+def _table1(seed: int, **over) -> TrialConfig:
+    base = {
+        "scene": "plane",
+        "tool": "metal",
+        "seed": seed,
+        "modulation": {"law": "inelastic", "delta_mps": -0.01, "rho_m": 0.05, "sigma_m": 0.01},
+        "start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.30},
+        "wipe": {"pattern": "none"},
+        "contact": {"settle_s": 0.05},
+    }
+    for key, value in over.items():
+        base[key] = {**base.get(key, {}), **value} if isinstance(value, dict) else value
+    return TrialConfig.model_validate(base)
+
+
+def test_on_the_arm_the_reference_reaches_delta_at_eta_bar_across_entry_speeds():
+    """Starts from 6 to 40 cm up and up to 5 cm aside (entries at 0.26-1.09 m/s, the arm's joint-velocity
+    limits cap them near 1.1): v_n of the DS state first reaches delta within 0.5 mm of Gamma = eta_bar,
+    for eta_bar = 0 and 3 mm, the fast entries' saturated ticks included (an entry from a state the arm
+    could not follow is taken again from the commanded one). The true surface lies 1 cm beyond the
+    controller's model here, so that the tool, which runs ahead of its reference, does not touch before
+    the reference has crossed (on the surface itself the approach ends at the first contact)."""
+    entries = []
+    for seed in range(10):
+        for eta_bar in (0.0, 0.003):
+            start = {"lateral_m": [0.05, 0.05], "height_min_m": 0.058, "height_max_m": 0.40}
+            cfg = _table1(seed, modulation={"eta_bar_m": eta_bar}, start=start, surface_error_m=-0.01,
+                          approach_timeout_s=1.5)  # fmt: skip
+            r = run_trial(cfg)
+            c = r.control
+            entries.append(abs(r.info["entry_state"]["vn_mps"]))
+            inside = (c.phase == 0) & (np.cumsum(c.region == 1) > 0)  # from the entry on, up to contact
+            gamma = _gamma_at_delta(c.gamma_ref[inside], c.vn_ref[inside], -0.01)
+            assert abs(gamma - eta_bar) < 0.5e-3, (seed, eta_bar, gamma)
+    assert min(entries) < 0.3 and max(entries) > 1.05
+
+
+def test_semi_implicit_reproduces_the_loop_before_the_exact_flow_bit_for_bit():
+    """tests/golden/semi_implicit.json holds record hashes made with the code before the exact flow
+    (tests/golden/make_semi_implicit.py at commit 3851584)."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "tests" / "golden"))
+    from make_semi_implicit import CASES, config, record_hash
+
+    golden = json.loads((ROOT / "tests" / "golden" / "semi_implicit.json").read_text())
+    assert set(golden) == set(CASES)
+    for name in CASES:
+        cfg = config(name)
+        cfg["modulation"] = {**cfg.get("modulation", {}), "integrator": "semi_implicit"}
+        r = run_trial(TrialConfig.model_validate(cfg))
+        assert json.loads(json.dumps(r.metrics)) == golden[name]["metrics"], name
+        assert record_hash(r) == golden[name]["sha256"], name
