@@ -29,7 +29,7 @@ from mujoco import rollout
 def measure(integrator: str, seed: int, repeats: int) -> dict:
     """The loop overhead ratio of one integrator: its trial's full loop against the bare replay of it."""
     cfg = TrialConfig(
-        scene="plane", tool="metal", controller="modulated", seed=seed, modulation={"integrator": integrator}
+        scene="plate", tool="metal", controller="modulated", seed=seed, modulation={"integrator": integrator}
     )
     setup = setup_trial(cfg)
     scene, q0 = setup.scene, setup.q0

@@ -21,7 +21,7 @@ SWEEP = """
 name = "memory_sweep"
 trials = 100
 [setups.metal_tool_on_plate]
-scene = "plane"
+scene = "plate"
 tool = "metal"
 [setups.metal_tool_on_plate.start]
 lateral_m = [0.05, 0.05]

@@ -7,9 +7,11 @@ target, the contact phase) and takes back the tip acceleration (3,), which the l
 joint positions for the servo, as it does for every built-in controller.
 
 A plug-in is named by `module:Class` (an importable module) or `path/to/file.py:Class` (a file,
-relative to the working directory), in `TrialConfig.controller`, `wipe run --controller` or a
-campaign's `controller = "..."`. The class is built with no arguments, once per trial, and is called
-as `controller(state)`. It may set `mode` (an int) for the logs, and it should keep no state between
+relative to the working directory; in a campaign or config file, relative to that file's folder), in
+`TrialConfig.controller`, `wipe run --controller` or a campaign's `controller = "..."`. The class is
+built once per trial with `TrialConfig.controller_params` as keyword arguments (in a file,
+`controller = { path = "file.py:Class", params = { gain = 2.0 } }`), and is called as
+`controller(state)`. It may set `mode` (an int) for the logs, and it should keep no state between
 trials other than what its constructor sets up. `examples/normal_pd.py` is a small example.
 
 A plug-in is code: a trial or campaign that names one runs it, as a Makefile runs its recipes. Reading
@@ -133,8 +135,31 @@ def plugin_digest(name: str) -> str | None:
         return None
 
 
-def make_controller(name: str) -> Controller:
-    controller = load_controller(name)()
+def check_controller(name: str, params: dict | None = None) -> type:
+    """Import the plug-in (running its code) and check that its constructor takes `params`; returns the
+    class. A missing or refused argument is a one-line ValueError naming the constructor."""
+    import inspect
+
+    cls = load_controller(name)
+    params = dict(params or {})
+    try:
+        sig = inspect.signature(cls)
+    except (TypeError, ValueError):
+        return cls  # a signature inspect cannot read: the call itself will say
+    try:
+        sig.bind(**params)
+    except TypeError as exc:
+        given = ", ".join(params) or "no parameters"
+        raise ValueError(
+            f"controller plug-in {name!r}: its constructor {cls.__name__}{sig} cannot be called with {given} "
+            f'({exc}); give them in the campaign or config file: controller = {{ path = "...", params = {{ ... }} }}'
+        ) from None
+    return cls
+
+
+def make_controller(name: str, params: dict | None = None) -> Controller:
+    """A fresh instance of the plug-in, built with `params` as keyword arguments (check_controller)."""
+    controller = check_controller(name, params)(**dict(params or {}))
     if not isinstance(controller, Controller):
         raise ValueError(f"controller plug-in {name!r}: its instances are not callable as controller(state)")
     return controller

@@ -40,7 +40,7 @@ from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import write_atomic, write_json
 
-SETUPS = (("plane", "metal"), ("fender", "plastic"))
+SETUPS = (("plate", "metal"), ("fender", "plastic"))
 START_HEIGHT_M = 0.085  # the middle of Table I's 8-9 cm
 DESIGN_MASS_KG = 6.0  # every baseline's admittance mass (controllers/baselines/axis.py)
 BASIN_CAP_M = 1.0  # the basin search stops here (sim/carloni_sim.py farthest_start)

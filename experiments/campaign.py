@@ -30,7 +30,14 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-from iiwa_wipe.experiments.configs import MAX_TRIALS, ConfigError, format_validation_error, load_mapping
+from iiwa_wipe.experiments.configs import (
+    MAX_TRIALS,
+    ConfigError,
+    find_campaign,
+    format_validation_error,
+    load_mapping,
+    resolve_campaign_plugin_paths,
+)
 from iiwa_wipe.experiments.draws import Draw, draw
 from iiwa_wipe.experiments.executors import DiskFull, Executor, Throughput, run_jobs, stop_on_signals
 from iiwa_wipe.experiments.records import check_record, read_record
@@ -264,7 +271,10 @@ def with_robot(cfg: CampaignConfig, robot: str) -> CampaignConfig:
 
 
 def load_campaign(path: str | Path) -> CampaignConfig:
-    data = load_mapping(path)
+    """A campaign file (or a packaged campaign's name), validated; its plug-in file paths resolved
+    against its own folder."""
+    path = find_campaign(path)
+    data = resolve_campaign_plugin_paths(load_mapping(path), path.resolve().parent)
     try:
         cfg = CampaignConfig.model_validate(data)
     except ValidationError as err:

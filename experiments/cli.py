@@ -10,10 +10,10 @@ from typing import Annotated
 
 import typer
 from iiwa_wipe.controllers.transition import CONTROLLERS
-from iiwa_wipe.experiments.configs import MAX_TRIALS, ConfigError, load_mapping, trial_config
+from iiwa_wipe.experiments.configs import MAX_TRIALS, ConfigError, load_mapping, resolve_plugin_paths, trial_config
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
 from iiwa_wipe.robots import ROBOTS
-from iiwa_wipe.scenes.surfaces import SURFACES
+from iiwa_wipe.scenes.surfaces import ALIASES, SURFACES
 from iiwa_wipe.scenes.tools import TOOLS
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import OutputError
@@ -54,11 +54,11 @@ def _choices(name: str, names) -> type[StrEnum]:
     return StrEnum(name, {n: n for n in names})
 
 
-SceneName = _choices("SceneName", SURFACES)
+SceneName = _choices("SceneName", [*SURFACES, *ALIASES])  # an alias is accepted, and the config normalises it
 ToolName = _choices("ToolName", TOOLS)
 ControllerName = _choices("ControllerName", CONTROLLERS)
 RobotName = _choices("RobotName", ROBOTS)
-DEFAULT_ROBOT, DEFAULT_SCENE, DEFAULT_TOOL = RobotName(ROBOT_DEFAULT), SceneName("plane"), ToolName("metal")
+DEFAULT_ROBOT, DEFAULT_SCENE, DEFAULT_TOOL = RobotName(ROBOT_DEFAULT), SceneName("plate"), ToolName("metal")
 
 
 RERUN_OPTION = typer.Option(
@@ -146,7 +146,8 @@ def run(
         RobotName | None, typer.Option(help=f"{ROBOT_HELP} \\[default: the config's, {ROBOT_DEFAULT}]")
     ] = None,
     scene: Annotated[
-        SceneName | None, typer.Option(help="Surface: the metal plate or the convex fender. \\[default: plane]")
+        SceneName | None,
+        typer.Option(help="Surface: the metal plate or the convex fender (plane: the plate). \\[default: plate]"),
     ] = None,
     tool: Annotated[
         ToolName | None,
@@ -185,11 +186,11 @@ def run(
     """Run one trial: the arm approaches the surface, makes contact and presses; prints a summary."""
     try:
         target = _rerun_target(rerun)
-        base = load_mapping(config) if config else {}
+        base = resolve_plugin_paths(load_mapping(config), config.resolve().parent) if config else {}
         given = {"robot": robot, "scene": scene, "tool": tool, "controller": controller, "seed": seed}
         base.update({key: getattr(value, "value", value) for key, value in given.items() if value is not None})
         cfg = trial_config(base, str(config) if config else "command-line options")
-        check_plugins([cfg.controller])
+        check_plugins([(cfg.controller, cfg.controller_params)])
         if out is not None:
             from iiwa_wipe.experiments.worker import max_sim_s
             from iiwa_wipe.sim.io import check_output_dir, trial_output_bytes
@@ -255,8 +256,16 @@ class ExecutorName(StrEnum):
 
 @app.command()
 def campaign(
-    config: Annotated[Path, typer.Argument(help="Campaign file (TOML), e.g. experiments/table1.toml.")],
-    out: Annotated[Path, typer.Option(help="Output directory (trials/, summary.json, summary.md).")],
+    config: Annotated[
+        str | None,
+        typer.Argument(
+            help="A campaign file (TOML), or a packaged campaign's name (table1, compare, ...: see --list)."
+        ),
+    ] = None,
+    out: Annotated[Path | None, typer.Option(help="Output directory (trials/, summary.json, summary.md).")] = None,
+    list_: Annotated[
+        bool, typer.Option("--list", help="List the packaged campaigns, each with its title, and exit.")
+    ] = False,
     workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. \\[default: all cores]")] = None,
     trials: Annotated[
         int | None, typer.Option(min=1, max=MAX_TRIALS, help="Trials per set-up (overrides the file).")
@@ -287,9 +296,19 @@ def campaign(
     ] = None,
 ) -> None:
     """Run a campaign of seeded trials in parallel; writes per-trial results and the summary. A campaign
-    file that names a controller plug-in runs that plug-in's code, as a Makefile runs its recipes."""
+    file that names a controller plug-in runs that plug-in's code, as a Makefile runs its recipes (its
+    path is relative to the campaign file's folder)."""
     from iiwa_wipe.experiments.campaign import load_campaign, with_robot
 
+    if list_:
+        from iiwa_wipe.experiments.configs import packaged_campaigns
+
+        for name, path in packaged_campaigns().items():
+            title = load_mapping(path).get("name", "")
+            typer.echo(f"{name:28} {title}")
+        return
+    if config is None or out is None:
+        fail("give a campaign (a file or a packaged name, see --list) and --out DIR")
     try:
         cfg = load_campaign(config)
         if robot is not None:
@@ -303,13 +322,14 @@ def campaign(
 
 
 def check_plugins(controllers) -> None:
-    """Import every plug-in controller named (this runs its code, as running the trials will), so that a
-    missing module, class or import error is one line before the first trial; ConfigError names it."""
-    from iiwa_wipe.controllers.plugin import load_controller
+    """Import every plug-in controller named, (name, params) pairs (this runs its code, as running the
+    trials will), and check its constructor takes the params, so that a missing module, class, argument
+    or an import error is one line before the first trial; ConfigError names it."""
+    from iiwa_wipe.controllers.plugin import check_controller
 
-    for name in sorted({c for c in controllers if c not in CONTROLLERS}):
+    for name, params in sorted({(c, json.dumps(p, sort_keys=True)) for c, p in controllers if c not in CONTROLLERS}):
         try:
-            load_controller(name)
+            check_controller(name, json.loads(params))
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 
@@ -363,7 +383,8 @@ def _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd,
     try:
         todo, done = plan(cfg, out, trials, resume, write_mcap=mcap, write_rrd=rrd, trial_timeout_s=trial_timeout,
                           notes=notes)  # fmt: skip
-        check_plugins({_json.loads(job.run_json)["controller"] for job in todo})
+        runs = [_json.loads(run_json) for run_json in {job.run_json for job in todo}]  # a config a run, not a job
+        check_plugins((c["controller"], c.get("controller_params", {})) for c in runs)
 
         def needed(jobs) -> float:
             sizes: dict[str, float] = {}  # a run's trials share their config: one estimate a run
@@ -449,14 +470,20 @@ def _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd,
 @app.command()
 def report(
     directory: Annotated[Path, typer.Argument(help="A campaign's output directory.")],
+    out: Annotated[
+        Path | None, typer.Option(help="Where to write the figures. \\[default: the campaign's directory]")
+    ] = None,
 ) -> None:
     """PNG plots of a campaign: normal velocity against time and Gamma, speed histograms, wipe force."""
     from iiwa_wipe.experiments.report import write_report
+    from iiwa_wipe.sim.io import check_output_dir
 
     warnings: list[str] = []
     try:
-        paths = write_report(directory, warnings)
-    except ConfigError as exc:
+        if out is not None:
+            check_output_dir(out)
+        paths = write_report(directory, warnings, out=out, progress=True)
+    except (ConfigError, OutputError) as exc:
         fail(str(exc))
     for w in warnings:
         typer.echo(f"warning: {w}", err=True)
@@ -479,7 +506,7 @@ def replay(
         fail(str(exc))
     if path.is_dir():
         try:
-            summary, problems = replay_campaign(path)
+            summary, problems = replay_campaign(path, progress=True)
         except ValueError as exc:
             fail(str(exc))
         typer.echo(json.dumps(summary, indent=2))
@@ -531,25 +558,31 @@ app.add_typer(scene_app, name="scene")
 
 @scene_app.command("export")
 def scene_export_cmd(
-    out: Annotated[Path, typer.Option(help="The MJCF file to write; its meshes are written beside it.")],
+    out: Annotated[Path, typer.Option(help="Output directory: scene.xml and the mesh files it names.")],
     robot: Annotated[RobotName, typer.Option(help=ROBOT_HELP)] = DEFAULT_ROBOT,
     scene: Annotated[SceneName, typer.Option(help="The surface.")] = DEFAULT_SCENE,
     tool: Annotated[ToolName, typer.Option(help="The tool on the flange.")] = DEFAULT_TOOL,
 ) -> None:
-    """Write the composed scene (arm, tool, surface, contact pairs, sensors) as one self-contained MJCF
-    file that MuJoCo's `simulate` and `mujoco.MjModel.from_xml_path` open."""
-    from iiwa_wipe.sim.io import export_scene
+    """Write the composed scene (arm, tool, surface, contact pairs, sensors, the `home` keyframe that holds
+    the arm) as OUT/scene.xml, self-contained with its meshes beside it, which MuJoCo's `simulate` and
+    `mujoco.MjModel.from_xml_path` open."""
+    from iiwa_wipe.sim.io import OutputError, check_output_dir, export_scene
     from iiwa_wipe.sim.loop import scene_for
 
     cfg = trial_config({"robot": robot.value, "scene": scene.value, "tool": tool.value}, "command-line options")
     try:
-        check_output_file(out)
-        written = export_scene(scene_for(cfg), out)
+        if out.suffix == ".xml" and not out.is_dir():
+            raise OutputError(f"--out {out} names a file: --out is the folder scene.xml is written into")
+        check_output_dir(out)
+        written = export_scene(scene_for(cfg), out / "scene.xml")
     except OutputError as exc:
         fail(str(exc))
     except OSError as exc:
         fail(f"cannot write {out}: {exc.strerror or exc}")
-    typer.echo(f"wrote {out} and {len(written) - 1} asset file(s) beside it")
+    for path in written:
+        typer.echo(f"wrote {path}")
+    if len(written) == 1:
+        typer.echo("  (no mesh files: the arm, the tool and the surface are MuJoCo primitives)")
 
 
 reproduce_app = typer.Typer(help="Reproduce the papers' own results.", no_args_is_help=True)
@@ -768,6 +801,7 @@ def _speeds(text: str) -> list[float]:
 
 
 DROP_SPEEDS = "0.005,0.01,0.03,0.1,0.3,1"
+DROP_PAIRS = len(TOOLS) * len(SURFACES)  # tools x surfaces (experiments/droptest.py drop_rows)
 
 
 @app.command()
@@ -779,8 +813,10 @@ def droptest(
         GravityName,
         typer.Option(help="off: the contact model alone (what the calibration targets); on: with the tool's weight."),
     ] = GravityName.on,
-    json_path: Annotated[Path | None, typer.Option("--json", help="Write the rows to this JSON file.")] = None,
-    plot: Annotated[Path | None, typer.Option(help="Draw e against speed to this PNG file.")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Output directory for droptest.json (the rows) and droptest.png (e against speed)."),
+    ] = None,
     arm: Annotated[
         bool,
         typer.Option(
@@ -798,13 +834,16 @@ def droptest(
         from iiwa_wipe.sim.arm_drop import SPEEDS_MPS
 
         speeds = ",".join(f"{v:g}" for v in SPEEDS_MPS)
+    from iiwa_wipe.sim.io import check_output_dir
+
     try:
         values = _speeds(speeds)
-        for path in (json_path, plot):  # before the drops, not after them
-            if path is not None:
-                check_output_file(path)
+        if out is not None:  # before the drops, not after them
+            check_output_dir(out)
     except (ConfigError, OutputError) as exc:
         fail(str(exc))
+    stem = "droptest_arm" if arm else "droptest"
+    json_path, plot = (None, None) if out is None else (out / f"{stem}.json", out / f"{stem}.png")
     if arm:
         from iiwa_wipe.scenes.tools import TOOLS
         from iiwa_wipe.sim.arm_drop import MODELS
@@ -829,7 +868,10 @@ def droptest(
             arm_plot(rows, plot)
             typer.echo(f"wrote {plot}")
         return
-    rows = drop_rows(values, gravity is GravityName.on)
+    from tqdm import tqdm
+
+    with tqdm(total=len(values) * DROP_PAIRS, desc="drops", unit="drop", file=sys.stderr) as bar:
+        rows = drop_rows(values, gravity is GravityName.on, bar.update)
     typer.echo(
         f"{'tool':14} {'surface':8} {'v_in m/s':>9} {'v_out m/s':>10} {'e':>6} {'e range':>12} {'target':>7} "
         f"{'peak N':>8} {'contact ms':>10} {'Hertz ms':>9}"

@@ -48,3 +48,71 @@ def trial_config(base: dict, source: str = "options") -> TrialConfig:
         return TrialConfig.model_validate(base)
     except ValidationError as err:
         raise ConfigError(format_validation_error(err, source)) from None
+
+
+CAMPAIGNS_DIR = Path(__file__).resolve().parent  # the campaign files shipped with the package
+
+
+def packaged_campaigns() -> dict[str, Path]:
+    """The shipped campaign files by name (their stem): `wipe campaign table1` runs experiments/table1.toml."""
+    return {p.stem: p for p in sorted(CAMPAIGNS_DIR.glob("*.toml"))}
+
+
+def find_campaign(name_or_path: str | Path) -> Path:
+    """A campaign file: the path if it is one, else the packaged campaign of that name (with or without
+    `.toml`); ConfigError names both and lists the packaged ones."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    packaged = packaged_campaigns()
+    stem = path.name.removesuffix(".toml")
+    if stem in packaged and (len(path.parts) == 1 or path.parent.name == "experiments"):
+        return packaged[stem]
+    raise ConfigError(
+        f"config file not found: {path}; a packaged campaign is named by itself (wipe campaign table1): "
+        + ", ".join(packaged)
+    )
+
+
+def _resolve_plugin(value, base_dir: Path):
+    """A plug-in file's path made absolute against `base_dir` (a built-in, a module or an absolute path
+    is left as it is); `value` is a controller name or a {path, params} table."""
+    if isinstance(value, dict):
+        return {**value, "path": _resolve_plugin(value["path"], base_dir)} if "path" in value else value
+    if not isinstance(value, str) or ":" not in value:
+        return value
+    module, _, attr = value.partition(":")
+    if not (module.endswith(".py") or "/" in module) or Path(module).is_absolute():
+        return value
+    return f"{(base_dir / module).resolve()}:{attr}"
+
+
+def resolve_plugin_paths(mapping: dict, base_dir: Path) -> dict:
+    """A trial-config mapping (a config file, a campaign's defaults or set-up table) with its plug-in file
+    path resolved against the file's folder."""
+    if "controller" in mapping:
+        return {**mapping, "controller": _resolve_plugin(mapping["controller"], base_dir)}
+    return mapping
+
+
+def resolve_campaign_plugin_paths(data: dict, base_dir: Path) -> dict:
+    """A campaign file's plug-in paths resolved against its folder: in [defaults], in every set-up, and
+    in the `controller` values of its sweeps."""
+    data = dict(data)
+    if isinstance(data.get("defaults"), dict):
+        data["defaults"] = resolve_plugin_paths(data["defaults"], base_dir)
+    if isinstance(data.get("setups"), dict):
+        data["setups"] = {
+            k: resolve_plugin_paths(v, base_dir) if isinstance(v, dict) else v for k, v in data["setups"].items()
+        }
+    for key in ("sweep",):
+        if isinstance(data.get(key), dict) and isinstance(data[key].get("controller"), list):
+            data[key] = {**data[key], "controller": [_resolve_plugin(v, base_dir) for v in data[key]["controller"]]}
+    if isinstance(data.get("sweeps"), list):
+        data["sweeps"] = [
+            {**t, "controller": [_resolve_plugin(v, base_dir) for v in t["controller"]]}
+            if isinstance(t, dict) and isinstance(t.get("controller"), list)
+            else t
+            for t in data["sweeps"]
+        ]
+    return data

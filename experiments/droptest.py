@@ -16,13 +16,15 @@ from iiwa_wipe.sim.io import write_atomic
 ROW_KEYS = ("tool", "surface", "gravity", "speed_in_mps", "speed_out_mps", "restitution", "peak_force_n", "contact_ms")
 
 
-def drop_rows(speeds: list[float], gravity: bool) -> list[dict]:
+def drop_rows(speeds: list[float], gravity: bool, progress=None) -> list[dict]:
     rows = []
     for tool in TOOLS.values():
         for kind, aim in DEFAULT_AIM.items():
             for speed in speeds:
                 r = drop_test(tool, SurfaceSpec(kind, aim), speed_mps=speed, gravity=gravity).row()
                 rows.append({k: r[k] for k in ROW_KEYS} | {k: v for k, v in r.items() if k not in ROW_KEYS})
+                if progress is not None:
+                    progress()
     return rows
 
 

@@ -11,6 +11,7 @@ Nothing here imports a module that a file names: the configs are validated as da
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from iiwa_wipe.experiments.campaign import CampaignConfig, trial_dir
@@ -72,7 +73,7 @@ def replay_trial(directory: Path, run: str, index: int) -> tuple[dict | None, st
     return state.record, None
 
 
-def replay_campaign(directory: str | Path) -> tuple[dict, list[str]]:
+def replay_campaign(directory: str | Path, progress: bool = False) -> tuple[dict, list[str]]:
     """Recompute a campaign's summary from its trials' MCAP files (failed trials, which have none, come
     from their metrics.json). Returns (summary, problems): every planned trial that is missing, damaged
     or differs from its record is one problem."""
@@ -80,13 +81,18 @@ def replay_campaign(directory: str | Path) -> tuple[dict, list[str]]:
     cfg, trials = load_plan(directory)
     runs = cfg.runs()
     records, problems = [], []
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(runs) * trials, desc="replay", unit="trial", file=sys.stderr, disable=not progress)
     for run in runs:
         for i in range(trials):
+            bar.update()
             record, problem = replay_trial(trial_dir(directory, run, i), run, i)
             if problem is not None:
                 problems.append(problem)
             if record is not None:
                 records.append(record)
+    bar.close()
     deltas = {run: cfg.trial_config(run, 0).modulation.delta_mps for run in runs}
     summary = summarize(records, deltas)
     label_runs(summary, runs)

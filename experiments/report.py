@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +48,7 @@ def _trials(directory: Path) -> dict[str, list[Path]]:
     return {name: trials for name, trials in setups.items() if trials}
 
 
-def _traces(trials: list[Path], warnings: list[str] | None = None):
+def _traces(trials: list[Path], warnings: list[str] | None = None, tick=None):
     """(signals, index of the first contact or None) of every trial that has a readable trial.mcap:
     time, Gamma of the tip, its normal velocity and the normal contact force at every physics step,
     against the true surface (sim.metrics.contact_signals). A damaged file is drawn up to its damage,
@@ -56,6 +57,8 @@ def _traces(trials: list[Path], warnings: list[str] | None = None):
     from iiwa_wipe.sim.metrics import contact_signals
 
     for trial in trials:
+        if tick is not None:
+            tick()
         path = trial / "trial.mcap"
         if not path.is_file():
             continue
@@ -74,22 +77,26 @@ def _traces(trials: list[Path], warnings: list[str] | None = None):
         yield signals, (int(first[0]) if first.size else None)
 
 
-def write_report(directory: str | Path, warnings: list[str] | None = None) -> list[Path]:
-    """The campaign's figures (and sweeps.md for a sweep campaign); `warnings` collects what was drawn
-    from damaged files."""
+def write_report(
+    directory: str | Path, warnings: list[str] | None = None, out: Path | None = None, progress: bool = False
+) -> list[Path]:
+    """The campaign's figures (and sweeps.md for a sweep campaign), into `out` (default: the campaign's
+    directory); `warnings` collects what was drawn from damaged files; `progress`: a bar on stderr over
+    the trials read."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     directory = Path(directory)
+    dest = directory if out is None else Path(out)
     setups = _trials(directory)
     families = sweep_families(directory)
     if families:  # a sweep campaign: a figure per family, not a panel per run
-        figures = sweep_figures(directory, families)
+        figures = sweep_figures(directory, families, dest)
         text = "# The sweeps: stable trials (gap rule), strict in brackets\n\n" + sweeps_markdown(families)
-        write_atomic(directory / "sweeps.md", text.encode())
-        return [*figures, directory / "sweeps.md"]
+        write_atomic(dest / "sweeps.md", text.encode())
+        return [*figures, dest / "sweeps.md"]
     names = list(setups)
     if not names:
         raise ConfigError(f"{directory} holds no campaign trials (no trials/<set-up>/<index>/ folders)")
@@ -100,6 +107,9 @@ def write_report(directory: str | Path, warnings: list[str] | None = None) -> li
             "directory with --mcap"
         )
     out = []
+    from tqdm import tqdm
+
+    bar = tqdm(total=sum(map(len, setups.values())), desc="report", unit="trial", file=sys.stderr, disable=not progress)
 
     # normal_velocity.png and wipe_force.png are drawn in one pass: each trial's MCAP is read once
     fig, axes = plt.subplots(2, len(names), figsize=(6 * len(names), 8), squeeze=False)
@@ -108,7 +118,7 @@ def write_report(directory: str | Path, warnings: list[str] | None = None) -> li
         cfg = json.loads((setups[name][0] / "config.json").read_text())
         delta, rho = cfg["modulation"]["delta_mps"], cfg["modulation"]["rho_m"]
         ax_t, ax_g, ax_f = axes[0, col], axes[1, col], axes_f[0, col]
-        for tr, i0 in _traces(setups[name], warnings):
+        for tr, i0 in _traces(setups[name], warnings, bar.update):
             t0 = tr["time_s"][i0 if i0 is not None else -1]
             keep = slice(None, None, 4)
             ax_t.plot(tr["time_s"][keep] - t0, tr["vn_mps"][keep], lw=0.6, alpha=0.5)
@@ -148,7 +158,8 @@ def write_report(directory: str | Path, warnings: list[str] | None = None) -> li
         ax_g.legend(loc="lower right")
         ax_t.legend(loc="lower right")
     fig.tight_layout()
-    out.append(directory / "normal_velocity.png")
+    bar.close()
+    out.append(dest / "normal_velocity.png")
     _save(fig, out[-1])
     plt.close(fig)
 
@@ -173,12 +184,12 @@ def write_report(directory: str | Path, warnings: list[str] | None = None) -> li
         ax.legend()
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    out.append(directory / "speeds.png")
+    out.append(dest / "speeds.png")
     _save(fig, out[-1])
     plt.close(fig)
 
     fig_f.tight_layout()
-    out.append(directory / "wipe_force.png")
+    out.append(dest / "wipe_force.png")
     _save(fig_f, out[-1])
     plt.close(fig_f)
     return out
@@ -292,7 +303,7 @@ def _mean_mm(stats: dict | None) -> float:
     return float("nan") if not stats or stats.get("mean") is None else 1e3 * stats["mean"]
 
 
-def sweep_figures(directory: Path, families: list[dict]) -> list[Path]:
+def sweep_figures(directory: Path, families: list[dict], dest: Path | None = None) -> list[Path]:
     """One figure per sweep family: the stable share (gap rule, solid; strict, dotted), the pre-contact
     speed and the mean wipe force (a controller can be stable by not pressing) against the swept value,
     a line per set-up; the value axis is logarithmic where the values span two decades or more."""
@@ -332,7 +343,7 @@ def sweep_figures(directory: Path, families: list[dict]) -> list[Path]:
                 ax.set_xscale("log")
         ax_s.legend(fontsize=7)
         fig.tight_layout()
-        out.append(directory / f"sweep_{i:02d}_{slug(family['path'].replace('.', '_'))}.png")
+        out.append((dest or directory) / f"sweep_{i:02d}_{slug(family['path'].replace('.', '_'))}.png")
         _save(fig, out[-1])
         plt.close(fig)
     return out

@@ -135,6 +135,21 @@ def add_tool_contacts(
     return pair
 
 
+def _complete_home_key(arm: mjcf.RootElement, robot: RobotSpec, sheet: bool, elastic: bool) -> None:
+    """The robot's `home` keyframe as the composed scene needs it, so that plain MuJoCo holds the arm
+    there (`mj_resetDataKeyframe` then stepping, as `simulate` and `wipe scene export`'s readers do): qpos
+    for every joint (the sheet's at rest, the rotors at the links' pose; the joints are in this order in
+    the scene), act = the pose (the `<joint>_pos` servos integrate their reference, which is their
+    activation) and ctrl = 0 (the reference's rate, and the velocity servos' target)."""
+    key = arm.find("key", "home")
+    if key is None:
+        return
+    home = [float(v) for v in key.qpos][: robot.nq]
+    key.qpos = home + ([0.0] if sheet else []) + (home if elastic else [])
+    key.act = home
+    key.ctrl = [0.0] * (2 * robot.nq)
+
+
 def build_scene(
     tool: ToolSpec,
     surface: SurfaceSpec,
@@ -187,10 +202,13 @@ def build_scene(
     arena.worldbody.attach(arm)
 
     surface_geom = add_surface(arena, surface)
+    # `wipe`: a camera that frames the tool and the surface (it turns to follow the tool), for renders
+    eye = np.asarray(surface.position_m, dtype=float) + surface.rotation @ np.array([0.45, -0.45, 0.35])
+    arena.worldbody.add("camera", name="wipe", mode="targetbody", target=tool_model.find("body", "tool"), pos=eye)
     if sheet is not None:
         # the surface body's local frame: the plate's z is its normal; the fender's cylinder has the
         # normal at its crown along its local -y (scenes/surfaces.py)
-        normal_local = {"plane": (0.0, 0.0, 1.0), "fender": (0.0, -1.0, 0.0)}[surface.kind]
+        normal_local = {"plate": (0.0, 0.0, 1.0), "fender": (0.0, -1.0, 0.0)}[surface.kind]
         add_sheet(surface_geom, np.array(normal_local), sheet)
         arena.sensor.add("jointpos", name="sheet_pos", joint="sheet")
     if elastic is not None:
@@ -213,6 +231,8 @@ def build_scene(
         data="found force",
         reduce="netforce",
     )
+
+    _complete_home_key(arm, robot, sheet is not None, elastic is not None)
 
     if history_samples < 1:
         raise ValueError(f"history_samples must be >= 1, got {history_samples}")

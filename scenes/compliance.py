@@ -113,12 +113,12 @@ def add_sheet(surface_geom: mjcf.Element, normal_local: np.ndarray, panel: Panel
 #   spans 0.5 m each way; its crown's radius (0.45 m) makes it stiffer than the flat plate by a factor
 #   up to the spherical shell's bound (x 110 at 0.75 mm): `curvature_factor` None takes the geometric
 #   mean of the two bounds (x 10.5, k = 6.0e4 N/m), the cylinder's single curvature lying between them;
-# - "plane": the paper's plate is "metallic and rigid"; its thickness is not given: 10 mm, clamped
+# - "plate": the paper's plate is "metallic and rigid"; its thickness is not given: 10 mm, clamped
 #   over the scene's 0.5 m, is k = 1.35e7 N/m, of the order of the steel contact's own stiffness;
 # - loss factor 0.01 for both: a bolted steel panel's structural damping, of order 1e-3 to 1e-2 (the
 #   steel's own material loss factor is of order 1e-4); swept from 0.001 to 0.05.
 PANELS = {
-    "plane": {"thickness_m": 0.010, "span_m": 0.5, "loss_factor": 0.01, "curvature_factor": 1.0},
+    "plate": {"thickness_m": 0.010, "span_m": 0.5, "loss_factor": 0.01, "curvature_factor": 1.0},
     "fender": {"thickness_m": 0.00075, "span_m": 0.5, "loss_factor": 0.01, "curvature_factor": None},
 }
 

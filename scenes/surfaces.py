@@ -35,7 +35,7 @@ def matrix_to_quat_wxyz(rot: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SurfaceSpec:
-    kind: str  # "plane" or "fender"
+    kind: str  # a SURFACES name: "plate" or "fender"
     position_m: tuple[float, float, float]
     rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     material: str = "metal"
@@ -44,6 +44,9 @@ class SurfaceSpec:
     radius_m: float = 0.45  # fender radius of curvature
     half_length_m: float = 0.25  # fender half length along its axis
     half_angle_deg: float = 35.0  # fender panel's angular half span, around the crown
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kind", canonical_surface(self.kind))  # "plane" is the plate
 
     @property
     def rotation(self) -> np.ndarray:
@@ -149,13 +152,24 @@ class SurfaceKind:
 
 
 # The one registry of surfaces (config, CLI and docs read its names): adding one is a SurfaceKind here.
+# "plate" is the flat sheet (the paper's word); ALIASES are other names the configs, campaign files and
+# the CLI accept for one (old files and MCAP logs say "plane").
 SURFACES = {
-    "plane": SurfaceKind(_plane_distance, _plane_geom, _plane_mesh),
+    "plate": SurfaceKind(_plane_distance, _plane_geom, _plane_mesh),
     "fender": SurfaceKind(_fender_distance, _fender_geom, _fender_mesh),
 }
 
 
+ALIASES = {"plane": "plate"}
+
+
+def canonical_surface(name: str) -> str:
+    """A surface's registry name, for the name or an alias of it."""
+    return ALIASES.get(name, name)
+
+
 def surface_kind(kind: str) -> SurfaceKind:
+    kind = canonical_surface(kind)
     if kind not in SURFACES:
         raise ValueError(f"unknown surface kind {kind!r}; kinds: {list(SURFACES)}")
     return SURFACES[kind]

@@ -21,7 +21,7 @@ from iiwa_wipe.controllers.wipe import WipePattern
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
 from iiwa_wipe.robots import ROBOTS, get_robot
 from iiwa_wipe.scenes.materials import ContactPair, contact_pair
-from iiwa_wipe.scenes.surfaces import SURFACES, SurfaceSpec
+from iiwa_wipe.scenes.surfaces import SURFACES, SurfaceSpec, canonical_surface
 from iiwa_wipe.scenes.tools import TOOLS, get_tool
 from iiwa_wipe.sim.faults import LinkFaults, SensorFaults
 from iiwa_wipe.sim.metrics import BounceRules
@@ -29,7 +29,7 @@ from pydantic import AliasChoices, BaseModel, ConfigDict, Field, field_validator
 from pydantic import Strict as PydanticStrict
 
 TOOL_NAMES, SURFACE_NAMES = tuple(TOOLS), tuple(SURFACES)
-DEFAULT_AIM = {"plane": (0.6, 0.0, 0.2), "fender": (0.6, 0.0, 0.25)}
+DEFAULT_AIM = {"plate": (0.6, 0.0, 0.2), "fender": (0.6, 0.0, 0.25)}
 
 
 # Numbers from files must be numbers: a string ("0.05") or a boolean is an error, not coerced; and
@@ -306,10 +306,12 @@ class BaselinesConfig(Strict):
 class TrialConfig(Strict):
     robot: str = ROBOT_DEFAULT  # an arm of robots.ROBOTS
     # the names come from their registries: scenes.surfaces.SURFACES, scenes.tools.TOOLS, CONTROLLERS
-    scene: Literal[SURFACE_NAMES] = "plane"
+    scene: Literal[SURFACE_NAMES] = "plate"  # or an alias of one (scenes.surfaces.ALIASES: "plane")
     tool: Literal[TOOL_NAMES] = "metal"
-    # a built-in (CONTROLLERS) or a plug-in, 'module:Class' or 'path/file.py:Class' (controllers/plugin.py)
+    # a built-in (CONTROLLERS) or a plug-in, 'module:Class' or 'path/file.py:Class' (controllers/plugin.py),
+    # with its constructor's keyword arguments (in a file also: controller = { path = "...", params = {} })
     controller: str = "modulated"
+    controller_params: dict[str, Num | Int | str | bool | list | None] = {}
     seed: Int = Field(0, ge=0)
     surface_position_m: Vec3 | None = None  # aim point; default per scene
     surface_rpy_deg: Vec3 = (0.0, 0.0, 0.0)
@@ -364,7 +366,24 @@ class TrialConfig(Strict):
     def plugin(self):
         """A fresh instance of the plug-in controller (None for a built-in one): this imports and runs
         the plug-in's code (a ValueError names the module or class that is missing)."""
-        return None if self.controller in CONTROLLERS else make_controller(self.controller)
+        return None if self.controller in CONTROLLERS else make_controller(self.controller, self.controller_params)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _controller_table(cls, data):
+        """`controller = { path = "file.py:Class", params = { ... } }`: the plug-in and its parameters."""
+        if isinstance(data, dict) and isinstance(data.get("controller"), dict):
+            table = dict(data["controller"])
+            unknown = set(table) - {"path", "params"}
+            if unknown or "path" not in table:
+                raise ValueError(f"controller as a table takes path (and params), got {sorted(table)}")
+            data = {**data, "controller": table["path"], "controller_params": table.get("params", {})}
+        return data
+
+    @field_validator("scene", mode="before")
+    @classmethod
+    def _scene_alias(cls, v):
+        return canonical_surface(v) if isinstance(v, str) else v
 
     @field_validator("robot")
     @classmethod

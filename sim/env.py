@@ -1,26 +1,33 @@
 """A Gymnasium environment (and its dm_env form, WipeDmEnv): one trial, one 200 Hz control tick per
 step (`sim.loop.trial_ticks`).
 
-    import gymnasium, iiwa_wipe.env
-    env = gymnasium.make("iiwa_wipe/Wipe-v0")          # or WipeEnv(config={...}, action="joint_velocity")
-    obs, info = env.reset(seed=1000)
+    import gymnasium, iiwa_wipe                         # importing iiwa_wipe registers the environments
+    env = gymnasium.make("iiwa_wipe/Wipe-v0", render_mode="rgb_array")   # or WipeEnv(config={...})
+    obs, info = env.reset(seed=1000, options={"surface_error_m": 0.002})
+    frame = env.render()                                # (480, 640, 3) uint8
 
-- `reset(seed)` draws a Table I start state (the seed is the trial's seed: the same seed gives the
-  same start, and `run_trial` of that config the same trial). The default config is Table I's plate
-  set-up (`TABLE1_PLATE`); pass `config` (a dict of TrialConfig fields, or a TrialConfig) for another.
+- `setup`: "plate" (Table I's metal tool on the plate, `TABLE1_PLATE`, the default) or "fender" (its
+  plastic tool on the fender, `TABLE1_FENDER`); `config` (a dict of TrialConfig fields, or a TrialConfig)
+  for another.
+- `reset(seed, options)` draws a Table I start state (the seed is the trial's seed: the same seed gives
+  the same start, and `run_trial` of that config the same trial); `options` is a dict of TrialConfig
+  overrides for this episode (faults, surface errors, the scene or the tool; not the robot, whose
+  joint count sets the spaces), merged over the env's config.
 - `step(action)` advances one control tick. Actions:
   - "tip_velocity" (default): the tip's commanded velocity (3,) m/s in the world frame; the loop's DLS
     IK turns it into joint positions for the servo, as for every built-in controller, and keeps the
     tool along the surface normal;
   - "joint_velocity": the commanded joint velocities (n,) rad/s, clipped to the joint limits.
+  Non-finite or misshapen actions are a ValueError.
 - The observation (a Dict): the measured joint positions and velocities, the measured tip position and
   velocity, the commanded tip (`x_cmd`, `v_cmd`: the state the DS controllers run on), the wrist F/T
   (force and torque in the sensor frame, as MuJoCo measures them), the tared normal force the
   controllers read, the controller's surface model's distance Γ and normal velocity at the commanded
   tip, and whether contact has been seen.
-- `info`: every step, `contact_onsets` (new tool-surface contacts in the tick's physics steps),
-  and `in_contact`; at the end, `metrics` (the trial's metrics, as `run_trial` computes them)
-  and `result` (the TrialResult).
+- `info`: small values only: every step `contact_onsets` (new tool-surface contacts in the tick's physics
+  steps) and `in_contact`; at the end, `metrics` (the trial's metrics as a plain dict of numbers, as
+  `run_trial` computes them). The full TrialResult (every signal, several MB) only with
+  `keep_result=True`, as `info["result"]`.
 - The reward of a tick, documented so that it can be compared:
     + 1000 x the tip's distance (m) moved in the tangent plane while in contact (wiping progress: a
       point per mm, 50 a second at the wipe's 5 cm/s),
@@ -28,38 +35,70 @@ step (`sim.loop.trial_ticks`).
     - 0.01 x |F - F_target| (N) while in contact (force tracking; F the tared normal force).
 - Terminal conditions: the trial's own. It is `terminated` once its time after the first contact
   (the press, then the wipe) has run, and `truncated` if the approach timeout passes without contact.
+- Rendering: `render_mode="rgb_array"` renders the scene's `wipe` camera (it follows the tool, the
+  surface in view) off-screen with `mujoco.Renderer` (set MUJOCO_GL=egl or osmesa where there is no
+  display); "human" opens MuJoCo's passive viewer (a display needed). `metadata["render_fps"]` is the
+  control rate; `dt` the control tick; `model` and `data` the trial's MjModel and live MjData.
+- A driving agent's ticks always take the DS state from the commanded tip (the semi-implicit loop's):
+  an agent that wants the exact flow keeps its own state (tests/test_env.py shows one).
 """
 
 from __future__ import annotations
 
+import dm_env
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import trial_surfaces, trial_ticks
+from iiwa_wipe.sim.loop import scene_for, trial_surfaces, trial_ticks
 
 ENV_ID = "iiwa_wipe/Wipe-v0"
 TABLE1_PLATE = {  # experiments/table1.toml, the metal tool on the plate
-    "scene": "plane",
+    "scene": "plate",
     "tool": "metal",
     "controller": "modulated",
     "start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.09},
 }
+TABLE1_FENDER = {  # experiments/table1.toml, the plastic tool on the fender (the tangent-plane model)
+    **TABLE1_PLATE,
+    "scene": "fender",
+    "tool": "plastic",
+    "controller_surface": "tangent_plane",
+}
+SETUPS = {"plate": TABLE1_PLATE, "fender": TABLE1_FENDER}
 REWARD_PROGRESS_PER_M, REWARD_BOUNCE, REWARD_FORCE_PER_N = 1000.0, 1.0, 0.01
+RENDER_SIZE = (480, 640)  # height, width of an rgb_array frame
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
 
 
 class WipeEnv(gym.Env):
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 200}
 
-    def __init__(self, config: dict | TrialConfig | None = None, action: str = "tip_velocity"):
-        base = TABLE1_PLATE if config is None else config
+    def __init__(
+        self,
+        config: dict | TrialConfig | None = None,
+        action: str = "tip_velocity",
+        render_mode: str | None = None,
+        setup: str = "plate",
+        keep_result: bool = False,
+    ):
+        if setup not in SETUPS:
+            raise ValueError(f"setup must be one of {', '.join(SETUPS)}, got {setup!r}")
+        base = SETUPS[setup] if config is None else config
         self.base = base if isinstance(base, TrialConfig) else TrialConfig.model_validate(base)
         if action not in ("tip_velocity", "joint_velocity"):
             raise ValueError(f"action must be 'tip_velocity' or 'joint_velocity', got {action!r}")
-        self.action_kind = action
-        from iiwa_wipe.sim.loop import scene_for
-
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.action_kind, self.render_mode, self.keep_result = action, render_mode, keep_result
         self._scene = scene_for(self.base)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.base.control_dt_s)}
         n = self._scene.robot.nq
         qd_max = self._scene.qd_max_radps.astype(np.float64)
         self.action_space = (
@@ -71,7 +110,24 @@ class WipeEnv(gym.Env):
         vec.update(wrist_torque=3, force_n=1, gamma=1, vn=1, contact=1)
         self.observation_space = spaces.Dict({k: spaces.Box(-np.inf, np.inf, (w,), np.float64) for k, w in vec.items()})
         self._ticks = None
+        self._view = None
         self._cfg = self.base
+        self._renderer = self._viewer = None
+
+    @property
+    def dt(self) -> float:
+        """The control tick: one step's simulated time (s)."""
+        return self._cfg.control_dt_s
+
+    @property
+    def model(self):
+        """The current episode's MjModel."""
+        return self._scene.model
+
+    @property
+    def data(self):
+        """The current episode's MjData, live (read it; the loop writes it)."""
+        return None if self._view is None else self._view.data
 
     def _obs(self, view, frame=None) -> dict:
         """The observation of a view; `frame`: the controller surface's normal_frame at view.x_cmd, where
@@ -97,11 +153,20 @@ class WipeEnv(gym.Env):
         super().reset(seed=seed)
         if seed is None:
             seed = int(self.np_random.integers(0, 2**31 - 1))
-        self._cfg = self.base.model_copy(update={"seed": int(seed)})
+        over = dict(options or {})
+        if "robot" in over and over["robot"] != self.base.robot:
+            raise ValueError("options cannot change the robot (its joint count sets the spaces): make another env")
+        if "seed" in over:
+            raise ValueError("the episode's seed is reset(seed=...)'s, not an option")
+        data = _merge(self.base.model_dump(), over) if over else self.base.model_dump()
+        self._cfg = TrialConfig.model_validate({**data, "seed": int(seed)})
+        self._scene = scene_for(self._cfg)  # the same scene unless the options changed it (cached)
         self._model_surface = trial_surfaces(self._cfg)[1]
         self._ticks = trial_ticks(self._cfg, self._scene, driven=True)
         view = next(self._ticks)
         self._view, self._onsets, self._touching = view, 0, False
+        if self._renderer is not None and self._renderer.model is not self._scene.model:
+            self._close_renderer()
         return self._obs(view), {"contact_onsets": 0, "in_contact": False}
 
     def step(self, action):
@@ -145,20 +210,70 @@ class WipeEnv(gym.Env):
             except StopIteration as stop:
                 result = stop.value
             self._ticks = None
-            info.update(metrics=result.metrics, result=result)
+            info["metrics"] = json_metrics(result.metrics)
+            if self.keep_result:
+                info["result"] = result
             terminated, truncated = view.contact_seen, not view.contact_seen
+        if self.render_mode == "human":
+            self.render()
         return self._obs(view, frame), reward, terminated, truncated, info
+
+    def render(self):
+        """ "rgb_array": the `wipe` camera's frame (H, W, 3) uint8; "human": the viewer, synced."""
+        if self.render_mode is None or self._view is None:
+            return None
+        import mujoco
+
+        if self.render_mode == "human":
+            if self._viewer is None:
+                import mujoco.viewer
+
+                try:
+                    self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+                except Exception as exc:  # noqa: BLE001 - no display, no viewer: say so
+                    raise RuntimeError(f"render_mode='human' needs a display for MuJoCo's viewer ({exc})") from None
+            self._viewer.sync()
+            return None
+        if self._renderer is None:
+            try:
+                self._renderer = mujoco.Renderer(self.model, *RENDER_SIZE)
+            except Exception as exc:  # noqa: BLE001 - no OpenGL context: name the fix
+                raise RuntimeError(
+                    f"cannot render off-screen ({type(exc).__name__}: {exc}); set MUJOCO_GL=egl (or osmesa) "
+                    "before importing mujoco"
+                ) from None
+        self._renderer.update_scene(self.data, camera="wipe")
+        return self._renderer.render()
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def close(self) -> None:
+        self._close_renderer()
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+        super().close()
+
+
+def json_metrics(metrics: dict) -> dict:
+    """A trial's metrics as plain Python values (numbers, booleans, strings, None): what an episode's
+    last info carries, small enough to pass between vector-env workers."""
+    from iiwa_wipe.sim.io import _clean
+
+    return _clean(metrics)
 
 
 def register_envs() -> None:
-    if ENV_ID not in gym.registry:
-        gym.register(ENV_ID, entry_point="iiwa_wipe.sim.env:WipeEnv")
+    """Register the environments (importing iiwa_wipe does; kept for old imports)."""
+    import iiwa_wipe
+
+    iiwa_wipe.register_envs()
 
 
-register_envs()
-
-
-class WipeDmEnv:
+class WipeDmEnv(dm_env.Environment):
     """The same environment as a dm_env.Environment (dm_env ships with dm-control): `reset()` gives a
     FIRST TimeStep, `step(action)` MID ones, then LAST: discount 0.0 at the trial's own end (a
     termination), 1.0 at the approach timeout (a truncation: the state itself did not end). `seed`
@@ -169,16 +284,12 @@ class WipeDmEnv:
         self._seed, self._episodes, self._done = seed, 0, True
 
     def reset(self):
-        import dm_env
-
         obs, _ = self._env.reset(seed=self._seed + self._episodes)
         self._episodes += 1
         self._done = False
         return dm_env.restart(obs)
 
     def step(self, action):
-        import dm_env
-
         if self._done:
             return self.reset()
         obs, reward, terminated, truncated, self.info = self._env.step(action)
@@ -193,10 +304,12 @@ class WipeDmEnv:
         return {k: specs.Array(s.shape, s.dtype, name=k) for k, s in self._env.observation_space.spaces.items()}
 
     def action_spec(self):
+        """float32, as dm_control's suites are driven (a float64 action is taken too)."""
         from dm_env import specs
 
         box = self._env.action_space
-        return specs.BoundedArray(box.shape, box.dtype, box.low, box.high, name="action")
+        return specs.BoundedArray(box.shape, np.float32, box.low.astype(np.float32), box.high.astype(np.float32),
+                                  name="action")  # fmt: skip
 
     def reward_spec(self):
         from dm_env import specs

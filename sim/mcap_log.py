@@ -11,9 +11,11 @@ Channels (log time = simulated time in ns; encoding, schema, rate: content):
 - /contact (json iiwa_wipe.Contact, physics rate within 10 ms of every contact change, control rate
   otherwise): contact count, normal force, force vector, surface normal, contact point;
 - /events/impact (json iiwa_wipe.Impact, one per impact): onset time and normal velocity;
-- /control/ticks (protobuf iiwa_wipe.ControlTicks, every control tick, 4 per message): the whole
-  control record of sim/loop.py (joints measured and commanded, DS state, Γ, v_n, N, region, phase,
-  blend weight, ω, Λ's first row, press depth, wrist force);
+- /control/tick (protobuf iiwa_wipe.ControlTick, one message every control tick, scalars as plain
+  doubles: a plot of `/control/tick.vn_ref` is a 200 Hz series): the whole control record of sim/loop.py
+  (joints measured and commanded, DS state, Γ, v_n, N, region, phase, blend weight, ω, Λ's first row,
+  press depth, wrist force), with δ and the tool's measured normal velocity (`delta_mps`, `vn_meas`)
+  beside it; files written before it hold /control/ticks (4 ticks a packed message), still read;
 - /physics/samples (protobuf iiwa_wipe.PhysicsSamples, every physics step, 4 ticks per message): the
   recorded sensors, from which `wipe replay` recomputes the metrics.
 Metadata `trial`: the trial's config (JSON), set-up, trial index, seed and package versions, written
@@ -39,7 +41,7 @@ from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import atomic_open
-from iiwa_wipe.sim.loop import JOINTS, SCALAR_SIGNALS, VEC_SIGNALS, signal_widths, trial_impact_onsets
+from iiwa_wipe.sim.loop import JOINTS, SCALAR_SIGNALS, VEC_SIGNALS, signal_widths, trial_impact_onsets, trial_surfaces
 from iiwa_wipe.sim.metrics import PhysicsRecord
 from mcap.exceptions import EndOfFile, InvalidMagic
 from mcap.records import Channel, Message, Metadata, Schema
@@ -107,7 +109,18 @@ CONTROL_FIELDS = (
     ("lambda_row", 3),
     *APPENDED_CONTROL_FIELDS,
 )
-PACKED = {"iiwa_wipe.PhysicsSamples": PHYSICS_FIELDS, "iiwa_wipe.ControlTicks": CONTROL_FIELDS}
+# /control/tick, iiwa_wipe.ControlTick: one message a control tick (so that a plot of a field is a 200 Hz
+# series: `/control/tick.vn_ref`), its scalars plain doubles, its vectors repeated; CONTROL_FIELDS, then
+# what a plot wants beside them: delta (the trial's admissible impact velocity) and the tool's measured
+# normal velocity against the controller's surface model at the tick's end. Files before it hold
+# /control/ticks (iiwa_wipe.ControlTicks, 4 ticks a packed message), which the reader still decodes.
+TICK_FIELDS = (*CONTROL_FIELDS, ("delta_mps", 1), ("vn_meas", 1))
+PACKED = {
+    "iiwa_wipe.PhysicsSamples": PHYSICS_FIELDS,
+    "iiwa_wipe.ControlTicks": CONTROL_FIELDS,
+    "iiwa_wipe.ControlTick": TICK_FIELDS,
+}
+SCALAR_MESSAGES = {"iiwa_wipe.ControlTick"}  # one row a message: width-1 fields are plain doubles
 
 
 def packed_descriptor(name: str) -> bytes:
@@ -118,12 +131,14 @@ def packed_descriptor(name: str) -> bytes:
     fds = descriptor_pb2.FileDescriptorSet()
     f = fds.file.add(name=f"{package}/{message}.proto", package=package, syntax="proto3")
     msg = f.message_type.add(name=message)
-    for number, (field_name, _) in enumerate(PACKED[name], start=1):
+    label = descriptor_pb2.FieldDescriptorProto
+    for number, (field_name, width) in enumerate(PACKED[name], start=1):
+        scalar = name in SCALAR_MESSAGES and width == 1
         msg.field.add(
             name=field_name,
             number=number,
-            type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
-            label=descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED,
+            type=label.TYPE_DOUBLE,
+            label=label.LABEL_OPTIONAL if scalar else label.LABEL_REPEATED,
         )
     return fds.SerializeToString()
 
@@ -184,6 +199,27 @@ class PackedBlocks:
         return b"".join(parts)
 
 
+class TickMessages:
+    """One message a row of the same arrays (iiwa_wipe.ControlTick): a width-1 field is a plain double
+    (wire type 1, 8 bytes), a wider one a packed repeated double; each array's bytes are made once."""
+
+    def __init__(self, arrays: list[np.ndarray]) -> None:
+        self.fields = []
+        for number, a in enumerate(arrays, start=1):
+            a = np.ascontiguousarray(a, dtype="<f8")
+            width = a.shape[1] if a.ndim > 1 else 1
+            scalar = a.ndim == 1
+            key = _varint((number << 3) | (1 if scalar else 2))
+            self.fields.append((key, memoryview(a.tobytes()), 8 * width, None if scalar else _varint(8 * width)))
+
+    def message(self, row: int) -> bytes:
+        parts = []
+        for key, raw, row_bytes, length in self.fields:
+            piece = raw[row * row_bytes : (row + 1) * row_bytes]
+            parts += (key, piece) if length is None else (key, length, piece)
+        return b"".join(parts)
+
+
 def control_fields(n_joints: int) -> tuple[tuple[str, int], ...]:
     """CONTROL_FIELDS for an arm of n joints (the joint-wide fields are JOINTS wide)."""
     return signal_widths(CONTROL_FIELDS, n_joints)
@@ -195,10 +231,15 @@ def decode_packed(data: bytes, fields: tuple) -> dict[str, np.ndarray]:
     out, i = {}, 0
     while i < len(data):
         key, i = _read_varint(data, i)
-        length, i = _read_varint(data, i)
-        number = key >> 3
-        if key & 7 != 2 or not 1 <= number <= len(fields) or i + length > len(data) or length % 8:
-            raise ValueError(f"malformed packed message (field {number}, wire type {key & 7}, {length} bytes)")
+        number, wire = key >> 3, key & 7
+        if wire == 1:  # a plain double (iiwa_wipe.ControlTick's scalars)
+            length = 8
+        elif wire == 2:
+            length, i = _read_varint(data, i)
+        else:
+            length = -1
+        if wire not in (1, 2) or not 1 <= number <= len(fields) or i + length > len(data) or length % 8:
+            raise ValueError(f"malformed packed message (field {number}, wire type {wire}, {length} bytes)")
         name, width = fields[number - 1]
         values = np.frombuffer(data[i : i + length], dtype="<f8")
         out[name] = values.reshape(-1, width) if width != JOINTS and width > 1 else values
@@ -413,7 +454,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
             ids[topic] = writer.register_channel(topic, "protobuf", schemas[msg_type])
         for topic, name in (
             ("/physics/samples", "iiwa_wipe.PhysicsSamples"),
-            ("/control/ticks", "iiwa_wipe.ControlTicks"),
+            ("/control/tick", "iiwa_wipe.ControlTick"),
         ):
             sid = writer.register_schema(name, "protobuf", packed_descriptor(name))
             ids[topic] = writer.register_channel(topic, "protobuf", sid)
@@ -449,12 +490,13 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
             ],
         )
         lam = ctrl.lam_rows()
-        control = PackedBlocks(
-            [
-                lam if name == "lambda_row" else getattr(ctrl, "time_s" if name == "t" else name)
-                for name, _ in CONTROL_FIELDS
-            ]
-        )
+        model_surface = trial_surfaces(cfg)[1]
+        last = phys.time_s.size - 1
+        ends = np.minimum((np.arange(ctrl.time_s.size) + 1) * n_sub - 1, last)  # each tick's last step
+        vn_meas = normal_velocity(model_surface, phys.tip_pos_m[ends], phys.tip_vel_mps[ends])
+        delta = np.full(ctrl.time_s.size, cfg.modulation.delta_mps)
+        columns = {"t": ctrl.time_s, "lambda_row": lam, "delta_mps": delta, "vn_meas": vn_meas}
+        control = TickMessages([columns[name] if name in columns else getattr(ctrl, name) for name, _ in TICK_FIELDS])
         physics = PackedBlocks(
             [
                 phys.time_s,
@@ -505,7 +547,9 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
                 joint.position, joint.velocity = value, rate
             put(ids["/joints/commanded"], ns, joints_commanded.SerializeToString(), ns)
             put(ids["/tool/tip"], ns, tips[row], ns)
-            put(ids["/control/ticks"], ns, control.message(k, k + BLOCK_TICKS), ns)
+            for j in range(k, min(k + BLOCK_TICKS, ctrl.time_s.size)):  # one message a tick, at its own time
+                tj = _ns(float(ctrl.time_s[j]))
+                put(ids["/control/tick"], tj, control.message(j), tj)
             s0, s1 = k * n_sub, (k + BLOCK_TICKS) * n_sub
             first = _ns(float(phys.time_s[s0]))
             put(ids["/physics/samples"], first, physics.message(s0, s1), first)
@@ -585,7 +629,9 @@ def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> 
                     continue
                 if topic == "/physics/samples":
                     samples.append(decode_packed(record.data, PHYSICS_FIELDS))
-                elif topic == "/control/ticks":
+                elif topic == "/control/tick":
+                    ticks.append(decode_packed(record.data, TICK_FIELDS))
+                elif topic == "/control/ticks":  # files before /control/tick: 4 ticks a packed message
                     ticks.append(decode_packed(record.data, CONTROL_FIELDS))
                 elif topic.startswith("/joints/"):
                     js = _JS()

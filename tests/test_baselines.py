@@ -171,7 +171,7 @@ def test_compare_campaign_covers_every_controller_on_both_setups():
     seeds = {cfg.trial_config(s, 7).scene: set() for s in cfg.setups}
     for s in cfg.setups:
         seeds[cfg.trial_config(s, 7).scene].add(cfg.trial_config(s, 7).seed)
-    assert seeds == {"fender": {7}, "plane": {1007}}
+    assert seeds == {"fender": {7}, "plate": {1007}}
 
 
 def test_rank_key_orders_stable_share_then_impacts():

@@ -81,10 +81,8 @@ def test_run_a_baseline_on_the_wrist_tool_with_its_config(tmp_path):
 
 
 def test_droptest_writes_rows_and_a_plot_at_any_speed(tmp_path):
-    rows_path, plot = tmp_path / "drop.json", tmp_path / "drop.png"
-    r = runner.invoke(
-        app, ["droptest", "--speeds", "0.005,1", "--gravity", "off", "--json", str(rows_path), "--plot", str(plot)]
-    )
+    rows_path, plot = tmp_path / "droptest.json", tmp_path / "droptest.png"
+    r = runner.invoke(app, ["droptest", "--speeds", "0.005,1", "--gravity", "off", "--out", str(tmp_path)])
     assert r.exit_code == 0, r.output
     rows = json.loads(rows_path.read_text())
     keys = ["tool", "surface", "gravity", "speed_in_mps", "speed_out_mps", "restitution", "peak_force_n", "contact_ms"]
@@ -124,7 +122,7 @@ def test_help_shows_the_defaults_and_the_version():
     from importlib.metadata import version
 
     text = re.sub(r"\s+", " ", runner.invoke(app, ["run", "--help"], env={"COLUMNS": "200"}).output)
-    for default in ("[default: plane]", "[default: metal]", "[default: modulated]", "[default: 0]"):
+    for default in ("[default: plate]", "[default: metal]", "[default: modulated]", "[default: 0]"):
         assert default in text  # not swallowed as Rich markup
     r = runner.invoke(app, ["--version"])
     assert r.exit_code == 0 and r.output.strip() == f"iiwa-wipe {version('iiwa-wipe')}"

@@ -1,6 +1,8 @@
 """The Gymnasium environment: the checker, the registration, and the same trial as run_trial when the
 modulated DS drives it through the action interface."""
 
+import json
+
 import gymnasium
 import numpy as np
 import pytest
@@ -26,6 +28,81 @@ def test_the_env_is_registered():
     env.close()
 
 
+@pytest.mark.timeout(120)
+def test_importing_the_package_registers_the_envs_with_the_trials_own_length():
+    """`import iiwa_wipe` alone registers them (a fresh process: nothing else imported)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as gym, iiwa_wipe\n"
+        "spec = gym.spec('iiwa_wipe/Wipe-v0')\n"
+        "print(spec.max_episode_steps, gym.spec('iiwa_wipe/WipeFender-v0').kwargs)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=100)
+    assert done.returncode == 0, done.stderr
+    steps, kwargs = done.stdout.split(" ", 1)
+    from iiwa_wipe import MAX_EPISODE_STEPS
+
+    cfg = TrialConfig.model_validate(TABLE1_PLATE)
+    ticks = int(np.ceil((cfg.approach_timeout_s + cfg.after_contact_s) / cfg.control_dt_s)) + 1  # the loop's own bound
+    assert int(steps) == MAX_EPISODE_STEPS == ticks and "fender" in kwargs
+
+
+def test_reset_options_dt_model_data_and_a_light_info():
+    env = gymnasium.make("iiwa_wipe/WipeFender-v0").unwrapped
+    assert env.dt == 0.005 and env.metadata["render_fps"] == 200 and env.model.nq >= 7
+    obs, _ = env.reset(seed=3, options={"surface_error_m": 0.002, "wipe": {"duration_s": 0.1}})
+    assert env._cfg.surface_error_m == 0.002 and env._cfg.scene == "fender" and env.data is not None
+    with pytest.raises(ValueError, match="robot"):
+        env.reset(seed=3, options={"robot": "panda"})
+    env.reset(seed=3, options={"approach_timeout_s": 0.05})
+    while True:
+        obs, _, terminated, truncated, info = env.step(np.zeros(3))
+        if terminated or truncated:
+            break
+    import pickle
+
+    assert "result" not in info and len(pickle.dumps(info)) < 5000  # small enough for vector-env workers
+    assert all(isinstance(v, int | float | str | bool | type(None)) for v in info["metrics"].values())
+    keep = WipeEnv(SHORT, keep_result=True)
+    keep.reset(seed=3, options={"approach_timeout_s": 0.05})
+    while True:
+        _, _, terminated, truncated, info = keep.step(np.zeros(3))
+        if terminated or truncated:
+            break
+    assert info["result"].physics.time_s.size > 0
+
+
+RENDER = """
+import gymnasium as gym, iiwa_wipe, numpy as np
+env = gym.make("iiwa_wipe/Wipe-v0", render_mode="rgb_array")
+env.reset(seed=1000)
+for _ in range(5):
+    env.step(np.zeros(3))
+frame = env.render()
+print(frame.shape, frame.dtype, int(frame.std() > 5))
+"""
+
+
+@pytest.mark.timeout(200)
+def test_an_rgb_frame_renders_off_screen():
+    """With MUJOCO_GL=egl (or osmesa), `render_mode="rgb_array"` gives the wipe camera's frame."""
+    import os
+    import subprocess
+    import sys
+
+    reasons = []
+    for gl in ("egl", "osmesa"):
+        env = {**os.environ, "MUJOCO_GL": gl, "PYOPENGL_PLATFORM": gl}
+        done = subprocess.run([sys.executable, "-c", RENDER], capture_output=True, text=True, env=env, timeout=90)
+        if done.returncode == 0:
+            assert done.stdout.split()[-5:] == ["(480,", "640,", "3)", "uint8", "1"], done.stdout
+            return
+        reasons.append(f"{gl}: {done.stderr.strip().splitlines()[-1] if done.stderr.strip() else done.returncode}")
+    pytest.skip("no off-screen OpenGL here (" + "; ".join(reasons) + ")")
+
+
 def _drive_with_the_modulated_ds(env, seed):
     obs, _ = env.reset(seed=seed)
     ds = setup_trial(env.unwrapped._cfg).controller  # a fresh modulated DS, the agent's own
@@ -45,10 +122,10 @@ def test_the_modulated_ds_through_the_actions_gives_run_trials_trial():
     """The agent steps the DS as the semi-implicit loop does (v + a dt from the commanded tip): the
     same trial as run_trial with that integrator, bit for bit."""
     semi = {**SHORT, "modulation": {"integrator": "semi_implicit"}}
-    env = WipeEnv(semi)
+    env = WipeEnv(semi, keep_result=True)
     info, total, steps, terminated = _drive_with_the_modulated_ds(env, 1000)
     reference = run_trial(TrialConfig.model_validate({**semi, "seed": 1000}))
-    assert terminated and info["metrics"] == reference.metrics
+    assert terminated and info["metrics"] == json.loads(json.dumps(reference.metrics))
     assert np.array_equal(info["result"].physics.tip_pos_m, reference.physics.tip_pos_m)
     assert steps == reference.control.time_s.size
     assert total > 0  # it wipes without a bounce beyond the first touch
@@ -100,13 +177,15 @@ def test_the_dm_env_form_steps_through_a_whole_episode():
     from iiwa_wipe.env import WipeDmEnv
 
     env = WipeDmEnv({**SHORT, "approach_timeout_s": 0.1}, seed=3)
+    assert isinstance(env, dm_env.Environment)
     ts = env.reset()
     assert ts.first() and set(ts.observation) == set(env.observation_spec())
     spec = env.action_spec()
-    assert spec.shape == (3,)
+    assert spec.shape == (3,) and spec.dtype == np.float32
+    spec.validate(np.zeros(3, dtype=np.float32))  # a float32 action is the spec's
     steps = 0
     while not ts.last():
-        ts = env.step(np.zeros(spec.shape))
+        ts = env.step(np.zeros(spec.shape, dtype=np.float32))
         steps += 1
         for k, s in env.observation_spec().items():
             s.validate(ts.observation[k])

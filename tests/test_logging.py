@@ -16,6 +16,7 @@ from iiwa_wipe.sim.rerun_log import RerunTarget, record, record_trial
 from rerun.chunk import McapReader, RrdReader
 from typer.testing import CliRunner
 
+ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
 
 
@@ -56,7 +57,7 @@ def test_channels_schemas_and_metadata(trials):
         "/tool/tip": "iiwa_wipe.ToolTip",
         "/contact": "iiwa_wipe.Contact",
         "/events/impact": "iiwa_wipe.Impact",
-        "/control/ticks": "iiwa_wipe.ControlTicks",
+        "/control/tick": "iiwa_wipe.ControlTick",
         "/physics/samples": "iiwa_wipe.PhysicsSamples",
     }
     assert {t: s.name for t, (_, s) in by_topic.items()} == expected
@@ -80,8 +81,9 @@ def test_message_counts_match_duration_and_rates_and_times_are_monotonic(trials)
     ticks, steps = result.control.time_s.size, result.physics.time_s.size
     blocks = -(-ticks // BLOCK_TICKS)
     assert steps == ticks * cfg.substeps
-    for topic in ("/tf", "/joints/measured", "/joints/commanded", "/tool/tip", "/control/ticks", "/physics/samples"):
+    for topic in ("/tf", "/joints/measured", "/joints/commanded", "/tool/tip", "/physics/samples"):
         assert counts[topic] == blocks, topic
+    assert counts["/control/tick"] == ticks  # one message a tick: a 200 Hz series in a plot
     contact = result.physics.contact_count > 0
     assert counts["/contact"] == contact_sample_indices(contact, cfg.substeps, 40).size
     assert counts["/contact"] > ticks  # physics rate around the contact changes, control rate elsewhere
@@ -95,6 +97,46 @@ def test_message_counts_match_duration_and_rates_and_times_are_monotonic(trials)
     np.testing.assert_array_equal(back.physics.contact_force_n, result.physics.contact_force_n)
     np.testing.assert_array_equal(back.control["q_cmd"], result.control.q_cmd)
     np.testing.assert_allclose(back.control["lambda_row"], result.control.lam_rows())
+
+
+def test_a_control_tick_is_a_plain_protobuf_message_of_scalars(trials):
+    """What Foxglove does with /control/tick: decode it with a message class built from the file's own
+    schema; `vn_ref` is then a double (plottable as a series), the vectors repeated, delta beside."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    cfg, result, _, path = trials["modulated"]
+    summary, msgs, _ = _messages(path)
+    schema = next(s for _, s, _, _ in msgs if s is not None and s.name == "iiwa_wipe.ControlTick")
+    fds = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+    pool = descriptor_pool.DescriptorPool()
+    for f in fds.file:
+        pool.Add(f)
+    cls = message_factory.GetMessageClass(pool.FindMessageTypeByName("iiwa_wipe.ControlTick"))
+    ticks = [cls.FromString(data) for topic, _, _, data in msgs if topic == "/control/tick"]
+    k = len(ticks) // 2
+    assert ticks[k].vn_ref == result.control.vn_ref[k] and ticks[k].delta_mps == cfg.modulation.delta_mps
+    assert list(ticks[k].q_cmd) == result.control.q_cmd[k].tolist()
+    assert isinstance(ticks[k].gamma_ref, float)
+
+
+def test_the_foxglove_layout_plots_fields_a_trial_file_has(trials):
+    """docs/foxglove-layout.json's plot paths name channels of a trial.mcap and fields of their schemas."""
+    _, _, _, path = trials["modulated"]
+    summary, msgs, _ = _messages(path)
+    fields = {}
+    for ch in summary.channels.values():
+        schema = summary.schemas[ch.schema_id]
+        if schema.encoding == "jsonschema":
+            fields[ch.topic] = set(json.loads(schema.data)["properties"])
+        elif schema.name.startswith("iiwa_wipe."):
+            fields[ch.topic] = {name for name, _ in mcap_log.PACKED[schema.name]}
+    layout = json.loads((ROOT / "docs" / "foxglove-layout.json").read_text())
+    paths = [p["value"] for cfg in layout["configById"].values() for p in cfg.get("paths", [])]
+    assert len(paths) >= 4
+    for value in paths:
+        topic, field = value.split(".", 1)
+        assert field in fields.get(topic, set()), value
+    assert "/control/tick.delta_mps" in paths and any(p.startswith("/contact.") for p in paths)
 
 
 def test_packed_blocks_are_encode_packed_of_the_slices():
@@ -268,24 +310,28 @@ def test_bad_rerun_targets_are_rejected():
     assert r.exit_code == 2 and "--rerun" in r.output
 
 
-def test_a_file_written_before_a_control_field_existed_still_reads(tmp_path, monkeypatch):
-    """Control fields are only ever appended: a file without `mode` (written before the baselines)
-    decodes with mode = 0 and every other field in place."""
+def test_files_written_by_older_versions_still_read_and_replay(tmp_path):
+    """tests/data holds trial.mcap files written by the code of commit 3851584 (/control/ticks, 4 ticks a
+    packed message; the scene named "plane", the plate's old name), one of them without `mode` (as before
+    the baselines): they decode, a missing control field as zeros, and replay to the metrics that code
+    wrote beside them."""
+    from iiwa_wipe.sim.replay import replay_file
+
+    data = ROOT / "tests" / "data"
+    old = read_trial_mcap(data / "trial_3851584.mcap")
+    assert old.config.scene == "plate" and "/control/ticks" in old.counts and old.control["mode"].max() == 1
+    metrics, damage = replay_file(data / "trial_3851584.mcap")
+    stored = json.loads((data / "trial_3851584.metrics.json").read_text())
+    assert damage is None and {k: v for k, v in metrics.items() if k in stored and k != "scene"} == {
+        k: v for k, v in stored.items() if k != "scene"
+    }
+    before = read_trial_mcap(data / "trial_before_mode.mcap").control
+    assert np.all(before["mode"] == 0) and before["mode"].shape == before["t"].shape
+    np.testing.assert_array_equal(before["force_meas"], old.control["force_meas"])
+    np.testing.assert_array_equal(before["lambda_row"], old.control["lambda_row"])
     cfg = TrialConfig(controller="reach", seed=0, wipe={"duration_s": 0.2})
     scene = setup_trial(cfg).scene
     result = run_trial(cfg, scene)
-    assert result.control.mode.max() == 1
-    current = mcap_log.CONTROL_FIELDS
-    new = write_trial_mcap(tmp_path / "new.mcap", result, scene)
-    np.testing.assert_array_equal(read_trial_mcap(new).control["mode"], result.control.mode)
-    old_fields = tuple(f for f in current if f[0] not in dict(mcap_log.APPENDED_CONTROL_FIELDS))
-    monkeypatch.setattr(mcap_log, "CONTROL_FIELDS", old_fields)
-    path = write_trial_mcap(tmp_path / "old.mcap", result, scene)
-    monkeypatch.setattr(mcap_log, "CONTROL_FIELDS", current)
-    back = read_trial_mcap(path).control
-    assert np.all(back["mode"] == 0) and back["mode"].shape == back["t"].shape
-    np.testing.assert_array_equal(back["force_meas"], result.control.force_meas)
-    np.testing.assert_allclose(back["lambda_row"], result.control.lam_rows())
     rrd = tmp_path / "reach.rrd"
     record_trial(RerunTarget.parse(f"save={rrd}"), result, scene)
     entities = _rrd_entities(rrd)[0]

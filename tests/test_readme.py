@@ -21,7 +21,10 @@ def test_the_python_section_runs(monkeypatch, capsys):
     for block in blocks:
         exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - the README's own code
     printed = capsys.readouterr().out.splitlines()
-    assert len(printed) == 2 and printed[0].split()[0] in ("True", "False")  # the trial's and the env's lines
+    # each block prints what the README says it prints: "It prints `...`" after the block
+    section = (ROOT / "README.md").read_text().split("## Use it from Python")[1].split("\n## ")[0]
+    claimed = [" ".join(c.split()) for c in re.findall(r"It prints `([^`]*)`", section)]
+    assert len(printed) == 2 and printed == claimed, (printed, claimed)
     assert "gymnasium" in namespace and namespace["obs"]["contact"][0] == 0.0  # 50 ticks held at the start
     state_cls = namespace["ControllerState"]
     import numpy as np

@@ -305,14 +305,14 @@ def test_the_free_space_check_estimates_from_the_simulated_duration(tmp_path, mo
     from iiwa_wipe.sim.io import trial_output_bytes
 
     short, long = trial_output_bytes(3.4, 200, 0.00025, True, False), trial_output_bytes(300, 200, 0.00025, True, False)
-    assert 2.15e6 < short < 3e6 and 0.62e6 * 300 < long < 0.75e6 * 300  # bounds the measured files
+    assert 2.17e6 < short < 4.5e6 and 0.97e6 * 300 < long < 1.2e6 * 300  # bounds the measured files
     assert trial_output_bytes(300, 200, 0.00025, False, False) < 0.2e6  # no MCAP: the JSON files alone
-    # a disk with 1 GB free, and 100 trials of up to 123 s each (about 8 GB of MCAP): refused at once
+    # a disk with 1 GB free, and 100 trials of up to 123 s each (about 14 GB of MCAP): refused at once
     monkeypatch.setattr(shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(2e9, 1e9, 1e9))
     cfg = _tiny(tmp_path)
     cfg.write_text(cfg.read_text().replace("duration_s = 0.2", "duration_s = 120.0"))
     r = runner.invoke(app, ["campaign", str(cfg), "--out", str(tmp_path / "o"), "--trials", "100"])
-    assert r.exit_code == 2 and "1000 MB free, the planned output needs about 8" in r.output, r.output
+    assert r.exit_code == 2 and "1000 MB free, the planned output needs about 1" in r.output, r.output
     assert not list((tmp_path / "o").rglob("metrics.json"))
     assert runner.invoke(app, ["campaign", str(cfg), "--out", str(tmp_path / "p"), "--trials", "100", "--no-mcap",
                                "--workers", "1", "--trial-timeout", "0.001"]).exit_code == 0  # fmt: skip
@@ -638,14 +638,14 @@ def test_report_warns_of_a_truncated_mcap(small_campaign, tmp_path):
     assert r.exit_code == 0 and "warning:" in r.output and "truncated" in r.output and "0001/trial.mcap" in r.output
 
 
-def test_scene_export_to_a_folder_and_droptest_to_a_bad_path_fail_before_work(tmp_path):
+def test_scene_export_to_a_file_and_droptest_to_a_bad_path_fail_before_work(tmp_path):
     folder = tmp_path / "dir"
     folder.mkdir()
-    r = runner.invoke(app, ["scene", "export", "--out", str(folder)])
-    assert r.exit_code == 2 and "is a directory" in r.output
-    assert not list(tmp_path.glob("*.partial")) and not list(folder.iterdir())
+    r = runner.invoke(app, ["scene", "export", "--out", str(folder / "scene.xml")])  # the old grammar: a file
+    assert r.exit_code == 2 and "names a file" in r.output
+    assert not list(tmp_path.rglob("*.partial")) and not list(folder.iterdir())
     a_file = tmp_path / "file"
     a_file.write_text("x")
     t0 = time.monotonic()
-    r = runner.invoke(app, ["droptest", "--json", str(a_file / "rows.json")])
+    r = runner.invoke(app, ["droptest", "--out", str(a_file / "below")])
     assert r.exit_code == 2 and str(a_file) in r.output and time.monotonic() - t0 < 5.0

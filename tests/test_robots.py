@@ -91,10 +91,18 @@ def test_campaign_robot_override_wins_over_the_file():
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_scene_export_writes_one_self_contained_mjcf(tmp_path, robot):
-    out = tmp_path / "x" / "scene.xml"
-    r = runner.invoke(app, ["scene", "export", "--robot", robot, "--scene", "fender", "--out", str(out)])
+    folder = tmp_path / "x"
+    r = runner.invoke(app, ["scene", "export", "--robot", robot, "--scene", "fender", "--out", str(folder)])
     assert r.exit_code == 0, r.output
+    out = folder / "scene.xml"
+    assert f"wrote {out}" in r.output and all(f"wrote {p}" in r.output for p in folder.iterdir())  # it lists them
     m = mujoco.MjModel.from_xml_path(str(out))
+    # the home keyframe holds the arm in plain MuJoCo: its servos' references (act) are the pose
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    q0 = d.qpos[: get_robot(robot).nq].copy()
+    mujoco.mj_step(m, d, nstep=int(round(1.0 / m.opt.timestep)))
+    assert np.abs(d.qpos[: get_robot(robot).nq] - q0).max() < 0.01
     spec = get_robot(robot)
     joints = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
     assert [f"{spec.prefix}{j}" for j in spec.joints] == joints[: spec.nq]

@@ -50,7 +50,7 @@ def test_zero_gravity_restitution_holds_its_target_at_every_speed(tool, kind):
 
 
 def test_restitution_does_not_depend_on_speed_and_metal_rebounds_more_than_plastic():
-    surface = SurfaceSpec("plane", DEFAULT_AIM["plane"])
+    surface = SurfaceSpec("plane", DEFAULT_AIM["plate"])
     metal = [drop_test(METAL_TOOL, surface, v, gravity=False).restitution for v in (0.005, 1.0)]
     plastic = [drop_test(PLASTIC_TOOL, surface, v, gravity=False).restitution for v in (0.005, 1.0)]
     assert metal[0] == pytest.approx(metal[1], abs=1e-3) and plastic[0] == pytest.approx(plastic[1], abs=1e-3)
@@ -60,7 +60,7 @@ def test_restitution_does_not_depend_on_speed_and_metal_rebounds_more_than_plast
 
 
 def test_under_gravity_slow_drops_report_what_the_weight_does():
-    surface = SurfaceSpec("plane", DEFAULT_AIM["plane"])
+    surface = SurfaceSpec("plane", DEFAULT_AIM["plate"])
     fast = drop_test(METAL_TOOL, surface, 1.0, gravity=True)
     slow = drop_test(METAL_TOOL, surface, 0.005, gravity=True)
     assert fast.restitution == pytest.approx(0.6, abs=0.02)  # the weight is negligible at 1 m/s

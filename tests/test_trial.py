@@ -37,7 +37,7 @@ def test_modulated_trial_on_the_plate_with_the_metal_tool_touches_at_delta(plate
     assert abs(m["pre_contact_normal_velocity"] - delta) < 0.002  # Proposition 1 meets delta at Gamma = 0
     assert m["pre_transition_normal_velocity"] < 20 * delta  # it entered fast and was slowed down
     assert m["contact_fraction_after_impact"] > 0.95
-    assert (m["controller"], m["scene"], m["tool"], m["seed"]) == ("modulated", "plane", "metal", 0)
+    assert (m["controller"], m["scene"], m["tool"], m["seed"]) == ("modulated", "plate", "metal", 0)
 
 
 def test_the_semi_implicit_loop_arrives_early_and_touches_slower_than_delta():
