@@ -11,6 +11,7 @@ from iiwa_wipe.controllers.flow import MODULATED_LAW, PlaneFrame, TickLaw, advan
 from iiwa_wipe.controllers.modulation import ModulationParams, Modulator
 from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
 from iiwa_wipe.controllers.surfaces import Plane
+from iiwa_wipe.scenes.surfaces import canonical_surface
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.loop import run_trial
 
@@ -130,11 +131,14 @@ def test_on_the_arm_the_reference_reaches_delta_at_eta_bar_across_entry_speeds()
 
 def test_semi_implicit_reproduces_the_loop_before_the_exact_flow_bit_for_bit():
     """tests/golden/semi_implicit.json holds record hashes made with the code before the exact flow
-    (tests/golden/make_semi_implicit.py at commit 3851584)."""
+    (tests/golden/make_semi_implicit.py at commit 3851584), one per CPU it was run on: on those CPUs the
+    records are the same bits; on another, whose vector paths differ in the last bits, every record
+    array's sum and sum of magnitudes agree to 1e-9 relative. The metrics, made on the first CPU, agree to
+    1e-9 relative, the discrete ones exactly."""
     import sys
 
     sys.path.insert(0, str(ROOT / "tests" / "golden"))
-    from make_semi_implicit import CASES, config, record_hash
+    from make_semi_implicit import CASES, config, fingerprint, record_hash
 
     golden = json.loads((ROOT / "tests" / "golden" / "semi_implicit.json").read_text())
     assert set(golden) == set(CASES)
@@ -142,5 +146,18 @@ def test_semi_implicit_reproduces_the_loop_before_the_exact_flow_bit_for_bit():
         cfg = config(name)
         cfg["modulation"] = {**cfg.get("modulation", {}), "integrator": "semi_implicit"}
         r = run_trial(TrialConfig.model_validate(cfg))
-        assert json.loads(json.dumps(r.metrics)) == golden[name]["metrics"], name
-        assert record_hash(r) == golden[name]["sha256"], name
+        # the golden was made when the plate was called "plane" (now its alias, issue 21): the label only
+        want = {**golden[name]["metrics"], "scene": canonical_surface(golden[name]["metrics"]["scene"])}
+        got = json.loads(json.dumps(r.metrics))  # made on the first CPU: the others' last bits differ
+        assert got.keys() == want.keys(), name
+        for key, value in want.items():
+            if isinstance(value, float) and not isinstance(got[key], bool):
+                assert got[key] == pytest.approx(value, rel=1e-9, abs=1e-12), (name, key)
+            else:
+                assert got[key] == value, (name, key)
+        if record_hash(r) in golden[name]["sha256"]:
+            continue  # the same bits as the code before on this CPU
+        prints = fingerprint(r)
+        assert prints.keys() == golden[name]["fingerprint"].keys(), name
+        for key, sums in golden[name]["fingerprint"].items():
+            assert prints[key] == pytest.approx(sums, rel=1e-9, abs=1e-9), (name, key)

@@ -398,7 +398,7 @@ def test_sweep_values_never_place_files_outside_out_or_nest_folders(tmp_path, mo
     work.mkdir()
     _file(tmp_path, HOVER, "plug/hover.py")
     monkeypatch.chdir(work)
-    cfg = _tiny(tmp_path, trials=1)
+    cfg = _tiny(tmp_path, trials=1, name="work/tiny.toml")  # plug-in paths are relative to this file
     names = ["../plug/hover.py:Hover", "x/../../plug/hover.py:Hover", "../../" + tmp_path.name + "/plug/hover.py:Hover"]
     cfg.write_text(cfg.read_text() + "[sweep]\ncontroller = " + json.dumps(names) + "\n")
     out = tmp_path / "out"
@@ -408,9 +408,11 @@ def test_sweep_values_never_place_files_outside_out_or_nest_folders(tmp_path, mo
     created = {p for p in set(tmp_path.rglob("*")) - before if out not in p.parents and p != out}
     assert created <= {tmp_path / "plug" / "__pycache__"} | set((tmp_path / "plug" / "__pycache__").glob("*"))
     folders = [p.relative_to(out / "trials") for p in (out / "trials").glob("*/*")]
-    assert len(folders) == 3 and all(len(f.parts) == 2 and f.parts[1] == "0000" for f in folders)
+    # the three spellings name one file, relative to the campaign file (issue 21): one point, run once
+    assert len(folders) == 1 and all(len(f.parts) == 2 and f.parts[1] == "0000" for f in folders)
     summary = json.loads((out / "summary.json").read_text())
-    assert [v["point"]["controller"] for v in summary.values()] == names  # the full point stays
+    plugin = (tmp_path / "plug" / "hover.py").resolve()
+    assert [v["point"]["controller"] for v in summary.values()] == [f"{plugin}:Hover"]  # the full point stays
     replayed = runner.invoke(app, ["replay", str(out)])
     assert replayed.exit_code == 0 and "matches" in replayed.output
 
@@ -520,7 +522,7 @@ def test_resume_verifies_the_plugin_and_every_record(tmp_path, monkeypatch):
     clean = (out / "summary.json").read_bytes()
     plugin.write_text(HOVER.replace("-20.0", "-25.0"))
     r = campaign("--resume")
-    assert r.exit_code == 2 and "'hover.py:Hover' has changed since" in r.output
+    assert r.exit_code == 2 and f"'{plugin}:Hover' has changed since" in r.output
     plugin.write_text(HOVER)
     paths = [trial_dir(out, "plate", i) / "metrics.json" for i in range(4)]
     paths[0].write_text("[]")
