@@ -9,10 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from iiwa_wipe.controllers.surfaces import Fender, Plane
-from iiwa_wipe.scenes import mjcf
+
+if TYPE_CHECKING:
+    from dm_control import mjcf
 
 
 def rpy_to_matrix(rpy_rad: np.ndarray) -> np.ndarray:

@@ -13,8 +13,10 @@ the wrist's spring and damper force.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
-from iiwa_wipe.scenes import mjcf
+if TYPE_CHECKING:
+    from dm_control import mjcf
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,8 @@ def get_tool(name: str) -> ToolSpec:
 
 
 def build_tool(spec: ToolSpec) -> mjcf.RootElement:
+    from iiwa_wipe.scenes import mjcf
+
     root = mjcf.RootElement(model="tool")
     body = root.worldbody.add("body", name="tool")
     body.add("site", name="ft", pos=[0, 0, 0], size=[0.005], rgba=[1, 0, 0, 1])

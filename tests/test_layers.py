@@ -1,0 +1,82 @@
+"""The layering (docs/architecture.md): robots <- controllers <- scenes <- sim <- experiments, no module
+importing a later layer, function-level imports included; `controllers/` free of any simulator and the
+trial config loading no MuJoCo. Read from the source's AST, so an import inside a function counts."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYERS = ["robots", "controllers", "scenes", "sim", "experiments"]
+SIMULATORS = ("mujoco", "dm_control")
+
+
+def imports(path: Path, root: Path = ROOT) -> list[tuple[int, str]]:
+    """(line, absolute module) for every import in the file, relative ones resolved."""
+    package = ["iiwa_wipe", *path.relative_to(root).parent.parts]
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                found.append((node.lineno, ".".join([*base, *([node.module] if node.module else [])])))
+            else:
+                found.append((node.lineno, node.module or ""))
+    return found
+
+
+def layer_of(module: str) -> int | None:
+    parts = module.split(".")
+    if parts[0] == "iiwa_wipe" and len(parts) > 1 and parts[1] in LAYERS:
+        return LAYERS.index(parts[1])
+    return None
+
+
+def sources(layer: str) -> list[Path]:
+    return sorted(p for p in (ROOT / layer).rglob("*.py") if "__pycache__" not in p.parts)
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_no_module_imports_a_later_layer(layer):
+    upward = []
+    for path in sources(layer):
+        for line, module in imports(path):
+            other = layer_of(module)
+            if other is not None and other > LAYERS.index(layer):
+                upward.append(f"{path.relative_to(ROOT)}:{line} imports {module}")
+    assert not upward, "\n".join(upward)
+
+
+def test_the_controllers_import_no_simulator():
+    found = [
+        f"{path.relative_to(ROOT)}:{line} imports {module}"
+        for path in sources("controllers")
+        for line, module in imports(path)
+        if module.split(".")[0] in SIMULATORS
+    ]
+    assert not found, "\n".join(found)
+
+
+@pytest.mark.timeout(120)
+def test_the_trial_config_and_the_controllers_load_no_simulator():
+    code = (
+        "import sys, iiwa_wipe.sim.config, iiwa_wipe.controllers.transition, iiwa_wipe.experiments.summary;"
+        f"print(sorted(m for m in {SIMULATORS!r} if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=110, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_the_checker_sees_a_function_level_import(tmp_path):
+    # the checker itself: an upward import hidden in a function is found, a relative one resolved
+    path = tmp_path / "controllers" / "probe.py"
+    path.parent.mkdir()
+    path.write_text("def f():\n    from ..sim import loop\n    import mujoco\n")
+    found = imports(path, root=tmp_path)
+    assert (2, "iiwa_wipe.sim") in found and (3, "mujoco") in found
+    assert layer_of(found[0][1]) > LAYERS.index("controllers")
