@@ -14,7 +14,7 @@ itself is the arm's inertia on the steel contact, which no 200 Hz law reaches.
 
 - **Carloni** (hysteresis): Section V's design on the servo model (k_env, b_env = the rounded k_n,
   b_n), then x_2^* and the basin (the farthest rest start that settles without bouncing) by the
-  paper's own procedure on the 1-DOF model (sim/carloni_sim.py). The approach is limited to x_2^*:
+  paper's own procedure on the 1-DOF model (experiments/papers/carloni/plant.py). The approach is limited to x_2^*:
   the modulated DS brings the tool to the surface at |delta| <= x_2^*, and H_cl takes over once the
   sensor reads gamma_1.
 - **Heck** (switched): Appendix A's reference, (3a)'s k_p, k_d critically damped at the arm's normal
@@ -43,7 +43,7 @@ from iiwa_wipe.sim.io import write_atomic, write_json
 SETUPS = (("plate", "metal"), ("fender", "plastic"))
 START_HEIGHT_M = 0.085  # the middle of Table I's 8-9 cm
 DESIGN_MASS_KG = 6.0  # every baseline's admittance mass (controllers/baselines/axis.py)
-BASIN_CAP_M = 1.0  # the basin search stops here (sim/carloni_sim.py farthest_start)
+BASIN_CAP_M = 1.0  # the basin search stops here (experiments/papers/carloni/plant.py farthest_start)
 HECK_B_F = 5.0  # Heck et al.'s own b_f (their Section 4)
 
 
@@ -103,7 +103,7 @@ def axis_figures(scene: str, tool: str) -> dict:
 
 def carloni_on_axis(params: HysteresisParams, force_target_n: float = 15.0) -> dict:
     """Section V on the axis (per kg of the admittance mass, SI), its x_2^* and its basin from rest."""
-    from iiwa_wipe.sim.carloni_sim import farthest_start, max_impact_velocity
+    from iiwa_wipe.experiments.papers.carloni.plant import farthest_start, max_impact_velocity
 
     axis = HysteresisAxis(params, force_target_n)  # the design the trials run
     d, m = axis.design, params.mass_kg

@@ -605,7 +605,12 @@ def reproduce_fig4_cmd(
     """Salehian & Billard's 2-D study (Fig. 4): circle, ellipse and oval, 200 trials each, plus the
     elastic modulation on the ellipse."""
     from iiwa_wipe.experiments.campaign import default_workers
-    from iiwa_wipe.experiments.fig4 import PAPER_LOWEST_MPS, reproduce_fig4, sensitivity, sensitivity_markdown
+    from iiwa_wipe.experiments.papers.salehian.fig4 import (
+        PAPER_LOWEST_MPS,
+        reproduce_fig4,
+        sensitivity,
+        sensitivity_markdown,
+    )
     from iiwa_wipe.sim.io import write_atomic, write_json
 
     n_workers = workers or default_workers()
@@ -637,7 +642,7 @@ def reproduce_heck_cmd(
     out: Annotated[Path, typer.Option(help="Output directory for heck.json and the figures.")],
 ) -> None:
     """Heck et al.: Theorem 1's Lambda (closed form and integrated), the wrist bound b_t, Figs. 3, 4, 6."""
-    from iiwa_wipe.experiments.heck import reproduce_heck
+    from iiwa_wipe.experiments.papers.heck.reproduce import reproduce_heck
 
     numbers = reproduce_heck(out)
     typer.echo(json.dumps(numbers, indent=2))
@@ -650,7 +655,7 @@ def reproduce_carloni_cmd(
     seed: Annotated[int, typer.Option(min=0, help="Seed of the measurement noise (Fig. 9).")] = 0,
 ) -> None:
     """Carloni et al.: the design procedure against the worked example, Table I, Figs. 7 and 9."""
-    from iiwa_wipe.experiments.carloni import reproduce_carloni
+    from iiwa_wipe.experiments.papers.carloni.reproduce import reproduce_carloni
 
     result = reproduce_carloni(out, seed)
     typer.echo(f"{'k_c':>6} {'k_f':>6} {'x1d mm':>9} {'x2* mm/s':>9} {'H_cl mm':>9} {'disc mm':>9}")
@@ -688,7 +693,7 @@ def reproduce_martino_cmd(
     two_mass: Annotated[bool, typer.Option(help="Also run the full two-mass plant (about 80 s).")] = True,
 ) -> None:
     """Martino and Broucke: Section V's example, Theorem 4.1 over the k_e and rho^_e ranges, Fig. 8."""
-    from iiwa_wipe.experiments.martino import reproduce_martino
+    from iiwa_wipe.experiments.papers.martino.reproduce import reproduce_martino
 
     r = reproduce_martino(out, two_mass=two_mass)
     g = r["ranges"]

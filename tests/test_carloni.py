@@ -16,7 +16,8 @@ from iiwa_wipe.controllers.baselines.carloni import (
     p_from_eigen,
     q_matrix,
 )
-from iiwa_wipe.experiments.carloni import (
+from iiwa_wipe.experiments.papers.carloni.plant import farthest_start, max_impact_velocity, simulate
+from iiwa_wipe.experiments.papers.carloni.reproduce import (
     B_THAT_FITS,
     EXAMPLE,
     TABLE1_KF,
@@ -25,7 +26,6 @@ from iiwa_wipe.experiments.carloni import (
     reproduce_carloni,
     table1_designs,
 )
-from iiwa_wipe.sim.carloni_sim import farthest_start, max_impact_velocity, simulate
 
 
 def test_q_of_11_is_the_lyapunov_derivative():

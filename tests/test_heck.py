@@ -77,7 +77,7 @@ def test_bad_parameters():
 
 
 def test_one_dof_simulations_of_figs_3_4_6():
-    from iiwa_wipe.sim.heck_sim import HeckPlant, simulate
+    from iiwa_wipe.experiments.papers.heck.plant import HeckPlant, simulate
 
     rigid_soft = simulate(HeckPlant(b_f=5.0), dt=1e-5, every=50)
     rigid_damped = simulate(HeckPlant(b_f=9000.0), dt=1e-5, every=50)
@@ -93,8 +93,8 @@ def test_one_dof_simulations_of_figs_3_4_6():
 def test_reproduce_heck_writes_the_issue_keys(tmp_path, monkeypatch):
     import json
 
-    import iiwa_wipe.experiments.heck as heck_mod
-    from iiwa_wipe.sim.heck_sim import simulate as full
+    import iiwa_wipe.experiments.papers.heck.reproduce as heck_mod
+    from iiwa_wipe.experiments.papers.heck.plant import simulate as full
 
     monkeypatch.setattr(heck_mod, "simulate", lambda plant, dt=2e-6: full(plant, dt=1e-5, every=50))
     numbers = heck_mod.reproduce_heck(tmp_path)

@@ -80,3 +80,45 @@ def test_the_checker_sees_a_function_level_import(tmp_path):
     found = imports(path, root=tmp_path)
     assert (2, "iiwa_wipe.sim") in found and (3, "mujoco") in found
     assert layer_of(found[0][1]) > LAYERS.index("controllers")
+
+
+SHIMS = {
+    "iiwa_wipe.sim.integrate": "iiwa_wipe.experiments.papers.integrate",
+    "iiwa_wipe.sim.carloni_sim": "iiwa_wipe.experiments.papers.carloni.plant",
+    "iiwa_wipe.sim.heck_sim": "iiwa_wipe.experiments.papers.heck.plant",
+    "iiwa_wipe.sim.martino_sim": "iiwa_wipe.experiments.papers.martino.plant",
+    "iiwa_wipe.sim.planar": "iiwa_wipe.experiments.papers.salehian.planar",
+    "iiwa_wipe.experiments.carloni": "iiwa_wipe.experiments.papers.carloni.reproduce",
+    "iiwa_wipe.experiments.heck": "iiwa_wipe.experiments.papers.heck.reproduce",
+    "iiwa_wipe.experiments.martino": "iiwa_wipe.experiments.papers.martino.reproduce",
+    "iiwa_wipe.experiments.fig4": "iiwa_wipe.experiments.papers.salehian.fig4",
+}
+
+
+def test_every_moved_module_is_only_its_shim():
+    # a shim may point up the layers (the papers' plants left sim/): it holds nothing but the redirect
+    found = {}
+    for layer in LAYERS:
+        for path in sources(layer):
+            tree = ast.parse(path.read_text())
+            calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "moved"]
+            if calls:
+                name = ".".join(["iiwa_wipe", *path.relative_to(ROOT).with_suffix("").parts])
+                found[name] = calls[0].args[1].value
+                assert len(tree.body) == 3, f"{path}: a shim holds its docstring, the import and the call only"
+    assert found == SHIMS
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("old", sorted(SHIMS))
+def test_an_old_import_path_warns_and_is_the_new_module(old):
+    code = (
+        "import importlib, warnings\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        f"    old = importlib.import_module({old!r})\n"
+        f"new = importlib.import_module({SHIMS[old]!r})\n"
+        "assert old is new, (old, new)\n"
+        f"assert any(issubclass(x.category, DeprecationWarning) and {SHIMS[old]!r} in str(x.message) for x in w), w\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=110)

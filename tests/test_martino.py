@@ -14,8 +14,8 @@ from iiwa_wipe.controllers.baselines.martino import (
     lemma_4_2,
     q1_corrected,
 )
-from iiwa_wipe.experiments.martino import reproduce_martino
-from iiwa_wipe.sim.martino_sim import simulate
+from iiwa_wipe.experiments.papers.martino.plant import simulate
+from iiwa_wipe.experiments.papers.martino.reproduce import reproduce_martino
 
 
 def test_algorithm_4_1_gives_the_printed_numbers():

@@ -3,7 +3,7 @@
 import dataclasses
 
 import pytest
-from iiwa_wipe.sim.planar import fig4_sets, run_set, simulate, start_states
+from iiwa_wipe.experiments.papers.salehian.planar import fig4_sets, run_set, simulate, start_states
 
 
 @pytest.mark.parametrize("index", [0, 1, 2])
@@ -48,7 +48,7 @@ def test_reproduce_fig4_writes_the_json_and_the_figure(tmp_path):
         assert d["n"] == n and d["contacts"] == n and d["stable"] == n
         assert {"min_contact_normal_velocity", "mean_contact_normal_velocity", "max_contact_normal_velocity"} <= set(d)
         if d["law"] == "inelastic":
-            # no contact faster than delta, up to the integration tolerance (sim/planar.py)
+            # no contact faster than delta, up to the integration tolerance (experiments/papers/salehian/planar.py)
             assert d["min_contact_normal_velocity"] >= d["delta_mps"] - 1e-3
         else:
             # Theorem 1: near-zero; the ellipse's Gamma is not a distance (docs/fig4.md), hence 0.1 m/s

@@ -44,7 +44,9 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from iiwa_wipe.controllers.baselines.carloni import CarloniDesign, Hysteresis, design
+from iiwa_wipe.controllers.baselines.carloni import CarloniDesign, Hysteresis, design, force_control, position_control
+from iiwa_wipe.controllers.baselines.heck import force_control as heck_force_control
+from iiwa_wipe.controllers.baselines.heck import motion_control
 from iiwa_wipe.controllers.baselines.martino import MartinoParams, ReachController, algorithm_4_1
 
 
@@ -97,9 +99,9 @@ class HysteresisAxis(_Axis):
         self._set_mode(int(self.logic.update(force_n)))
         pr, d = self.params, self.design
         if self.mode == 0:
-            u = -pr.kp_n_per_m * (p - d.x1d) - pr.kd_ns_per_m * p_dot
+            u = position_control(p, p_dot, d.x1d, pr.kp_n_per_m, pr.kd_ns_per_m)  # (6)
         else:
-            u = force_n + d.kf * (self.force_target_n - force_n)
+            u = force_control(force_n, self.force_target_n, d.kf)  # (7)
         return (u - force_n) / pr.mass_kg
 
 
@@ -143,8 +145,7 @@ class SwitchedAxis(_Axis):
             return self._appendix_a(p, p_dot, force_n)
         if self.mode == 0:
             return None  # (3a): the motion controller, i.e. the nominal DS
-        fd = self.force_target_n
-        u = fd + pr.force_gain * (fd - force_n) - pr.b_f_ns_per_m * p_dot
+        u = heck_force_control(self.force_target_n, force_n, p_dot, pr.force_gain, pr.b_f_ns_per_m)  # (3b)
         return (u - force_n) / pr.mass_kg
 
     def _appendix_a(self, p: float, p_dot: float, force_n: float) -> float:
@@ -165,10 +166,10 @@ class SwitchedAxis(_Axis):
         xd_ddot = (fd_dot - k_hat * xd_dot) / b_hat
         self.reference = np.array([fd, fd_dot, xd, xd_dot])
         if self.mode == 1:  # (3b), the damping b_f implicit over the tick
-            u0 = fd + pr.force_gain * (fd - force_n)
+            u0 = heck_force_control(fd, force_n, 0.0, pr.force_gain, 0.0)  # (3b) without its damping
             rate = pr.b_f_ns_per_m / m
             return ((u0 - force_n) / m - rate * p_dot) / (1.0 + dt * rate)
-        u = m * xd_ddot + pr.kd_ns_per_m * (xd_dot - p_dot) + pr.kp_n_per_m * (xd - p)  # (3a), M_a = m
+        u = motion_control(xd, xd_dot, xd_ddot, p, p_dot, m, pr.kp_n_per_m, pr.kd_ns_per_m)  # (3a), M_a = m
         return (u - force_n) / m
 
 

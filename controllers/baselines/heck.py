@@ -14,7 +14,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
+
+
+def motion_control(xd: float, vd: float, ad: float, x: float, v: float, m_a: float, k_p: float, k_d: float):
+    """(3a), motion control while the tip is free: M_a xddot_d + K_d (xdot_d - xdot) + K_p (x_d - x)."""
+    return m_a * ad + k_d * (vd - v) + k_p * (xd - x)
+
+
+def force_control(fd: float, fe: float, v: float, k_f: float, b_f: float):
+    """(3b), force control in contact: F_d + K_f (F_d - F_e) - B_f xdot."""
+    return fd + k_f * (fd - fe) - b_f * v
 
 
 @dataclass(frozen=True)
@@ -98,6 +107,8 @@ def lambda_numeric(g: HeckGains, steps_per_cone: int = 4000, rotations: int = 1)
 
     Inside a cone the flow is exact (expm); the time of each switching is found by bisection to
     machine precision, so the return map is measured, not approximated by a fixed-step integrator."""
+    from scipy.linalg import expm  # lazy: scipy.linalg costs 0.3 s to import, and the trial needs none
+
     z = np.array([1.0, 0.0])
     crossings, i = 0, _cone(g, z + np.array([0.0, -1e-12]))
     # a time scale per cone: a quarter of the slowest natural period

@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
 
 
 @dataclass(frozen=True)
@@ -200,6 +199,8 @@ def lemma_4_2(p: MartinoParams, k_e: float, q1: float | None = None) -> dict[str
     q1 = q1_printed(p) if q1 is None else q1
     q3 = 1 / q1
     a = np.array([[0.0, 1.0], [-kb * p.k1 / p.m1, -kb * p.k2 / p.m1]])
+    from scipy.linalg import solve_continuous_lyapunov  # lazy, as in heck.py
+
     pm = solve_continuous_lyapunov(a.T, -np.diag([q1, q3]))
     p2 = q1 * p.m1 / (2 * kb * p.k1)
     p3 = (q1 * p.m1 / (kb * p.k1) + q3) * p.m1 / (2 * kb * p.k2)

@@ -1,0 +1,14 @@
+"""Old import paths kept for one release after a module moved (issue 22): the old module's file calls
+`moved(__name__, "new.path")`, which warns once with a DeprecationWarning naming the new path and makes
+the old name the new module itself (the same object: attributes, monkeypatching and `isinstance` agree)."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import warnings
+
+
+def moved(old: str, new: str) -> None:
+    warnings.warn(f"{old} has moved to {new}; the old path goes in the next release", DeprecationWarning, stacklevel=3)
+    sys.modules[old] = importlib.import_module(new)
