@@ -16,8 +16,8 @@ from pathlib import Path
 
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.loop import run_trial, setup_trial
-from iiwa_wipe.sim.mcap_log import write_trial_mcap
-from iiwa_wipe.sim.rerun_log import RerunTarget, record_trial
+from iiwa_wipe.sim.record.mcap_write import write_trial_mcap
+from iiwa_wipe.sim.record.rerun import RerunTarget, record_trial
 
 
 def main() -> None:

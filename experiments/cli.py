@@ -69,7 +69,7 @@ RERUN_OPTION = typer.Option(
 def _rerun_target(text: str | None):
     if text is None:
         return None
-    from iiwa_wipe.sim.rerun_log import RerunTarget
+    from iiwa_wipe.sim.record.rerun import RerunTarget
 
     try:
         return RerunTarget.parse(text)
@@ -238,7 +238,7 @@ def run(
             write_all([McapSink(out / "trial.mcap")], result, scene_for(cfg))
         typer.echo(f"  wrote {out / 'metrics.json'}" + (f" and {out / 'trial.mcap'}" if mcap else ""))
     if rerun is not None:
-        from iiwa_wipe.sim.rerun_log import RerunUnavailable
+        from iiwa_wipe.sim.record.rerun import RerunUnavailable
 
         try:
             write_all(
@@ -535,9 +535,9 @@ def replay(
     typer.echo(json.dumps(metrics, indent=2))
     if target is not None and damage is None:
         from iiwa_wipe.sim.loop import scene_for
-        from iiwa_wipe.sim.mcap_log import read_trial_mcap
+        from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
+        from iiwa_wipe.sim.record.rerun import RerunUnavailable, record
         from iiwa_wipe.sim.replay import control_record
-        from iiwa_wipe.sim.rerun_log import RerunUnavailable, record
 
         trial = read_trial_mcap(path)
         if trial.control is None:

@@ -53,8 +53,8 @@ def _traces(trials: list[Path], warnings: list[str] | None = None, tick=None):
     time, Gamma of the tip, its normal velocity and the normal contact force at every physics step,
     against the true surface (sim.metrics.contact_signals). A damaged file is drawn up to its damage,
     and named in `warnings`."""
-    from iiwa_wipe.sim.mcap_log import McapDamaged, read_trial_mcap
     from iiwa_wipe.sim.metrics import contact_signals
+    from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
 
     for trial in trials:
         if tick is not None:

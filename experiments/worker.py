@@ -221,7 +221,7 @@ def _write_result(job: Job, out: Path, result, cfg: TrialConfig) -> tuple[dict, 
         named("trial.mcap", lambda: write_all([sink], result, scene_for(cfg)))
     info = dict(result.info)
     if job.write_rrd:  # a recording that cannot be saved does not fail the trial; info.json says why
-        from iiwa_wipe.sim.rerun_log import RerunTarget, RerunUnavailable
+        from iiwa_wipe.sim.record.rerun import RerunTarget, RerunUnavailable
 
         try:
             target = RerunTarget("save", str(out / "trial.rrd"))

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 from iiwa_wipe.sim.loop import SCALAR_SIGNALS, VEC_SIGNALS, ControlRecord, trial_metrics
-from iiwa_wipe.sim.mcap_log import McapDamaged, McapTrial, read_trial_mcap
+from iiwa_wipe.sim.record.mcap_read import McapDamaged, McapTrial, read_trial_mcap
 
 UNKNOWN_WHEN_PARTIAL = ("stable", "stable_strict", "stable_gap", "stable_sensor", "contact_fraction_after_impact")
 

@@ -18,26 +18,26 @@ class TrialSink(Protocol):
 
 @dataclass(frozen=True)
 class McapSink:
-    """trial.mcap (sim/mcap_log.py), written atomically; `extra` goes into its `trial` metadata."""
+    """trial.mcap (sim/record/mcap_write.py), written atomically; `extra` goes into its `trial` metadata."""
 
     path: Path
     extra: dict | None = None
 
     def write(self, result, scene) -> None:
-        from iiwa_wipe.sim.mcap_log import write_trial_mcap
+        from iiwa_wipe.sim.record.mcap_write import write_trial_mcap
 
         write_trial_mcap(self.path, result, scene, self.extra)
 
 
 @dataclass(frozen=True)
 class RerunSink:
-    """A Rerun recording (sim/rerun_log.py): spawn, connect or save."""
+    """A Rerun recording (sim/record/rerun.py): spawn, connect or save."""
 
     target: object  # sim.rerun_log.RerunTarget
     name: str = "trial"
 
     def write(self, result, scene) -> None:
-        from iiwa_wipe.sim.rerun_log import record_trial
+        from iiwa_wipe.sim.record.rerun import record_trial
 
         record_trial(self.target, result, scene, self.name)
 

@@ -282,7 +282,7 @@ def test_report_writes_the_plots(tmp_path):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the curves come from each trial's MCAP: every trial's, with its first contact
     from iiwa_wipe.experiments.report import _traces
-    from iiwa_wipe.sim.mcap_log import read_trial_mcap
+    from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
 
     trials = sorted((out / "trials" / "plate").iterdir())
     traces = list(_traces(trials))
@@ -433,7 +433,7 @@ def test_output_checks_name_the_problem(tmp_path):
 
 
 def test_a_damaged_config_record_names_the_file_and_the_damage(tmp_path):
-    from iiwa_wipe.sim.mcap_log import McapDamaged, read_trial_mcap
+    from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
 
     out = tmp_path / "t"
     assert runner.invoke(app, ["run", "--out", str(out)]).exit_code == 0

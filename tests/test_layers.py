@@ -92,6 +92,8 @@ SHIMS = {
     "iiwa_wipe.experiments.heck": "iiwa_wipe.experiments.papers.heck.reproduce",
     "iiwa_wipe.experiments.martino": "iiwa_wipe.experiments.papers.martino.reproduce",
     "iiwa_wipe.experiments.fig4": "iiwa_wipe.experiments.papers.salehian.fig4",
+    "iiwa_wipe.sim.mcap_log": "iiwa_wipe.sim.record",
+    "iiwa_wipe.sim.rerun_log": "iiwa_wipe.sim.record.rerun",
 }
 
 

@@ -3,16 +3,18 @@
 import json
 from pathlib import Path
 
-import iiwa_wipe.sim.mcap_log as mcap_log
+import iiwa_wipe.sim.record as mcap_log  # the MCAP modules, by their package
 import mcap.reader
 import numpy as np
 import pytest
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.loop import run_trial, setup_trial
-from iiwa_wipe.sim.mcap_log import BLOCK_TICKS, McapDamaged, contact_sample_indices, read_trial_mcap, write_trial_mcap
+from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
+from iiwa_wipe.sim.record.mcap_write import contact_sample_indices, write_trial_mcap
+from iiwa_wipe.sim.record.rerun import RerunTarget, record, record_trial
+from iiwa_wipe.sim.record.schemas import BLOCK_TICKS
 from iiwa_wipe.sim.replay import control_record, replay_file
-from iiwa_wipe.sim.rerun_log import RerunTarget, record, record_trial
 from rerun.chunk import McapReader, RrdReader
 from typer.testing import CliRunner
 
@@ -374,7 +376,7 @@ def test_the_mcap_scene_and_tf_form_one_tree(trials):
 
 
 def test_two_recordings_of_one_trial_stay_two_and_capsules_are_capsules(trials, tmp_path):
-    from iiwa_wipe.sim.rerun_log import open_recording
+    from iiwa_wipe.sim.record.rerun import open_recording
 
     ids = set()
     for i in range(2):

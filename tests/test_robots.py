@@ -15,7 +15,7 @@ from iiwa_wipe.scenes.tools import METAL_TOOL
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.geometry import robot_primitives
 from iiwa_wipe.sim.loop import run_trial, scene_for
-from iiwa_wipe.sim.mcap_log import read_trial_mcap
+from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
 from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,7 +139,7 @@ def test_the_ur5_runs_on_six_joints_at_the_iiwas_bandwidth():
 
 
 def test_a_robots_meshes_reach_the_mcap_scene_and_rerun(tmp_path):
-    from iiwa_wipe.sim.mcap_log import _scene_update
+    from iiwa_wipe.sim.record.mcap_write import _scene_update
 
     cfg = TrialConfig(robot="panda")
     scene = scene_for(cfg)

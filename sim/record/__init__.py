@@ -1,0 +1,96 @@
+"""The trial's records: the MCAP log (`mcap_write`, `mcap_read`, with its layouts in `schemas` and its
+packed messages in `protobuf`), the Rerun recording (`rerun`) and the body poses both use (`poses`).
+
+The MCAP file, `trial.mcap`:
+
+Channels (log time = simulated time in ns; encoding, schema, rate: content):
+- /scene (protobuf foxglove.SceneUpdate, once): link and tool geoms frame-locked to their bodies, the
+  surface and the transition-region boundary Γ = ρ as meshes;
+- /tf (protobuf foxglove.FrameTransforms, 50 Hz): world -> every moving body of the arm and the tool
+  (all bodies in the first message), from the measured joints;
+- /joints/measured, /joints/commanded (protobuf foxglove.JointStates, 50 Hz): positions; commanded
+  also velocities;
+- /tool/tip (json iiwa_wipe.ToolTip, 50 Hz): measured tip position, orientation (wxyz), velocity;
+- /contact (json iiwa_wipe.Contact, physics rate within 10 ms of every contact change, control rate
+  otherwise): contact count, normal force, force vector, surface normal, contact point;
+- /events/impact (json iiwa_wipe.Impact, one per impact): onset time and normal velocity;
+- /control/tick (protobuf iiwa_wipe.ControlTick, one message every control tick, scalars as plain
+  doubles: a plot of `/control/tick.vn_ref` is a 200 Hz series): the whole control record of sim/loop.py
+  (joints measured and commanded, DS state, Γ, v_n, N, region, phase, blend weight, ω, Λ's first row,
+  press depth, wrist force), with δ and the tool's measured normal velocity (`delta_mps`, `vn_meas`)
+  beside it; files written before it hold /control/ticks (4 ticks a packed message), still read;
+- /physics/samples (protobuf iiwa_wipe.PhysicsSamples, every physics step, 4 ticks per message): the
+  recorded sensors, from which `wipe replay` recomputes the metrics.
+Metadata `trial`: the trial's config (JSON), set-up, trial index, seed and package versions, written
+first so that a truncated file still says what it holds. JSON Schemas are in `SCHEMAS`, the packed
+protobuf messages' fields in `PACKED`; Rerun's and Foxglove's MCAP loaders read the foxglove channels
+as a 3-D scene and transforms.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+# every name of the modules above, for `from iiwa_wipe.sim.record import X` and the old path
+# iiwa_wipe.sim.mcap_log (imported on first use: reading a log loads no Rerun, writing one no reader)
+_WHERE = {
+    "APPENDED_CONTROL_FIELDS": "schemas",
+    "BLOCK_TICKS": "schemas",
+    "CONTACT_WINDOW_S": "schemas",
+    "CONTROL_FIELDS": "schemas",
+    "DEFAULT_GRPC": "rerun",
+    "FORCE_ARROW_M_PER_N": "rerun",
+    "McapDamaged": "mcap_read",
+    "McapTrial": "mcap_read",
+    "PACKAGES": "schemas",
+    "PACKED": "schemas",
+    "PHYSICS_FIELDS": "schemas",
+    "PackedBlocks": "protobuf",
+    "RERUN_TIMEOUT_S": "rerun",
+    "RerunTarget": "rerun",
+    "RerunUnavailable": "rerun",
+    "SCALAR_MESSAGES": "schemas",
+    "SCHEMAS": "schemas",
+    "TICK_FIELDS": "schemas",
+    "TIMELINE": "rerun",
+    "TickMessages": "protobuf",
+    "_ARR": "schemas",
+    "_CONTACT_JSON": "mcap_write",
+    "_NUM": "schemas",
+    "_TIP_JSON": "mcap_write",
+    "_VEC3": "schemas",
+    "_grpc_address": "rerun",
+    "_joint_states_template": "mcap_write",
+    "_json_rows": "mcap_write",
+    "_ns": "mcap_write",
+    "_obj": "schemas",
+    "_qmul": "poses",
+    "_read_varint": "protobuf",
+    "_scene_update": "mcap_write",
+    "_series": "rerun",
+    "_varint": "protobuf",
+    "blueprint": "rerun",
+    "body_poses": "poses",
+    "body_tree": "poses",
+    "contact_sample_indices": "mcap_write",
+    "control_fields": "schemas",
+    "decode_packed": "protobuf",
+    "encode_packed": "protobuf",
+    "frame_id": "poses",
+    "log_trial": "rerun",
+    "open_recording": "rerun",
+    "package_versions": "mcap_write",
+    "packed_descriptor": "schemas",
+    "read_trial_mcap": "mcap_read",
+    "record": "rerun",
+    "record_trial": "rerun",
+    "relative_poses": "poses",
+    "robot_bodies": "poses",
+    "write_trial_mcap": "mcap_write",
+}
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,279 @@
+"""Write a trial to `trial.mcap` (the channels: sim/record/__init__.py)."""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+import numpy as np
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.io import atomic_open
+from iiwa_wipe.sim.loop import trial_impact_onsets, trial_surfaces
+from iiwa_wipe.sim.record.poses import body_poses, body_tree, frame_id, relative_poses
+from iiwa_wipe.sim.record.protobuf import PackedBlocks, TickMessages
+from iiwa_wipe.sim.record.schemas import (
+    BLOCK_TICKS,
+    CONTACT_WINDOW_S,
+    PACKAGES,
+    SCHEMAS,
+    TICK_FIELDS,
+    packed_descriptor,
+)
+from mcap.writer import CompressionType, IndexType, Writer
+from mcap_protobuf.schema import register_schema
+
+
+@functools.cache
+def package_versions() -> dict[str, str]:
+    out = {}
+    for name in PACKAGES:
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def _scene_update(scene, cfg: TrialConfig) -> SceneUpdate:
+    from iiwa_wipe.sim.geometry import scene_primitives
+
+    update = SceneUpdate()
+    for item in scene_primitives(scene, cfg):
+        entity = update.entities.add()
+        entity.id, entity.frame_id, entity.frame_locked = item.name, frame_id(item.frame), True
+        kind = {"box": entity.cubes, "sphere": entity.spheres, "cylinder": entity.cylinders}
+        if item.kind == "mesh":  # a TriangleListPrimitive, posed in its frame (a robot mesh) or the world's
+            tri = entity.triangles.add()
+            tri.pose.position.x, tri.pose.position.y, tri.pose.position.z = map(float, item.pos)
+            w, x, y, z = map(float, item.quat)
+            tri.pose.orientation.w, tri.pose.orientation.x, tri.pose.orientation.y, tri.pose.orientation.z = w, x, y, z
+            for v in item.vertices[item.triangles.reshape(-1)]:
+                p = tri.points.add()
+                p.x, p.y, p.z = map(float, v)
+            tri.color.r, tri.color.g, tri.color.b, tri.color.a = item.rgba
+            continue
+        prim = kind[item.kind].add()
+        prim.pose.position.x, prim.pose.position.y, prim.pose.position.z = map(float, item.pos)
+        w, x, y, z = map(float, item.quat)
+        prim.pose.orientation.w, prim.pose.orientation.x, prim.pose.orientation.y, prim.pose.orientation.z = w, x, y, z
+        sx, sy, sz = map(float, item.size)
+        prim.size.x, prim.size.y, prim.size.z = sx, sy, sz
+        prim.color.r, prim.color.g, prim.color.b, prim.color.a = item.rgba
+    return update
+
+
+def contact_sample_indices(contact: np.ndarray, n_sub: int, window: int) -> np.ndarray:
+    """Physics-step indices of the /contact channel: every step within `window` steps of a change of the
+    contact state, and every n_sub-th step otherwise."""
+    keep = np.zeros(contact.size, dtype=bool)
+    keep[::n_sub] = True
+    changes = np.flatnonzero(contact[1:] != contact[:-1]) + 1
+    for c in changes:
+        keep[max(0, c - window) : c + window] = True
+    return np.flatnonzero(keep)
+
+
+# The JSON messages, formatted as json.dumps writes them (floats by repr), without a dict per message.
+_TIP_JSON = '{"t": %r, "position_m": [%r, %r, %r], "orientation_wxyz": [%r, %r, %r, %r], "velocity_mps": [%r, %r, %r]}'
+_CONTACT_JSON = (
+    '{"t": %r, "count": %r, "normal_force_n": %r, "force_n": [%r, %r, %r], "normal": [%r, %r, %r], '
+    '"point_m": [%r, %r, %r]}'
+)
+
+
+def _json_rows(template: str, keys: tuple[str, ...], columns: list[np.ndarray]) -> list[bytes]:
+    """One JSON object per row of the column-stacked `columns`: the template where every value is
+    finite, json.dumps of the same object where one is not (NaN, Infinity)."""
+    table = np.column_stack([np.asarray(c, dtype=float).reshape(len(c), -1) for c in columns])
+    rows = table.tolist()
+    if np.isfinite(table).all():
+        return [(template % tuple(row)).encode() for row in rows]
+    widths = [int(np.asarray(c).reshape(len(c), -1).shape[1]) for c in columns]
+    out = []
+    for row in rows:
+        obj, i = {}, 0
+        for key, w in zip(keys, widths, strict=True):
+            obj[key] = row[i] if w == 1 else row[i : i + w]
+            i += w
+        out.append(json.dumps(obj).encode())
+    return out
+
+
+def _joint_states_template(joint_names) -> tuple[JointStates, list]:
+    js = JointStates()
+    joints = [js.joints.add(name=name) for name in joint_names]
+    return js, joints
+
+
+def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None = None) -> Path:
+    """Write the trial to `path` atomically (`path.partial` until it is finished)."""
+    from iiwa_wipe.sim.metrics import normal_force, normal_velocity
+
+    cfg, phys, ctrl = result.config, result.physics, result.control
+    path = Path(path)
+    with atomic_open(path) as fh:
+        # 256 kB chunks: a truncated file loses only its last chunk (about 0.3 s of a trial).
+        # No per-message index records (chunk, attachment and metadata indexes are kept): readers seek by
+        # chunk, and the message indexes cost about a tenth of the writing time.
+        writer = Writer(
+            fh,
+            compression=CompressionType.LZ4,
+            chunk_size=256 * 1024,
+            index_types=IndexType.CHUNK | IndexType.ATTACHMENT | IndexType.METADATA,
+        )
+        writer.start(profile="", library="iiwa-wipe")
+        # Metadata first, so that a truncated file still says what trial it holds.
+        writer.add_metadata(
+            "trial",
+            {
+                "config": cfg.model_dump_json(),
+                "seed": str(cfg.seed),
+                "versions": json.dumps(package_versions()),
+                **{k: str(v) for k, v in (extra or {}).items()},
+            },
+        )
+        ids = {}
+        for topic, schema in (
+            ("/tool/tip", "iiwa_wipe.ToolTip"),
+            ("/contact", "iiwa_wipe.Contact"),
+            ("/events/impact", "iiwa_wipe.Impact"),
+        ):
+            sid = writer.register_schema(schema, "jsonschema", json.dumps(SCHEMAS[schema]).encode())
+            ids[topic] = writer.register_channel(topic, "json", sid)
+        schemas = {t: register_schema(writer, t) for t in (SceneUpdate, FrameTransforms, JointStates)}  # once each
+        for topic, msg_type in (
+            ("/scene", SceneUpdate),
+            ("/tf", FrameTransforms),
+            ("/joints/measured", JointStates),
+            ("/joints/commanded", JointStates),
+        ):
+            ids[topic] = writer.register_channel(topic, "protobuf", schemas[msg_type])
+        for topic, name in (
+            ("/physics/samples", "iiwa_wipe.PhysicsSamples"),
+            ("/control/tick", "iiwa_wipe.ControlTick"),
+        ):
+            sid = writer.register_schema(name, "protobuf", packed_descriptor(name))
+            ids[topic] = writer.register_channel(topic, "protobuf", sid)
+        put = writer.add_message
+
+        t0 = _ns(float(ctrl.time_s[0]))
+        put(ids["/scene"], t0, _scene_update(scene, cfg).SerializeToString(), t0)
+        n_sub = cfg.substeps
+        _, world_pos, world_quat, tip_quat = body_poses(scene, ctrl.q_meas[::BLOCK_TICKS])  # row k // BLOCK_TICKS
+        # /tf is the kinematic tree, link to link: each body in its parent's frame, every block (a viewer
+        # that joins late, or reads a file from the middle, finds every frame)
+        names, parents, parent_index = body_tree(scene)
+        pos, quat = relative_poses(world_pos, world_quat, parent_index)
+        # One message of each protobuf kind, refilled block by block (a fresh message per block costs
+        # twice as much); every field is set in every block, so each serialises as a fresh one would.
+        tfs = FrameTransforms()
+        slots = [
+            (tfs.transforms.add(parent_frame_id=parents[b], child_frame_id=names[b]), b) for b in range(len(names))
+        ]
+        joints_measured, joints_meas = _joint_states_template(scene.robot.joints)
+        joints_commanded, joints_cmd = _joint_states_template(scene.robot.joints)
+        q_meas, q_cmd, qd_cmd = ctrl.q_meas.tolist(), ctrl.q_cmd.tolist(), ctrl.qd_cmd.tolist()
+        pos_rows, quat_rows = pos.tolist(), quat.tolist()
+        tip_rows = phys.time_s[:: n_sub * BLOCK_TICKS].size
+        tips = _json_rows(
+            _TIP_JSON,
+            ("t", "position_m", "orientation_wxyz", "velocity_mps"),
+            [
+                ctrl.time_s[::BLOCK_TICKS][:tip_rows],
+                phys.tip_pos_m[:: n_sub * BLOCK_TICKS],
+                tip_quat[:tip_rows],
+                phys.tip_vel_mps[:: n_sub * BLOCK_TICKS],
+            ],
+        )
+        lam = ctrl.lam_rows()
+        model_surface = trial_surfaces(cfg)[1]
+        last = phys.time_s.size - 1
+        ends = np.minimum((np.arange(ctrl.time_s.size) + 1) * n_sub - 1, last)  # each tick's last step
+        vn_meas = normal_velocity(model_surface, phys.tip_pos_m[ends], phys.tip_vel_mps[ends])
+        delta = np.full(ctrl.time_s.size, cfg.modulation.delta_mps)
+        columns = {"t": ctrl.time_s, "lambda_row": lam, "delta_mps": delta, "vn_meas": vn_meas}
+        control = TickMessages([columns[name] if name in columns else getattr(ctrl, name) for name, _ in TICK_FIELDS])
+        physics = PackedBlocks(
+            [
+                phys.time_s,
+                phys.tip_pos_m,
+                phys.tip_vel_mps,
+                phys.contact_count,
+                phys.contact_force_n,
+                phys.wrist_force_n,
+                phys.wrist_torque_nm,
+                phys.sensor_reading_n,  # the optional ones: None leaves the field out, keeping its number
+                phys.surface_offset_m,
+            ]
+        )
+
+        surface = cfg.surface_spec().distance_function()
+        contact = phys.contact_count > 0
+        idx = contact_sample_indices(contact, n_sub, int(round(CONTACT_WINDOW_S / cfg.physics_dt_s)))
+        normals = surface.gradient(phys.tip_pos_m[idx])
+        force = np.where(contact[idx], normal_force(surface, phys.tip_pos_m[idx], phys.contact_force_n[idx]), 0.0)
+        points = phys.tip_pos_m[idx] - surface.gamma(phys.tip_pos_m[idx])[:, None] * normals
+        contact_times = phys.time_s[idx].tolist()
+        contacts = _json_rows(
+            _CONTACT_JSON,
+            ("t", "count", "normal_force_n", "force_n", "normal", "point_m"),
+            [phys.time_s[idx], phys.contact_count[idx], force, phys.contact_force_n[idx], normals, points],
+        )
+        onsets = trial_impact_onsets(cfg, phys)
+        next_contact = next_impact = 0
+
+        # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps
+        # every channel up to the damage.
+        for row, k in enumerate(range(0, ctrl.time_s.size, BLOCK_TICKS)):
+            t = float(ctrl.time_s[k])
+            ns = _ns(t)
+            sec, nanos = divmod(ns, 1_000_000_000)
+            for tf, b in slots:
+                stamp, tr, rot = tf.timestamp, tf.translation, tf.rotation
+                stamp.seconds, stamp.nanos = sec, nanos
+                tr.x, tr.y, tr.z = pos_rows[row][b]
+                rot.w, rot.x, rot.y, rot.z = quat_rows[row][b]
+            put(ids["/tf"], ns, tfs.SerializeToString(), ns)
+            joints_measured.timestamp.seconds, joints_measured.timestamp.nanos = sec, nanos
+            for joint, value in zip(joints_meas, q_meas[k], strict=True):
+                joint.position = value
+            put(ids["/joints/measured"], ns, joints_measured.SerializeToString(), ns)
+            joints_commanded.timestamp.seconds, joints_commanded.timestamp.nanos = sec, nanos
+            for joint, value, rate in zip(joints_cmd, q_cmd[k], qd_cmd[k], strict=True):
+                joint.position, joint.velocity = value, rate
+            put(ids["/joints/commanded"], ns, joints_commanded.SerializeToString(), ns)
+            put(ids["/tool/tip"], ns, tips[row], ns)
+            for j in range(k, min(k + BLOCK_TICKS, ctrl.time_s.size)):  # one message a tick, at its own time
+                tj = _ns(float(ctrl.time_s[j]))
+                put(ids["/control/tick"], tj, control.message(j), tj)
+            s0, s1 = k * n_sub, (k + BLOCK_TICKS) * n_sub
+            first = _ns(float(phys.time_s[s0]))
+            put(ids["/physics/samples"], first, physics.message(s0, s1), first)
+            end = float(phys.time_s[min(s1, phys.time_s.size) - 1])
+            while next_contact < len(contacts) and contact_times[next_contact] <= end:
+                tc = _ns(contact_times[next_contact])
+                put(ids["/contact"], tc, contacts[next_contact], tc)
+                next_contact += 1
+            while next_impact < len(onsets) and phys.time_s[onsets[next_impact]] <= end:
+                i = onsets[next_impact]
+                ti = float(phys.time_s[i])
+                vn = float(normal_velocity(surface, phys.tip_pos_m[i], phys.tip_vel_mps[i]))
+                put(
+                    ids["/events/impact"],
+                    _ns(ti),
+                    json.dumps({"t": ti, "onset": next_impact, "normal_velocity_mps": vn}).encode(),
+                    _ns(ti),
+                )
+                next_impact += 1
+        writer.finish()
+    return path

@@ -1,0 +1,83 @@
+"""The arm's and tool's bodies as the logs name and pose them: frame names, the kinematic tree, world
+and parent-relative poses from joint positions (quaternions wxyz)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+
+def frame_id(body_name: str) -> str:
+    """A body's frame name in /tf and /scene: dm_control names an attachment's root body with a trailing
+    '/' ('<robot>/', '<robot>/tool/'); the frame drops it, and the world body is 'world'."""
+    return body_name.rstrip("/") or "world"
+
+
+def robot_bodies(scene) -> list[int]:
+    """The ids of the robot's and tool's bodies (named with the robot's prefix), in model order."""
+    m, pre = scene.model, scene.robot.prefix
+    return [b for b in range(1, m.nbody) if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b).startswith(pre)]
+
+
+def body_tree(scene) -> tuple[list[str], list[str], np.ndarray]:
+    """The robot's and tool's bodies (robot_bodies, same order) as a tree: their frame names, each one's
+    parent frame ('world' for the root) and the parent's index among them (-1: the world)."""
+    m = scene.model
+    bodies = robot_bodies(scene)
+    index = {b: i for i, b in enumerate(bodies)}
+    names = [frame_id(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)) for b in bodies]
+    parent_index = np.array([index.get(int(m.body_parentid[b]), -1) for b in bodies])
+    parents = ["world" if p < 0 else names[p] for p in parent_index]
+    return names, parents, parent_index
+
+
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products of wxyz quaternions, (..., 4) x (..., 4)."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def relative_poses(pos: np.ndarray, quat: np.ndarray, parent_index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World poses (K, B, 3) and unit wxyz (K, B, 4) to poses in each body's parent frame (a root's: the
+    world's): p_rel = R_parent^T (p - p_parent), q_rel = q_parent^-1 q."""
+    rel_pos, rel_quat = pos.copy(), quat.copy()
+    child = np.flatnonzero(parent_index >= 0)
+    if child.size:
+        parent = parent_index[child]
+        inv = quat[:, parent] * np.array([1.0, -1.0, -1.0, -1.0])
+        d = pos[:, child] - pos[:, parent]
+        pure = np.concatenate([np.zeros(d.shape[:-1] + (1,)), d], axis=-1)  # d as a quaternion (0, d)
+        rel_pos[:, child] = _qmul(_qmul(inv, pure), quat[:, parent])[..., 1:]
+        rel_quat[:, child] = _qmul(inv, quat[:, child])
+    return rel_pos, rel_quat
+
+
+def body_poses(scene, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """World poses (positions (K, B, 3), wxyz quaternions (K, B, 4)) of the robot's and tool's bodies,
+    and the tool tip's quaternion (K, 4), at each row of joint positions q (K, n joints)."""
+    from iiwa_wipe.scenes.builder import tool_prefix
+
+    m = scene.model
+    d = mujoco.MjData(m)
+    bodies = robot_bodies(scene)
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in bodies]
+    tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, tool_prefix(scene.robot) + "tip")
+    pos = np.empty((q.shape[0], len(bodies), 3))
+    quat = np.empty((q.shape[0], len(bodies), 4))
+    tip_quat = np.empty((q.shape[0], 4))
+    for k in range(q.shape[0]):
+        d.qpos[scene.joint_qpos_adr] = q[k]
+        mujoco.mj_kinematics(m, d)
+        pos[k] = d.xpos[bodies]
+        quat[k] = d.xquat[bodies]
+        mujoco.mju_mat2Quat(tip_quat[k], d.site_xmat[tip])
+    return names, pos, quat, tip_quat
