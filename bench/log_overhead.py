@@ -15,9 +15,10 @@ import time
 from pathlib import Path
 
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import run_trial, setup_trial
 from iiwa_wipe.sim.record.mcap_write import write_trial_mcap
 from iiwa_wipe.sim.record.rerun import RerunTarget, record_trial
+from iiwa_wipe.sim.trial.build import setup_trial
+from iiwa_wipe.sim.trial.loop import run_trial
 
 
 def main() -> None:

@@ -22,7 +22,8 @@ import time
 import mujoco
 import numpy as np
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import run_trial, setup_trial
+from iiwa_wipe.sim.trial.build import setup_trial
+from iiwa_wipe.sim.trial.loop import run_trial
 from mujoco import rollout
 
 

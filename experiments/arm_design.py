@@ -68,7 +68,7 @@ def design_figures(figures: list[dict]) -> dict:
 
 def axis_figures(scene: str, tool: str) -> dict:
     """m_n, k_n, b_n, omega_arm at the start pose above the aim point, and the contact's k_c, b_c."""
-    from iiwa_wipe.sim.loop import setup_trial, start_axis_limits
+    from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
 
     cfg = TrialConfig(
         scene=scene,

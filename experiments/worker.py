@@ -159,7 +159,8 @@ def io_failure(job: Job, exc: OSError, what: str) -> dict:
 
 
 def _run_job(job: Job) -> dict:
-    from iiwa_wipe.sim.loop import run_trial, scene_for
+    from iiwa_wipe.sim.trial.build import scene_for
+    from iiwa_wipe.sim.trial.loop import run_trial
 
     out = Path(job.out_dir)
     base = _base(job)
@@ -206,8 +207,8 @@ def _run_job(job: Job) -> dict:
 
 def _write_result(job: Job, out: Path, result, cfg: TrialConfig) -> tuple[dict, float]:
     """The finished trial's files before its record; an OSError carries `what` (the file it failed on)."""
-    from iiwa_wipe.sim.loop import scene_for
     from iiwa_wipe.sim.sinks import McapSink, RerunSink, write_all
+    from iiwa_wipe.sim.trial.build import scene_for
 
     def named(what: str, write) -> None:
         try:

@@ -22,8 +22,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import trial_surfaces, trial_ticks
 from iiwa_wipe.sim.metrics import normal_force, normal_velocity
+from iiwa_wipe.sim.trial.geometry import trial_surfaces
+from iiwa_wipe.sim.trial.loop import trial_ticks
 
 MODELS = {
     "material": {},

@@ -317,7 +317,7 @@ class TrialConfig(Strict):
     surface_rpy_deg: Vec3 = (0.0, 0.0, 0.0)
     controller_surface: Literal["exact", "tangent_plane"] = "exact"
     surface_error_m: Num = 0.0  # the true surface lies this far outside the controller's (eta)
-    # The registration error beside eta (sim/loop.py registration): the true surface is the model tilted
+    # The registration error beside eta (sim/trial/geometry.py registration): the true surface is the model tilted
     # by surface_tilt_deg about a tangent axis at surface_tilt_axis_deg from t1 through the aim point,
     # and shifted by surface_shift_t1_m and surface_shift_t2_m along t1 and t2. The controller knows
     # only its model: the start, the DS's frame and its target are placed by the model.

@@ -50,7 +50,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import scene_for, trial_surfaces, trial_ticks
+from iiwa_wipe.sim.trial.build import scene_for
+from iiwa_wipe.sim.trial.geometry import trial_surfaces
+from iiwa_wipe.sim.trial.loop import trial_ticks
 
 ENV_ID = "iiwa_wipe/Wipe-v0"
 TABLE1_PLATE = {  # experiments/table1.toml, the metal tool on the plate

@@ -1,4 +1,4 @@
-"""Faults of a real cell, as small pieces the loop composes (sim/loop.py): the wrist sensor as the robot
+"""Faults of a real cell, as small pieces the loop composes (sim/trial/loop.py): the wrist sensor as the robot
 reads it, and the position interface between the controller and the servo. The controllers never see
 these classes, only what they produce. Each draws its randomness from the trial's seed on a stream of
 its own, so a faulted trial is as reproducible as a clean one and one fault's draws do not move with

@@ -6,8 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from iiwa_wipe.sim.loop import SCALAR_SIGNALS, VEC_SIGNALS, ControlRecord, trial_metrics
 from iiwa_wipe.sim.record.mcap_read import McapDamaged, McapTrial, read_trial_mcap
+from iiwa_wipe.sim.trial.geometry import trial_metrics
+from iiwa_wipe.sim.trial.signals import SCALAR_SIGNALS, VEC_SIGNALS, ControlRecord
 
 UNKNOWN_WHEN_PARTIAL = ("stable", "stable_strict", "stable_gap", "stable_sensor", "contact_fraction_after_impact")
 

@@ -19,7 +19,8 @@ from iiwa_wipe.experiments.campaign import load_campaign
 from iiwa_wipe.experiments.summary import _rank_key
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import run_trial, scene_for
+from iiwa_wipe.sim.trial.build import scene_for
+from iiwa_wipe.sim.trial.loop import run_trial
 
 
 def _one_dof(axis, k_env, rho_e=0.0, b_env=0.0, p0=-0.06, t_end=3.0, dt=0.005, mass=6.0):

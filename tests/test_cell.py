@@ -13,7 +13,9 @@ from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.scenes.compliance import PANELS, Panel, panel_for
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import run_trial, scene_for, setup_trial, trial_surfaces
+from iiwa_wipe.sim.trial.build import scene_for, setup_trial
+from iiwa_wipe.sim.trial.geometry import trial_surfaces
+from iiwa_wipe.sim.trial.loop import run_trial
 from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.faults import CommandLink, LinkFaults, SensorFaults, WristSensor
-from iiwa_wipe.sim.loop import run_trial, scene_for, trial_surfaces
+from iiwa_wipe.sim.trial.build import scene_for
+from iiwa_wipe.sim.trial.geometry import trial_surfaces
+from iiwa_wipe.sim.trial.loop import run_trial
 
 RATE, DT = 1000.0, 0.00025  # 4 physics steps a sample
 

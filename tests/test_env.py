@@ -9,7 +9,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.env import ENV_ID, TABLE1_PLATE, WipeEnv
-from iiwa_wipe.sim.loop import run_trial, setup_trial
+from iiwa_wipe.sim.trial.build import setup_trial
+from iiwa_wipe.sim.trial.loop import run_trial
 
 SHORT = {**TABLE1_PLATE, "wipe": {"duration_s": 0.3}}
 

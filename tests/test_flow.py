@@ -13,7 +13,7 @@ from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
 from iiwa_wipe.controllers.surfaces import Plane
 from iiwa_wipe.scenes.surfaces import canonical_surface
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import run_trial
+from iiwa_wipe.sim.trial.loop import run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 DT = 0.005

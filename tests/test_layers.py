@@ -94,6 +94,7 @@ SHIMS = {
     "iiwa_wipe.experiments.fig4": "iiwa_wipe.experiments.papers.salehian.fig4",
     "iiwa_wipe.sim.mcap_log": "iiwa_wipe.sim.record",
     "iiwa_wipe.sim.rerun_log": "iiwa_wipe.sim.record.rerun",
+    "iiwa_wipe.sim.loop": "iiwa_wipe.sim.trial",
 }
 
 

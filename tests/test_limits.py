@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from iiwa_wipe.controllers.limits import kinematic_rho_m
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import run_trial, setup_trial, start_axis_limits
+from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
+from iiwa_wipe.sim.trial.loop import run_trial
 
 HIGH = {"lateral_m": [0.0, 0.0], "height_min_m": 0.10, "height_max_m": 0.10}
 

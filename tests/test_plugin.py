@@ -8,7 +8,7 @@ import pytest
 from iiwa_wipe.controllers.plugin import Controller, ControllerState, load_controller
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import run_trial
+from iiwa_wipe.sim.trial.loop import run_trial
 from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]

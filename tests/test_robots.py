@@ -14,8 +14,9 @@ from iiwa_wipe.scenes.surfaces import SurfaceSpec
 from iiwa_wipe.scenes.tools import METAL_TOOL
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.geometry import robot_primitives
-from iiwa_wipe.sim.loop import run_trial, scene_for
 from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
+from iiwa_wipe.sim.trial.build import scene_for
+from iiwa_wipe.sim.trial.loop import run_trial
 from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -120,7 +121,7 @@ def test_scene_export_writes_one_self_contained_mjcf(tmp_path, robot):
 def _omega_arm_at_start(robot: str) -> float:
     """The servoed arm's natural frequency along the normal at the middle of Table I's start region,
     averaged over its two set-ups (the figure the UR5's gains are tuned to)."""
-    from iiwa_wipe.sim.loop import setup_trial, start_axis_limits
+    from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
 
     out = []
     for scene, tool in (("plane", "metal"), ("fender", "plastic")):

@@ -5,7 +5,8 @@ import mujoco
 import numpy as np
 import pytest
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import run_trial, setup_trial
+from iiwa_wipe.sim.trial.build import setup_trial
+from iiwa_wipe.sim.trial.loop import run_trial
 
 METRIC_KEYS = {
     "pre_transition_normal_velocity",

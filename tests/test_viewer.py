@@ -3,7 +3,7 @@
 import mujoco.viewer
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.loop import run_trial
+from iiwa_wipe.sim.trial.loop import run_trial
 from iiwa_wipe.sim.viewer import view_trial
 from typer.testing import CliRunner
 

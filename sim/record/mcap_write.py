@@ -14,7 +14,6 @@ from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import atomic_open
-from iiwa_wipe.sim.loop import trial_impact_onsets, trial_surfaces
 from iiwa_wipe.sim.record.poses import body_poses, body_tree, frame_id, relative_poses
 from iiwa_wipe.sim.record.protobuf import PackedBlocks, TickMessages
 from iiwa_wipe.sim.record.schemas import (
@@ -25,6 +24,7 @@ from iiwa_wipe.sim.record.schemas import (
     TICK_FIELDS,
     packed_descriptor,
 )
+from iiwa_wipe.sim.trial.geometry import trial_impact_onsets, trial_surfaces
 from mcap.writer import CompressionType, IndexType, Writer
 from mcap_protobuf.schema import register_schema
 

@@ -27,8 +27,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 from iiwa_wipe.sim.geometry import robot_primitives, surface_mesh, wxyz_to_xyzw
-from iiwa_wipe.sim.loop import trial_impact_onsets
 from iiwa_wipe.sim.metrics import PhysicsRecord, contact_signals
+from iiwa_wipe.sim.trial.geometry import trial_impact_onsets
 
 TIMELINE = "sim_time"
 FORCE_ARROW_M_PER_N = 0.002

@@ -1,0 +1,107 @@
+"""The `wipe` application: the Typer app, its shared options and choices (each from its registry),
+and the one way a command fails (`fail`: one line on stderr, exit 2)."""
+
+from __future__ import annotations
+
+import json
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from iiwa_wipe.controllers.transition import CONTROLLERS
+from iiwa_wipe.experiments.configs import ConfigError
+from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
+from iiwa_wipe.robots import ROBOTS
+from iiwa_wipe.scenes.surfaces import ALIASES, SURFACES
+from iiwa_wipe.scenes.tools import TOOLS
+from iiwa_wipe.sim.io import OutputError
+
+app = typer.Typer(
+    help="iiwa-wipe: a KUKA LBR iiwa makes contact with, and wipes, metal surfaces without bouncing "
+    "(Salehian & Billard's modulated dynamical system, in MuJoCo + Pinocchio).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"iiwa-wipe {version('iiwa-wipe')}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """iiwa-wipe: a KUKA LBR iiwa makes contact with, and wipes, metal surfaces without bouncing."""
+
+
+def _kind(controller: str) -> str:
+    return "DS" if controller in ("modulated", "nominal") else "baseline" if controller in CONTROLLERS else "plug-in"
+
+
+def _choices(name: str, names) -> type[StrEnum]:
+    """A CLI choice from a registry's names (one list of names per kind: robots.ROBOTS, scenes.tools.TOOLS,
+    scenes.surfaces.SURFACES, controllers.transition.CONTROLLERS)."""
+    return StrEnum(name, {n: n for n in names})
+
+
+SceneName = _choices("SceneName", [*SURFACES, *ALIASES])  # an alias is accepted, and the config normalises it
+ToolName = _choices("ToolName", TOOLS)
+ControllerName = _choices("ControllerName", CONTROLLERS)
+RobotName = _choices("RobotName", ROBOTS)
+DEFAULT_ROBOT, DEFAULT_SCENE, DEFAULT_TOOL = RobotName(ROBOT_DEFAULT), SceneName("plate"), ToolName("metal")
+
+
+RERUN_OPTION = typer.Option(
+    "--rerun", help="Send the trial to Rerun: spawn (a new viewer), connect[=URL] (a running one), or save=FILE.rrd."
+)
+
+
+def _rerun_target(text: str | None):
+    if text is None:
+        return None
+    from iiwa_wipe.sim.record.rerun import RerunTarget
+
+    try:
+        return RerunTarget.parse(text)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def check_output_file(path: Path) -> None:
+    """An output file's path can take the file: not a folder, and its folder can be made and written
+    (a probe file, since permission bits do not stop root); OutputError names the problem."""
+    from iiwa_wipe.sim.io import check_output_dir
+
+    if path.is_dir():
+        raise OutputError(f"{path} is a directory; give the path of the file to write")
+    check_output_dir(path.parent if str(path.parent) else Path("."))
+
+
+def fail(message: str) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code=2)
+
+
+ROBOT_HELP = "The arm (robots/): " + ", ".join(ROBOTS) + "."
+
+
+def check_plugins(controllers) -> None:
+    """Import every plug-in controller named, (name, params) pairs (this runs its code, as running the
+    trials will), and check its constructor takes the params, so that a missing module, class, argument
+    or an import error is one line before the first trial; ConfigError names it."""
+    from iiwa_wipe.controllers.plugin import check_controller
+
+    for name, params in sorted({(c, json.dumps(p, sort_keys=True)) for c, p in controllers if c not in CONTROLLERS}):
+        try:
+            check_controller(name, json.loads(params))
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None

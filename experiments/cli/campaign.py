@@ -1,0 +1,225 @@
+"""`wipe campaign`: plan, run (with a progress bar, under the folder's lock) and summarise a campaign;
+`run_campaign` is what the reproductions that are campaigns call."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from iiwa_wipe.experiments.cli.app import (
+    ROBOT_HELP,
+    RobotName,
+    app,
+    check_plugins,
+    fail,
+)
+from iiwa_wipe.experiments.configs import MAX_TRIALS, ConfigError, load_mapping
+from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.io import OutputError
+
+
+class ExecutorName(StrEnum):
+    process = "process"
+    ray = "ray"
+
+
+@app.command()
+def campaign(
+    config: Annotated[
+        str | None,
+        typer.Argument(
+            help="A campaign file (TOML), or a packaged campaign's name (table1, compare, ...: see --list)."
+        ),
+    ] = None,
+    out: Annotated[Path | None, typer.Option(help="Output directory (trials/, summary.json, summary.md).")] = None,
+    list_: Annotated[
+        bool, typer.Option("--list", help="List the packaged campaigns, each with its title, and exit.")
+    ] = False,
+    workers: Annotated[int | None, typer.Option(min=1, help="Worker processes. \\[default: all cores]")] = None,
+    trials: Annotated[
+        int | None, typer.Option(min=1, max=MAX_TRIALS, help="Trials per set-up (overrides the file).")
+    ] = None,
+    resume: Annotated[bool, typer.Option(help="Keep finished trials in OUT and run only the rest.")] = False,
+    executor: Annotated[
+        ExecutorName, typer.Option(help="process: a local process pool; ray: a Ray cluster (needs the 'ray' extra).")
+    ] = ExecutorName.process,
+    address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
+    mcap: Annotated[
+        bool | None,
+        typer.Option(
+            help="Write each trial's trial.mcap (for `wipe replay`, `wipe report`). "
+            "\\[default: the file's `mcap`, true]"
+        ),
+    ] = None,
+    rrd: Annotated[bool, typer.Option(help="Also save each trial's Rerun recording, trial.rrd.")] = False,
+    robot: Annotated[
+        RobotName | None, typer.Option(help=ROBOT_HELP + " Every set-up runs on it (overrides the file).")
+    ] = None,
+    trial_timeout: Annotated[
+        float | None,
+        typer.Option(
+            min=0.001,
+            help="Wall-clock limit of each trial, s; a trial past it fails as `timeout after S s`. "
+            "\\[default: the file's trial_timeout_s, else 60 s + 10 s per simulated second]",
+        ),
+    ] = None,
+) -> None:
+    """Run a campaign of seeded trials in parallel; writes per-trial results and the summary. A campaign
+    file that names a controller plug-in runs that plug-in's code, as a Makefile runs its recipes (its
+    path is relative to the campaign file's folder)."""
+    from iiwa_wipe.experiments.campaign import load_campaign, with_robot
+
+    if list_:
+        from iiwa_wipe.experiments.configs import packaged_campaigns
+
+        for name, path in packaged_campaigns().items():
+            title = load_mapping(path).get("name", "")
+            typer.echo(f"{name:28} {title}")
+        return
+    if config is None or out is None:
+        fail("give a campaign (a file or a packaged name, see --list) and --out DIR")
+    try:
+        cfg = load_campaign(config)
+        if robot is not None:
+            cfg = with_robot(cfg, robot.value)
+    except ConfigError as exc:
+        fail(str(exc))
+    mcap = cfg.mcap if mcap is None else mcap
+    _run_campaign(cfg, out, workers, trials, resume, executor.value, address, mcap, rrd, trial_timeout)
+    typer.echo((out / "summary.md").read_text())
+    typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")
+
+
+def _run_campaign(
+    cfg,
+    out: Path,
+    workers: int | None,
+    trials: int | None,
+    resume: bool,
+    executor: str = "process",
+    address: str | None = None,
+    mcap: bool = True,
+    rrd: bool = False,
+    trial_timeout: float | None = None,
+) -> dict:
+    """Plan, run (with a progress bar) and summarise a campaign, holding OUT's lock throughout; returns
+    the summary. Exits 2 on bad input before any trial, 128 + N on signal N, 1 when the disk is full or
+    trials are left without a result (the machine failed them: --resume runs them)."""
+    from iiwa_wipe.experiments.lock import campaign_lock
+    from iiwa_wipe.sim.io import check_output_dir
+
+    try:
+        check_output_dir(out)
+        with campaign_lock(out) as note:
+            if note:
+                typer.echo(f"note: {note}", err=True)
+            return _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd, trial_timeout)
+    except (ConfigError, OutputError) as exc:
+        fail(str(exc))
+
+
+def _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd, trial_timeout) -> dict:
+    import json as _json
+
+    from iiwa_wipe.experiments.campaign import (
+        CampaignInterrupted,
+        DiskFull,
+        default_workers,
+        plan,
+        run_jobs,
+        write_plan,
+    )
+    from iiwa_wipe.experiments.summary import write_summary
+    from iiwa_wipe.experiments.worker import max_sim_s
+    from iiwa_wipe.sim.io import check_output_dir, trial_output_bytes, write_json
+    from tqdm import tqdm
+
+    n_trials = trials or cfg.trials
+    notes: list[str] = []
+    try:
+        todo, done = plan(cfg, out, trials, resume, write_mcap=mcap, write_rrd=rrd, trial_timeout_s=trial_timeout,
+                          notes=notes)  # fmt: skip
+        runs = [_json.loads(run_json) for run_json in {job.run_json for job in todo}]  # a config a run, not a job
+        check_plugins((c["controller"], c.get("controller_params", {})) for c in runs)
+
+        def needed(jobs) -> float:
+            sizes: dict[str, float] = {}  # a run's trials share their config: one estimate a run
+            for job in jobs:
+                if job.setup not in sizes:
+                    c = TrialConfig.model_validate_json(job.run_json)
+                    sizes[job.setup] = trial_output_bytes(max_sim_s(c), c.control_rate_hz, c.physics_dt_s, mcap, rrd)
+                yield sizes[job.setup]
+
+        check_output_dir(out, sum(needed(todo)))
+        write_plan(cfg, out, n_trials)
+    except (ConfigError, OutputError) as exc:
+        fail(str(exc))
+    except OSError as exc:
+        fail(f"cannot write to {out}: {exc.strerror or exc}")
+    for line in notes:
+        typer.echo(f"note: {line}", err=True)
+    n_total = len(todo) + len(done)
+    n_workers = workers or default_workers()
+    counts = {"stable": sum(bool(r.get("stable")) for r in done), "failed": sum(r["status"] == "failed" for r in done)}
+    if done:
+        typer.echo(f"resuming: {len(done)} of {n_total} trials already finished, {len(todo)} to run")
+    tqdm.monitor_interval = 0  # no monitor thread: the pool forks its workers from a single-threaded parent
+    bar = tqdm(total=n_total, initial=len(done), desc=cfg.name[:40], unit="trial", dynamic_ncols=True)
+    bar.set_postfix(counts)
+    finished: set[tuple[str, int]] = set()
+
+    def progress(record: dict) -> None:
+        finished.add((record["setup"], record["trial"]))
+        counts["stable"] += bool(record.get("stable"))
+        counts["failed"] += record["status"] == "failed"
+        bar.set_postfix(counts)
+        bar.update()
+
+    def partial_summary(why: str) -> None:
+        try:
+            write_summary(cfg, out, n_trials, partial=True)
+        except OSError as exc:
+            typer.echo(f"{why}; the partial summary could not be written either ({exc.strerror or exc})", err=True)
+            return
+        done_now = sum(1 for _ in (out / "trials").glob("*/*/metrics.json"))
+        typer.echo(
+            f"{why}: {done_now} of {n_total} trials finished and kept, the ones in flight discarded; "
+            f"{out / 'summary.json'} is partial. To finish: the same command with --resume",
+            err=True,
+        )
+
+    try:
+        stats = run_jobs(todo, n_workers, executor, address, on_result=progress)
+    except ConfigError as exc:
+        bar.close()
+        fail(str(exc))
+    except CampaignInterrupted as stop:
+        bar.close()
+        partial_summary(str(stop))
+        raise typer.Exit(code=128 + stop.signum) from None
+    except DiskFull as exc:
+        bar.close()
+        left = sum(needed(job for job in todo if (job.setup, job.index) not in finished))
+        typer.echo(f"error: no space left in {out} ({exc}); the trials left need about {left / 1e6:.0f} MB", err=True)
+        partial_summary("stopped: the disk is full")
+        raise typer.Exit(code=1) from None
+    bar.close()
+    try:
+        summary = write_summary(cfg, out, n_trials)
+        if stats.trials:  # this run's timings and memory (they vary; results don't); none ran: keep the last
+            write_json(out / "perf.json", stats.report())
+            typer.echo(stats.line(), err=True)
+    except OSError as exc:
+        fail(f"cannot write the summary in {out}: {exc.strerror or exc}")
+    missing = sum(entry.get("missing", 0) for entry in summary.values())
+    if missing:
+        typer.echo((out / "summary.md").read_text())
+        typer.echo(
+            f"error: {missing} trial(s) have no result: the machine failed them (their metrics.json says why, "
+            f"`infrastructure: true`); {out / 'summary.json'} is partial. The same command with --resume runs them",
+            err=True,
+        )
+        raise typer.Exit(code=1)
+    return summary

@@ -1,0 +1,132 @@
+"""`wipe run`: one trial, its summary, its folder, its Rerun recording."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from iiwa_wipe.experiments.cli.app import (
+    RERUN_OPTION,
+    ROBOT_HELP,
+    RobotName,
+    SceneName,
+    ToolName,
+    _rerun_target,
+    app,
+    check_plugins,
+    fail,
+)
+from iiwa_wipe.experiments.cli.tables import summary_lines
+from iiwa_wipe.experiments.configs import ConfigError, load_mapping, resolve_plugin_paths, trial_config
+from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
+
+
+@app.command()
+def run(
+    robot: Annotated[
+        RobotName | None, typer.Option(help=f"{ROBOT_HELP} \\[default: the config's, {ROBOT_DEFAULT}]")
+    ] = None,
+    scene: Annotated[
+        SceneName | None,
+        typer.Option(help="Surface: the metal plate or the convex fender (plane: the plate). \\[default: plate]"),
+    ] = None,
+    tool: Annotated[
+        ToolName | None,
+        typer.Option(help="Tool on the flange; *_wrist: on Heck et al.'s compliant wrist. \\[default: metal]"),
+    ] = None,
+    controller: Annotated[
+        str | None,
+        typer.Option(
+            help="modulated: the paper's modulated DS (Theorem 2 with Proposition 1's omega); "
+            "nominal: the same DS without modulation; hysteresis (Carloni et al.), switched (Heck et al.; "
+            "use --tool metal_wrist for their compliant wrist), reach (Martino & Broucke): the baselines on "
+            "the normal axis, the DS tangentially; or a plug-in, module:Class or path/file.py:Class "
+            "(controllers/plugin.py). \\[default: modulated]"
+        ),
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(min=0, help="Seed of the random start state (same seed, same trial). \\[default: 0]")
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Directory for config.json, metrics.json, info.json and (unless --no-mcap) trial.mcap."),
+    ] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option(help="TOML or JSON file with further trial settings (see sim/config.py); the options above win."),
+    ] = None,
+    rerun: Annotated[str | None, RERUN_OPTION] = None,
+    mcap: Annotated[bool, typer.Option(help="With --out: also write trial.mcap.")] = True,
+    viewer: Annotated[
+        bool, typer.Option(help="Watch the trial in MuJoCo's viewer, in real time (needs a display).")
+    ] = False,
+    speed: Annotated[
+        float, typer.Option(min=0.01, max=100.0, help="With --viewer: times real time (0.1: ten times slower).")
+    ] = 1.0,
+) -> None:
+    """Run one trial: the arm approaches the surface, makes contact and presses; prints a summary."""
+    try:
+        target = _rerun_target(rerun)
+        base = resolve_plugin_paths(load_mapping(config), config.resolve().parent) if config else {}
+        given = {"robot": robot, "scene": scene, "tool": tool, "controller": controller, "seed": seed}
+        base.update({key: getattr(value, "value", value) for key, value in given.items() if value is not None})
+        cfg = trial_config(base, str(config) if config else "command-line options")
+        check_plugins([(cfg.controller, cfg.controller_params)])
+        if out is not None:
+            from iiwa_wipe.experiments.worker import max_sim_s
+            from iiwa_wipe.sim.io import check_output_dir, trial_output_bytes
+
+            check_output_dir(
+                out, trial_output_bytes(max_sim_s(cfg), cfg.control_rate_hz, cfg.physics_dt_s, mcap, False)
+            )
+    except (ConfigError, ValueError) as exc:
+        fail(str(exc))
+    import contextlib
+    import io
+
+    from iiwa_wipe.sim.io import write_atomic, write_json
+    from iiwa_wipe.sim.trial.loop import run_trial
+
+    printed = io.StringIO()  # a plug-in's print output: the trial's log, not the summary's stdout
+    try:
+        with contextlib.redirect_stdout(printed):
+            if viewer:
+                from iiwa_wipe.sim.viewer import ViewerUnavailable, view_trial
+
+                try:
+                    result = view_trial(cfg, speed)
+                except ViewerUnavailable as exc:
+                    fail(str(exc))
+            else:
+                result = run_trial(cfg)
+    except ValueError as exc:
+        fail(str(exc))
+    finally:
+        if printed.getvalue() and out is not None:
+            write_atomic(out / "trial.log", printed.getvalue().encode())
+        elif printed.getvalue():
+            typer.echo(printed.getvalue(), err=True, nl=False)
+    for line in summary_lines(result):
+        typer.echo(line)
+    from iiwa_wipe.sim.sinks import McapSink, RerunSink, write_all
+    from iiwa_wipe.sim.trial.build import scene_for
+
+    if out is not None:  # the results first: a viewer that fails must not lose them
+        write_json(out / "config.json", json.loads(cfg.model_dump_json()))
+        write_json(out / "metrics.json", result.metrics)
+        write_json(out / "info.json", result.info)
+        if mcap:
+            write_all([McapSink(out / "trial.mcap")], result, scene_for(cfg))
+        typer.echo(f"  wrote {out / 'metrics.json'}" + (f" and {out / 'trial.mcap'}" if mcap else ""))
+    if rerun is not None:
+        from iiwa_wipe.sim.record.rerun import RerunUnavailable
+
+        try:
+            write_all(
+                [RerunSink(target, f"{cfg.scene}-{cfg.tool}-{cfg.controller}-{cfg.seed}")], result, scene_for(cfg)
+            )
+        except RerunUnavailable as exc:
+            typer.echo(f"warning: {exc}", err=True)
+            raise typer.Exit(code=1) from None

@@ -1,0 +1,47 @@
+"""One trial in MuJoCo: `build` sets it up (the scene, the start, the controller and IK), `loop` runs it
+(the 200 Hz control loop over the physics), `signals` holds its records, `geometry` its surfaces and
+metrics, `diagnostics` what info.json says of the approach. Every name is re-exported here, imported on
+first use; `iiwa_wipe.sim.loop`, the old path, is this package."""
+
+from __future__ import annotations
+
+import importlib
+
+_WHERE = {
+    "ControlRecord": "signals",
+    "JOINTS": "signals",
+    "SCALAR_SIGNALS": "signals",
+    "SCENE_CACHE": "build",
+    "TickView": "loop",
+    "TrialDiverged": "signals",
+    "TrialResult": "signals",
+    "TrialSetup": "build",
+    "VEC_SIGNALS": "signals",
+    "_SCENES": "build",
+    "_Start": "build",
+    "_registered": "geometry",
+    "_rho_m": "geometry",
+    "_start_state": "build",
+    "_surface_frame": "geometry",
+    "_trial_params": "build",
+    "_view": "loop",
+    "approach_diagnostics": "diagnostics",
+    "history_index": "signals",
+    "registration": "geometry",
+    "run_trial": "loop",
+    "scene_for": "build",
+    "setup_trial": "build",
+    "signal_widths": "signals",
+    "start_axis_limits": "build",
+    "trial_impact_onsets": "geometry",
+    "trial_metrics": "geometry",
+    "trial_rho_m": "build",
+    "trial_surfaces": "geometry",
+    "trial_ticks": "loop",
+}
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,136 @@
+"""Setting a trial up: its scene (built once per process and cached), its seeded start state, its
+controller and IK, the arm's limits along the normal at the start."""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+
+import numpy as np
+from iiwa_wipe.controllers.ik import DampedLeastSquaresIK
+from iiwa_wipe.controllers.limits import AxisLimits, axis_limits, kinematic_rho_m
+from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
+from iiwa_wipe.controllers.transition import TransitionController
+from iiwa_wipe.robots import get_robot
+from iiwa_wipe.scenes.builder import Scene, build_scene
+from iiwa_wipe.scenes.tools import get_tool
+from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.trial.geometry import _registered, _surface_frame, registration, trial_surfaces
+
+_SCENES: OrderedDict = OrderedDict()
+SCENE_CACHE = 8  # scenes a process keeps (a sweep over contact figures builds one per point)
+
+
+def scene_for(cfg: TrialConfig) -> Scene:
+    """The trial's scene, built once per process for each (robot, tool, surface, physics step, contact pair,
+    servo) and reused, the SCENE_CACHE most recently used kept (a Scene is read-only: every trial makes
+    its own MjData and Pinocchio data)."""
+    spec = cfg.surface_spec()
+    pair = cfg.contact_pair()
+    servo = cfg.servo()
+    sheet, elastic = cfg.panel(), cfg.elastic_joints()
+    key = (cfg.robot, cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair, servo, sheet, elastic)
+    if key in _SCENES:
+        _SCENES.move_to_end(key)
+        return _SCENES[key]
+    scene = build_scene(
+        get_tool(cfg.tool),
+        spec,
+        servo,
+        physics_dt_s=cfg.physics_dt_s,
+        history_samples=cfg.substeps,
+        contact=pair,
+        robot=get_robot(cfg.robot),
+        sheet=sheet,
+        elastic=elastic,
+    )
+    _SCENES[key] = scene
+    while len(_SCENES) > SCENE_CACHE:
+        _SCENES.popitem(last=False)
+    return scene
+
+
+@dataclass(frozen=True)
+class TrialSetup:
+    """Everything a trial needs before its physics runs, drawn from its config and seed."""
+
+    scene: Scene
+    true_surface: object  # the physical surface's distance function
+    controller_surface: object  # the controller's model of it
+    controller: TransitionController
+    ik: DampedLeastSquaresIK
+    q0: np.ndarray  # the start joint configuration (IK from the robot's home pose)
+    x0: np.ndarray  # the start tip position
+
+
+@dataclass(frozen=True)
+class _Start:
+    frame: np.ndarray  # columns t1, t2, n at the aim point
+    target: np.ndarray
+    ik: DampedLeastSquaresIK
+    q0: np.ndarray
+    x0: np.ndarray
+    scene: Scene
+
+
+def _start_state(cfg: TrialConfig, scene: Scene) -> _Start:
+    """The start state drawn from the trial's seed, and the DS target."""
+    spec = cfg.surface_spec()
+    true_surface = spec.distance_function()
+    aim = np.asarray(spec.position_m, dtype=float)
+    frame = _surface_frame(true_surface, aim, spec.rotation)
+    if _registered(cfg):  # the cell places the start, the DS's frame and its target by its model
+        rot, shift = registration(cfg, true_surface, aim, frame)
+        aim, frame = aim - rot.T @ shift, rot.T @ frame
+    rng = np.random.default_rng(cfg.seed)
+    lat = rng.uniform(-1.0, 1.0, size=2) * np.asarray(cfg.start.lateral_m)
+    height = rng.uniform(cfg.start.height_min_m, cfg.start.height_max_m)
+    x0 = aim + frame @ np.array([lat[0], lat[1], height])
+    target = aim + frame @ np.array([cfg.target_lateral_m[0], cfg.target_lateral_m[1], -cfg.contact.press_depth_m])
+    home = scene.robot.home_q
+    ik = DampedLeastSquaresIK(scene.pin_model, scene.tip_frame, scene.qd_max_radps, home)
+    q0, err = ik.solve_pose(home, x0, -frame[:, 2])
+    if err > 1e-4:
+        raise ValueError(f"start tip position {x0.round(4).tolist()} is not reachable (IK error {err:.3g} m)")
+    return _Start(frame, target, ik, q0, x0, scene)
+
+
+def _trial_params(cfg: TrialConfig, start: _Start):
+    """The modulation's parameters, with the kinematic rule's rho where it is asked for."""
+    params = cfg.modulation_params()
+    if cfg.modulation.rho_rule == "kinematic":
+        limits = start_axis_limits(start.scene, start.ik, start.q0, start.frame[:, 2])
+        rho = kinematic_rho_m(limits, params.delta_mps, params.eta_bar_m, cfg.modulation.bandwidth_ratio)
+        params = replace(params, rho_m=rho)  # checks the paper's conditions again, for this rho
+    return params
+
+
+def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialSetup:
+    """Everything a trial needs, drawn from its config and seed (no physics run yet). A plug-in
+    controller is imported and built here, and nowhere before."""
+    scene = scene or scene_for(cfg)
+    true_surface, controller_surface = trial_surfaces(cfg)
+    start = _start_state(cfg, scene)
+    ds = paper_iiwa_ds(start.target, start.frame)
+    params = _trial_params(cfg, start)
+    controller = TransitionController(
+        cfg.controller, ds, controller_surface, params, cfg.contact_params(), start.frame, cfg.normal_axis(),
+        cfg.plugin(),
+    )  # fmt: skip
+    return TrialSetup(scene, true_surface, controller_surface, controller, start.ik, start.q0, start.x0)
+
+
+def start_axis_limits(scene: Scene, ik: DampedLeastSquaresIK, q: np.ndarray, normal: np.ndarray) -> AxisLimits:
+    """What the servoed arm can follow along the surface normal at q (controllers/limits.py), with the
+    servo stiffness of the simulated actuators and the tool as the payload."""
+    kp = scene.model.actuator_gainprm[scene.pos_actuators, 0]
+    jac = ik.kinematics(q).jacobian[:3]
+    return axis_limits(scene.pin_model, q, jac, normal, kp, scene.qd_max_radps, scene.tool.mass_kg)
+
+
+def trial_rho_m(cfg: TrialConfig) -> float:
+    """The transition region's depth in force: rho_m, or the kinematic rule's (from the start pose). It
+    builds no controller, so a replay never imports a plug-in."""
+    if cfg.modulation.rho_rule == "fixed":
+        return cfg.modulation.rho_m
+    return _trial_params(cfg, _start_state(cfg, scene_for(cfg))).rho_m

@@ -1,0 +1,87 @@
+"""The trial's surfaces: the true one, the controller's model (registration errors, the tangent plane),
+their frame; the metrics and impact onsets measured against them; the transition depth rho."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from iiwa_wipe.controllers.surfaces import rigidly_moved, tangent_plane_at
+from iiwa_wipe.scenes.tools import get_tool
+from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.metrics import PhysicsRecord, compute_metrics, impact_onsets, tip_clearance
+
+
+def _surface_frame(surface, aim: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """Columns [t1, t2, n] at the aim point: the spec's frame with n replaced by the true normal."""
+    n = surface.gradient(aim)
+    n = n / np.linalg.norm(n)
+    t1 = rot[:, 0] - (rot[:, 0] @ n) * n
+    t1 /= np.linalg.norm(t1)
+    return np.column_stack([t1, np.cross(n, t1), n])
+
+
+def registration(cfg: TrialConfig, true_surface, aim: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The registration error as a rigid motion T(p) = aim + R (p - aim) + s that takes the controller's
+    model onto the true surface: R tilts by `surface_tilt_deg` about the tangent axis at
+    `surface_tilt_axis_deg` from t1 (through the aim point, right-handed), s shifts by
+    `surface_shift_t1_m` and `surface_shift_t2_m` along t1 and t2. Returns (R, s); identity and zero
+    without a tilt or shift. (The offset along the normal, eta = `surface_error_m`, is applied to the
+    model's Gamma apart: `trial_surfaces`.)"""
+    tilt, axis_deg = math.radians(cfg.surface_tilt_deg), math.radians(cfg.surface_tilt_axis_deg)
+    u = math.cos(axis_deg) * frame[:, 0] + math.sin(axis_deg) * frame[:, 1]
+    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    rot = np.eye(3) + math.sin(tilt) * ux + (1.0 - math.cos(tilt)) * (ux @ ux)  # Rodrigues
+    return rot, frame[:, :2] @ np.array([cfg.surface_shift_t1_m, cfg.surface_shift_t2_m])
+
+
+def _registered(cfg: TrialConfig) -> bool:
+    return bool(cfg.surface_tilt_deg or cfg.surface_shift_t1_m or cfg.surface_shift_t2_m)
+
+
+def trial_surfaces(cfg: TrialConfig):
+    """(true surface, controller's surface model): the model is the true one or its tangent plane at
+    the aim point, moved by the inverse of the registration error (a tilt and a lateral shift,
+    `registration`) and `surface_error_m` away from the robot (the true surface lies that far closer)."""
+    spec = cfg.surface_spec()
+    true_surface = spec.distance_function()
+    aim = np.asarray(spec.position_m, dtype=float)
+    model = tangent_plane_at(true_surface, aim) if cfg.controller_surface == "tangent_plane" else true_surface
+    if _registered(cfg):
+        rot, shift = registration(cfg, true_surface, aim, _surface_frame(true_surface, aim, spec.rotation))
+        model = rigidly_moved(model, rot.T, aim - rot.T @ (aim + shift))  # T^-1: the model from the truth
+    return true_surface, model.offset(-cfg.surface_error_m)
+
+
+def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None = None) -> dict:
+    """The trial's metrics from its config and physics record alone: what `wipe run` writes live and
+    what `wipe replay` recomputes from an MCAP file. `rho_m`: the transition region's depth in force,
+    where the caller has it (None: derived from the config, `trial_rho_m`)."""
+    true_surface, controller_surface = trial_surfaces(cfg)
+    tool = get_tool(cfg.tool)
+    metrics = compute_metrics(
+        physics,
+        true_surface,
+        controller_surface,
+        _rho_m(cfg) if rho_m is None else rho_m,
+        cfg.bounce_rules(),
+        cfg.contact.settle_s,
+        tool.mass_kg * cfg.faults.tool_mass_scale,  # the robot's load data
+        tip_radius_m=tool.tip_radius_m,
+    )
+    metrics.update(controller=cfg.controller, scene=cfg.scene, tool=cfg.tool, seed=cfg.seed)
+    return metrics
+
+
+def trial_impact_onsets(cfg: TrialConfig, physics: PhysicsRecord) -> list[int]:
+    """The physics steps where the headline (gap-rule) impacts begin, as trial_metrics counts them:
+    for the impact markers of the MCAP and Rerun logs."""
+    true_surface, controller_surface = trial_surfaces(cfg)
+    gap = tip_clearance(true_surface, controller_surface, physics.tip_pos_m, get_tool(cfg.tool).tip_radius_m)
+    return impact_onsets(physics.contact_count > 0, gap, cfg.physics_dt_s, cfg.debounce_s, cfg.separation_gap_m)
+
+
+def _rho_m(cfg: TrialConfig) -> float:
+    from iiwa_wipe.sim.trial.build import trial_rho_m  # the kinematic rule needs the start pose: build's
+
+    return trial_rho_m(cfg)

@@ -1,0 +1,293 @@
+"""One trial: MuJoCo physics at physics_dt_s, the task controller and the IK at control_rate_hz.
+
+Per control tick:
+1. read the measured joint state and compute the measured tip position with Pinocchio (logged);
+2. the DS runs as a reference model on the commanded path: its state is the tip pose and velocity of
+   the last joint command (Pinocchio FK and Jacobian at q_cmd), so the DS state is always one the arm
+   was asked to follow, and joint-velocity saturation in the IK feeds back into the DS;
+3. the controller (modulated or nominal DS, then the press; or a baseline's normal-axis law with the
+   DS tangentially) gives x_ddot from the DS state and the wrist force F (tared for the tool's weight
+   and for m_tool a); v_des = v + x_ddot dt;
+4. the DLS IK turns v_des and the tool-axis task into joint velocities qd within the limits;
+5. the servo reference is set to q_cmd and ramps at qd through the tick (MuJoCo integrates it at
+   physics rate, like the real robot's interpolating position interface); q_cmd += qd dt.
+The tick's physics steps run in one mj_step(nstep) call; contact, tip state and forces of every
+physics step are read back from MuJoCo's sensor history.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from iiwa_wipe.controllers.flow import advance, zero_order_hold
+from iiwa_wipe.controllers.transition import APPROACH
+from iiwa_wipe.scenes.builder import Scene
+from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.faults import CommandLink, Encoders, WristSensor
+from iiwa_wipe.sim.metrics import PhysicsRecord
+from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
+from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
+from iiwa_wipe.sim.trial.geometry import trial_metrics
+from iiwa_wipe.sim.trial.signals import (
+    SCALAR_SIGNALS,
+    VEC_SIGNALS,
+    ControlRecord,
+    TrialDiverged,
+    TrialResult,
+    history_index,
+    signal_widths,
+)
+
+
+def _view(k, d, qpos, q_cmd, ik, qd, force_n, contact_seen, done, dt, contacts) -> TickView:
+    kin = ik.kinematics(q_cmd)
+    return TickView(
+        k, (k + 1) * dt, d.qpos[qpos].copy(), d.qvel[qpos].copy(), q_cmd.copy(), kin.position_m.copy(),
+        kin.jacobian[:3] @ qd, d.sensordata.copy(), force_n, contact_seen, done, contacts.copy(), d,
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class TickView:
+    """What an outside driver (sim/env.py) sees between two control ticks: the state after tick k (or
+    before the first, k = -1). `done`: the trial ends after this tick (its TrialResult follows)."""
+
+    k: int
+    t_s: float
+    q: np.ndarray  # measured joint positions
+    qd: np.ndarray  # measured joint velocities
+    q_cmd: np.ndarray  # the commanded joint positions (where the next tick starts)
+    x_cmd: np.ndarray  # the commanded tip (the DS state the next tick runs on)
+    v_cmd: np.ndarray
+    sensordata: np.ndarray  # MuJoCo's sensors now (tip pose and velocity, contact, wrist F/T)
+    force_n: float  # the tared normal force the controller reads
+    contact_seen: bool
+    done: bool
+    contacts: np.ndarray  # the tick's tool-surface contact count at every physics step (empty before tick 0)
+    data: mujoco.MjData  # the trial's own MjData, live (for a viewer; read it, do not write it)
+
+
+def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
+    try:
+        next(trial_ticks(cfg, scene))  # with no driver it runs to the end without yielding
+    except StopIteration as stop:
+        return stop.value
+    raise RuntimeError("trial_ticks yielded without a driver")
+
+
+def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = False):
+    """The trial loop as a generator. Undriven (run_trial) it never yields and returns the TrialResult.
+    Driven (`driven=True`, sim/env.py), it yields a TickView before the first tick and after every tick,
+    and takes back the next tick's command: None (the config's controller's own), ("tip_velocity",
+    (3,) m/s, the DLS IK's target as for every controller) or ("joint_velocity", (n,) rad/s, clipped to
+    the limits). The config's controller runs in every tick either way: its phase, surface and tool
+    axis are the trial's bookkeeping and the IK's tool-axis task."""
+    setup = setup_trial(cfg, scene)
+    scene, controller, ik, q0, x0 = setup.scene, setup.controller, setup.ik, setup.q0, setup.x0
+    m = scene.model
+    d = mujoco.MjData(m)
+    n_sub, dt = cfg.substeps, cfg.control_dt_s
+    qpos = slice(int(scene.joint_qpos_adr[0]), int(scene.joint_qpos_adr[-1]) + 1)
+    if not np.array_equal(scene.joint_qpos_adr, np.arange(qpos.start, qpos.stop)):
+        raise RuntimeError(f"the arm's qpos addresses {scene.joint_qpos_adr.tolist()} are not contiguous")
+    pos_act, vel_act, act_adr = scene.pos_actuators, scene.vel_actuators, scene.pos_act_adr
+    d.qpos[qpos] = q0
+    if scene.rotor_qpos_adr.size:  # elastic joints: the rotors start at the links' pose (springs relaxed)
+        d.qpos[scene.rotor_qpos_adr] = q0
+    d.act[act_adr] = q0
+    mujoco.mj_forward(m, d)
+
+    max_ticks = int(np.ceil((cfg.approach_timeout_s + cfg.after_contact_s) / dt)) + 1
+    approach_ticks = int(np.ceil(cfg.approach_timeout_s / dt))
+    # One mj_step(nstep=n_sub) call per tick; every recorded sensor keeps its last n_sub samples in
+    # MuJoCo's sensor history, so each physics step's values are read back without a Python step loop.
+    values_at, times_at = history_index(m, n_sub)
+    cursor_adr = int(m.sensor_historyadr[0]) + 1
+    sens = np.empty((max_ticks, n_sub, m.nsensordata))
+    sens_t = np.empty((max_ticks, n_sub))
+    vec = signal_widths(VEC_SIGNALS, scene.robot.nq)
+    cols, col = {}, 0
+    for key, width in vec:
+        cols[key], col = slice(col, col + width), col + width
+    log = np.empty((max_ticks, col + len(SCALAR_SIGNALS)))
+    c_qm, c_qc, c_qd, c_xm = cols["q_meas"], cols["q_cmd"], cols["qd_cmd"], cols["x_meas"]
+    c_xr, c_vr, c_f, c_q1, c_tg = cols["x_ref"], cols["v_ref"], cols["f"], cols["q1"], cols["target"]
+    contact_col = scene.sensor_slices["tool_contact"].start
+    # The wrist sensor's z axis is the tool axis; it reads the push of the surface as +z (N), minus the
+    # tool's weight along that axis (the joints, not the sensor, compensate gravity): tare it, as the
+    # robot's configured load data do.
+    wrist_z = scene.sensor_slices["wrist_force"].start + 2
+    # It also reads the force that accelerates the tool, m a along the axis: subtract it, with the tip's
+    # acceleration over the tick (as a robot does with its load data), so that free motion reads ~0 N.
+    # The load data's mass is the tool's, times faults.tool_mass_scale.
+    tool_mass = scene.tool.mass_kg * cfg.faults.tool_mass_scale
+    tool_weight = tool_mass * np.asarray(m.opt.gravity)
+    # Faults (sim/faults.py): the sensor as the robot reads it, and the link to the servo; off, the
+    # loop reads the tick's mean force and the servo takes every command at once.
+    sensor = link = None
+    sensor_faults, link_faults = cfg.sensor_faults(), cfg.link_faults()
+    if sensor_faults.active:
+        per_tick = n_sub // int(round(1.0 / (cfg.sensor_rate_hz * cfg.physics_dt_s)))
+        sensor = WristSensor(sensor_faults, cfg.sensor_rate_hz, cfg.physics_dt_s, cfg.seed, max_ticks * per_tick)
+        readings = np.empty((max_ticks, n_sub))  # each physics step holds its sample period's reading
+    if link_faults.active:
+        link = CommandLink(link_faults, cfg.seed, max_ticks)
+    tip_vel_cols = scene.sensor_slices["tip_linvel"]
+    prev_tip_vel = np.zeros(3)
+
+    q_cmd = q0.copy()
+    qd = np.zeros(scene.robot.nq)
+    contact_seen, contact_tick = False, None
+    force_n = 0.0
+    end_tick = approach_ticks
+    drive = None  # the driver's command for the next tick (sim/env.py); None: the controller's own
+    # The DS state (docs/modulation.md): "semi_implicit" runs it on the commanded path, one semi-implicit
+    # Euler step a tick; "exact" keeps it as its own (x, v), advanced by the law's flow (controllers/flow.py),
+    # which the IK makes the commanded tip follow, and resets it to the commanded tip where the IK had
+    # to scale or clip (the arm could not follow) or a driver set the command; "measured" runs the DS on
+    # the encoder tip and its estimated velocity (sim/faults.py Encoders).
+    by_sensor = cfg.contact_detection == "sensor"  # the phase switch on the wrist sensor's reading
+    exact = cfg.modulation.integrator == "exact"
+    measured = cfg.modulation.state == "measured"
+    x_ds = v_ds = None  # the exact flow's own state, None: take the commanded tip
+    encoders = None
+    if measured:
+        encoders = Encoders(cfg.faults.encoder_noise_rad, scene.robot.nq, cfg.seed, max_ticks, dt,
+                            cfg.modulation.velocity_filter_hz)  # fmt: skip
+    if driven:
+        drive = yield _view(-1, d, qpos, q_cmd, ik, qd, 0.0, False, False, dt, np.zeros(0))
+    loop_start = time.perf_counter()
+    for k in range(max_ticks):
+        q_meas = d.qpos[qpos].copy()
+        if measured:  # the tick's set-point starts where the encoders say the arm is
+            q_cmd = encoders.joints(k, q_meas)
+        kin = ik.kinematics(q_cmd)
+        if measured:
+            x_ref = kin.position_m
+            v_ref = encoders.velocity(x_ref.copy()).copy()
+        elif x_ds is None:
+            x_ref = kin.position_m
+            v_ref = kin.jacobian[:3] @ qd
+        else:
+            x_ref, v_ref = x_ds, v_ds
+        out = controller.step(x_ref, v_ref, contact_seen, k * dt, force_n, dt)
+        s = out.state
+        if drive is None and not (exact or measured):
+            qd = ik.velocity(q_cmd, kin, v_ref + s.accel * dt, x_ref, -s.q1, dt)
+        elif drive is None:
+            law = controller.tick_law()
+            entered = controller.modulator.omega is not None
+            if exact:
+                x_next, v_next = advance(law, x_ref, v_ref, dt) if law else zero_order_hold(x_ref, v_ref, s.accel, dt)
+                v_cmd = (x_next - (x_ref if measured else kin.position_m)) / dt  # the tick's mean velocity
+            else:  # the measured state, one semi-implicit step
+                x_next, v_next = None, v_ref + s.accel * dt
+                v_cmd = v_next
+            qd = ik.velocity(q_cmd, kin, v_cmd, kin.position_m, -s.q1, dt)
+            if not measured:
+                x_ds, v_ds = (None, None) if ik.clipped else (x_next, v_next)
+                if ik.clipped and not entered and controller.modulator.omega is not None:
+                    controller.modulator.forget_entry()  # entered from a state the arm could not follow
+        elif drive[0] == "tip_velocity":
+            qd = ik.velocity(q_cmd, kin, np.asarray(drive[1], dtype=float), x_ref, -s.q1, dt)
+        else:  # joint velocities, inside the limits
+            qd = np.clip(np.asarray(drive[1], dtype=float), -scene.qd_max_radps, scene.qd_max_radps)
+        if drive is not None:
+            x_ds = v_ds = None  # a driver set the command: the DS state is the commanded tip again
+        row = log[k]
+        row[c_qm], row[c_qc], row[c_qd], row[c_xm] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
+        row[c_xr], row[c_vr], row[c_f], row[c_q1] = x_ref, v_ref, out.f, s.q1
+        row[c_tg] = controller.target_m
+        row[col:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n, out.mode)
+
+        # The servo reference starts the tick at q_cmd and ramps at qd (the robot model's *_pos actuators).
+        if link is None:
+            d.act[act_adr] = q_cmd
+            d.ctrl[pos_act] = qd
+            d.ctrl[vel_act] = qd
+        else:
+            command = link.exchange(k, (q_cmd, qd), contact_seen)
+            if command is None:  # none arrived: the servo holds its reference
+                d.ctrl[pos_act] = 0.0
+                d.ctrl[vel_act] = 0.0
+            else:
+                d.act[act_adr] = command[0]
+                d.ctrl[pos_act] = command[1]
+                d.ctrl[vel_act] = command[1]
+        mujoco.mj_step(m, d, nstep=n_sub)
+        cursor = int(d.history[cursor_adr])
+        sens[k] = d.history[values_at[cursor]]
+        sens_t[k] = d.history[times_at[cursor]]
+        q_cmd = q_cmd + qd * dt
+        tip_vel = sens[k, -1, tip_vel_cols]
+        tip_acc = (tip_vel - prev_tip_vel) / dt
+        prev_tip_vel = tip_vel
+        if sensor is None:  # the tick's mean (sum / n = .mean())
+            raw_n = sens[k, :, wrist_z].sum() / n_sub
+        else:  # the newest reading of the faulted sensor
+            new = sensor.feed(sens[k, :, wrist_z])
+            readings[k] = np.repeat(new, sensor.per)
+            raw_n = new[-1]
+        force_n = float(raw_n + (tool_weight - tool_mass * tip_acc) @ kin.axis)
+        if not np.isfinite(d.qpos[qpos].sum()):
+            raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
+        if not contact_seen and (
+            force_n > cfg.contact_threshold_n if by_sensor else np.any(sens[k, :, contact_col] > 0)
+        ):
+            contact_seen, contact_tick = True, k
+            end_tick = k + 1 + int(round(cfg.after_contact_s / dt))
+        if driven:
+            done = k + 1 >= end_tick
+            drive = yield _view(k, d, qpos, q_cmd, ik, qd, force_n, contact_seen, done, dt, sens[k, :, contact_col])
+        if k + 1 >= end_tick:
+            break
+    loop_s = time.perf_counter() - loop_start
+    bad = {
+        w.name: d.warning[w].number
+        for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+        if d.warning[w].number
+    }
+    if bad:  # MuJoCo resets the state after these, so the recording past that point is not physics
+        raise TrialDiverged(f"physics diverged (MuJoCo warnings {bad}) by t={d.time:.4f} s")
+    n_ticks = k + 1
+    flat = sens[:n_ticks].reshape(n_ticks * n_sub, -1)
+    sl = scene.sensor_slices
+    physics = PhysicsRecord(
+        time_s=sens_t[:n_ticks].reshape(-1),
+        tip_pos_m=flat[:, sl["tip_pos"]],
+        tip_vel_mps=flat[:, sl["tip_linvel"]],
+        contact_count=flat[:, contact_col],
+        contact_force_n=flat[:, contact_col + 1 : contact_col + 4],
+        wrist_force_n=flat[:, sl["wrist_force"]],
+        wrist_torque_nm=flat[:, sl["wrist_torque"]],
+        sensor_reading_n=None if sensor is None else readings[:n_ticks].reshape(-1),
+        surface_offset_m=flat[:, sl["sheet_pos"]][:, 0] if "sheet_pos" in sl else None,
+    )
+    columns = {key: log[:n_ticks, cols[key]] for key, _ in vec}
+    for i, key in enumerate(SCALAR_SIGNALS):
+        columns[key] = log[:n_ticks, col + i]
+    columns["region"] = columns["region"].astype(np.int8)
+    columns["phase"] = columns["phase"].astype(np.int8)
+    columns["mode"] = columns["mode"].astype(np.int8)
+    control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
+    mod = controller.modulator
+    metrics = trial_metrics(cfg, physics, mod.params.rho_m)
+    limits = start_axis_limits(scene, ik, q0, controller.frame[:, 2])
+    info = {
+        **approach_diagnostics(control, scene.qd_max_radps, contact_tick),
+        "rho_m": controller.modulator.params.rho_m,
+        "omega_arm_per_s": limits.omega_arm_per_s,
+        "normal_mass_kg": limits.mass_kg,
+        "normal_speed_max_mps": limits.speed_max_mps,
+        "start_tip_m": x0.tolist(),
+        "entry_state": None if mod.entry is None else {"gamma_m": mod.entry[0], "vn_mps": mod.entry[1]},
+        "entry_omega_per_s": mod.omega,
+        "condition_violations": list(mod.violations),
+        "reached_contact_phase": bool(np.any(control.phase != APPROACH)),
+        "force_control_switches": None if controller.axis is None else controller.axis.switches,
+        **({} if link is None else link.counts()),
+    }
+    return TrialResult(cfg, metrics, physics, control, info, loop_s)
