@@ -486,7 +486,7 @@ def test_the_campaign_reports_its_throughput_and_memory_apart_from_the_results(t
 
 
 def test_a_process_keeps_a_bounded_number_of_scenes():
-    from iiwa_wipe.sim import loop
+    from iiwa_wipe.sim.trial import build as loop
 
     cfgs = [TrialConfig(contact={"restitution": 0.3 + 0.02 * i}) for i in range(loop.SCENE_CACHE + 2)]
     scenes = [loop.scene_for(c) for c in cfgs]
