@@ -1,6 +1,6 @@
 """Loop overhead: the full 200 Hz loop against bare MuJoCo physics of the same motion, in one run.
 
-Full loop: `sim.loop.run_trial` (DS + modulation + Pinocchio IK at 200 Hz, physics at 4 kHz with every
+Full loop: `sim.trial.loop.run_trial` (DS + modulation + Pinocchio IK at 200 Hz, physics at 4 kHz with every
 step's sensors recorded), timed from the initial state to the end of the trial, scene build excluded.
 Bare physics: the same scene and initial state stepped by MuJoCo alone through the full loop's own
 recorded joint commands (so contacts and solver work are the same), one `mujoco.rollout` call in C

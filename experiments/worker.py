@@ -12,8 +12,9 @@ Only a trial's own behaviour is its result:
   `infrastructure: true` (`--resume` runs the trial again), and a full disk (ENOSPC, EDQUOT) also says
   `disk_full: true`, on which the campaign stops.
 
-The files, in this order: config.json, trial.log (only if the trial printed), trial.mcap, trial.rrd,
-info.json, and metrics.json last, so a trial with a verified metrics.json is complete.
+The files, by experiments/trial_folder.py (the same writer as `wipe run --out`): config.json, trial.log
+(if the trial printed), trial.mcap, trial.rrd, info.json, and metrics.json last, so a trial with a
+verified metrics.json is complete.
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from iiwa_wipe.experiments.records import check_record, write_record
+from iiwa_wipe.experiments.trial_folder import write_config, write_log, write_metrics, write_results
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.io import write_atomic, write_json
 
 PERF_KEY = "_perf"
 # The default time limit of a trial: this floor plus this many wall seconds per simulated second of
@@ -170,7 +171,7 @@ def _run_job(job: Job) -> dict:
     config = job.config()
     cfg = TrialConfig.model_validate_json(json.dumps(config))  # as from a file: JSON, strict numbers
     try:
-        write_json(out / "config.json", config)
+        write_config(out, config)
     except OSError as exc:
         return io_failure(job, exc, "config.json")
     printed = io.StringIO()
@@ -190,52 +191,20 @@ def _run_job(job: Job) -> dict:
         reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
         record = {**base, "status": "failed", "reason": reason}
         record["traceback"] = traceback.format_exc(limit=5)
-    what = "trial.log"
     try:
-        if printed.getvalue():  # a plug-in's print output: the trial's log, not the campaign's stdout
-            write_atomic(out / "trial.log", printed.getvalue().encode())
+        write_log(out, printed.getvalue())  # a plug-in's print output: the trial's log, not the campaign's stdout
+        loop_s = None
         if result is not None:
-            record, loop_s = _write_result(job, out, result, cfg)
-        else:
-            loop_s = None
-        what = "metrics.json"
-        record = write_record(out, record)
+            extra = {"plugin_sha256": job.plugin_sha256} if job.plugin_sha256 is not None else {}
+            if job.drawn:
+                extra["drawn"] = dict(job.drawn)
+            record, loop_s = write_results(
+                out, result, setup=job.setup, trial=job.index, mcap=job.write_mcap, rrd=job.write_rrd, extra=extra
+            )
+        record = write_metrics(out, record)
     except OSError as exc:
-        return io_failure(job, exc, getattr(exc, "what", what))
+        return io_failure(job, exc, getattr(exc, "what", "metrics.json"))
     return record if loop_s is None else {**record, PERF_KEY: {"loop_s": loop_s}}
-
-
-def _write_result(job: Job, out: Path, result, cfg: TrialConfig) -> tuple[dict, float]:
-    """The finished trial's files before its record; an OSError carries `what` (the file it failed on)."""
-    from iiwa_wipe.sim.sinks import McapSink, RerunSink, write_all
-    from iiwa_wipe.sim.trial.build import scene_for
-
-    def named(what: str, write) -> None:
-        try:
-            write()
-        except OSError as exc:
-            exc.what = what
-            raise
-
-    if job.write_mcap:
-        sink = McapSink(out / "trial.mcap", {"setup": job.setup, "trial": job.index})
-        named("trial.mcap", lambda: write_all([sink], result, scene_for(cfg)))
-    info = dict(result.info)
-    if job.write_rrd:  # a recording that cannot be saved does not fail the trial; info.json says why
-        from iiwa_wipe.sim.record.rerun import RerunTarget, RerunUnavailable
-
-        try:
-            target = RerunTarget("save", str(out / "trial.rrd"))
-            write_all([RerunSink(target, f"{job.setup}-{job.index}")], result, scene_for(cfg))
-        except RerunUnavailable as exc:
-            info["rrd_error"] = str(exc)
-    named("info.json", lambda: write_json(out / "info.json", info))
-    record = {**result.metrics, "setup": job.setup, "trial": job.index, "status": "ok"}
-    if job.plugin_sha256 is not None:
-        record["plugin_sha256"] = job.plugin_sha256
-    if job.drawn:
-        record["drawn"] = dict(job.drawn)
-    return record, result.loop_s
 
 
 @contextlib.contextmanager

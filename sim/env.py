@@ -1,5 +1,5 @@
 """A Gymnasium environment (and its dm_env form, WipeDmEnv): one trial, one 200 Hz control tick per
-step (`sim.loop.trial_ticks`).
+step (`sim.trial.loop.trial_ticks`).
 
     import gymnasium, iiwa_wipe                         # importing iiwa_wipe registers the environments
     env = gymnasium.make("iiwa_wipe/Wipe-v0", render_mode="rgb_array")   # or WipeEnv(config={...})

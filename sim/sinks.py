@@ -33,7 +33,7 @@ class McapSink:
 class RerunSink:
     """A Rerun recording (sim/record/rerun.py): spawn, connect or save."""
 
-    target: object  # sim.rerun_log.RerunTarget
+    target: object  # sim.record.rerun.RerunTarget
     name: str = "trial"
 
     def write(self, result, scene) -> None:

@@ -22,6 +22,8 @@ from iiwa_wipe.experiments.cli.tables import summary_lines
 from iiwa_wipe.experiments.configs import ConfigError, load_mapping, resolve_plugin_paths, trial_config
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
 
+RUN_SETUP = "run"  # the set-up name a `wipe run` folder's records carry (a campaign's: its set-up's)
+
 
 @app.command()
 def run(
@@ -86,9 +88,11 @@ def run(
     import contextlib
     import io
 
-    from iiwa_wipe.sim.io import write_atomic, write_json
+    from iiwa_wipe.experiments import trial_folder
     from iiwa_wipe.sim.trial.loop import run_trial
 
+    if out is not None:  # the trial folder as a campaign's worker writes it (experiments/trial_folder.py)
+        trial_folder.write_config(out, json.loads(cfg.model_dump_json()))
     printed = io.StringIO()  # a plug-in's print output: the trial's log, not the summary's stdout
     try:
         with contextlib.redirect_stdout(printed):
@@ -105,20 +109,17 @@ def run(
         fail(str(exc))
     finally:
         if printed.getvalue() and out is not None:
-            write_atomic(out / "trial.log", printed.getvalue().encode())
+            trial_folder.write_log(out, printed.getvalue())
         elif printed.getvalue():
             typer.echo(printed.getvalue(), err=True, nl=False)
     for line in summary_lines(result):
         typer.echo(line)
-    from iiwa_wipe.sim.sinks import McapSink, RerunSink, write_all
+    from iiwa_wipe.sim.sinks import RerunSink, write_all
     from iiwa_wipe.sim.trial.build import scene_for
 
     if out is not None:  # the results first: a viewer that fails must not lose them
-        write_json(out / "config.json", json.loads(cfg.model_dump_json()))
-        write_json(out / "metrics.json", result.metrics)
-        write_json(out / "info.json", result.info)
-        if mcap:
-            write_all([McapSink(out / "trial.mcap")], result, scene_for(cfg))
+        record, _ = trial_folder.write_results(out, result, setup=RUN_SETUP, trial=0, mcap=mcap, rrd=False)
+        trial_folder.write_metrics(out, record)
         typer.echo(f"  wrote {out / 'metrics.json'}" + (f" and {out / 'trial.mcap'}" if mcap else ""))
     if rerun is not None:
         from iiwa_wipe.sim.record.rerun import RerunUnavailable
