@@ -46,7 +46,7 @@ APPROACH, PRESS, WIPE = 0, 1, 2
 ControllerKind = Literal["modulated", "nominal", "hysteresis", "switched", "reach"]
 BASELINES = tuple(BASELINE_AXES)
 # The one list of controllers (config, CLI and docs read it): the DS controllers, then the baselines,
-# whose normal-axis laws (controllers/baselines/axis.py BASELINE_AXES) sim/config.py builds.
+# whose normal-axis laws (controllers/baselines/axis.py BASELINE_AXES) sim/config/ builds.
 CONTROLLERS = ("modulated", "nominal", *BASELINES)
 
 

@@ -4,7 +4,7 @@ these classes, only what they produce. Each draws its randomness from the trial'
 its own, so a faulted trial is as reproducible as a clean one and one fault's draws do not move with
 another's settings.
 
-The other faults are parameters the loop and the scene take directly (sim/config.py `FaultsConfig`):
+The other faults are parameters the loop and the scene take directly (sim/config/parts.py `FaultsConfig`):
 the surface location error (`surface_error_m`, with Proposition 1's eta_bar set to |eta| where the
 bound is known), the tool mass in the robot's load data, the joint servo gains, and the contact's
 friction and time constant (`contact.friction`, `contact.timeconst_s`).

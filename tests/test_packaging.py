@@ -26,4 +26,4 @@ def test_the_distribution_installs_one_top_level_package():
         assert top == ["iiwa_wipe"]
     import iiwa_wipe.sim.config
 
-    assert Path(iiwa_wipe.sim.config.__file__).resolve() == ROOT / "sim" / "config.py"
+    assert Path(iiwa_wipe.sim.config.__file__).resolve() == ROOT / "sim" / "config" / "__init__.py"

@@ -57,7 +57,7 @@ def run(
     ] = None,
     config: Annotated[
         Path | None,
-        typer.Option(help="TOML or JSON file with further trial settings (see sim/config.py); the options above win."),
+        typer.Option(help="TOML or JSON file with further trial settings (see sim/config/); the options above win."),
     ] = None,
     rerun: Annotated[str | None, RERUN_OPTION] = None,
     mcap: Annotated[bool, typer.Option(help="With --out: also write trial.mcap.")] = True,

@@ -1,0 +1,249 @@
+"""Validated trial configuration (pydantic: unknown keys and out-of-range values are errors that name
+the field). Units are in the field names. Everything a trial does follows from this config and its seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Literal
+
+from iiwa_wipe.controllers.baselines.axis import (
+    BASELINE_AXES,
+)
+from iiwa_wipe.controllers.modulation import ModulationParams
+from iiwa_wipe.controllers.plugin import is_plugin_name, make_controller
+from iiwa_wipe.controllers.transition import CONTROLLERS, ContactParams
+from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
+from iiwa_wipe.robots import ROBOTS, get_robot
+from iiwa_wipe.scenes.materials import ContactPair, contact_pair
+from iiwa_wipe.scenes.surfaces import SURFACES, SurfaceSpec, canonical_surface
+from iiwa_wipe.scenes.tools import TOOLS, get_tool
+from iiwa_wipe.sim.config.fields import Int, Num, Strict, Vec3
+from iiwa_wipe.sim.config.parts import (
+    BaselinesConfig,
+    ContactConfig,
+    FaultsConfig,
+    JointsConfig,
+    ModulationConfig,
+    SheetConfig,
+    StartRegion,
+    WipeConfig,
+)
+from iiwa_wipe.sim.faults import LinkFaults, SensorFaults
+from iiwa_wipe.sim.metrics import BounceRules
+from pydantic import Field, field_validator, model_validator
+
+TOOL_NAMES, SURFACE_NAMES = tuple(TOOLS), tuple(SURFACES)
+DEFAULT_AIM = {"plate": (0.6, 0.0, 0.2), "fender": (0.6, 0.0, 0.25)}
+
+
+class TrialConfig(Strict):
+    robot: str = ROBOT_DEFAULT  # an arm of robots.ROBOTS
+    # the names come from their registries: scenes.surfaces.SURFACES, scenes.tools.TOOLS, CONTROLLERS
+    scene: Literal[SURFACE_NAMES] = "plate"  # or an alias of one (scenes.surfaces.ALIASES: "plane")
+    tool: Literal[TOOL_NAMES] = "metal"
+    # a built-in (CONTROLLERS) or a plug-in, 'module:Class' or 'path/file.py:Class' (controllers/plugin.py),
+    # with its constructor's keyword arguments (in a file also: controller = { path = "...", params = {} })
+    controller: str = "modulated"
+    controller_params: dict[str, Num | Int | str | bool | list | None] = {}
+    seed: Int = Field(0, ge=0)
+    surface_position_m: Vec3 | None = None  # aim point; default per scene
+    surface_rpy_deg: Vec3 = (0.0, 0.0, 0.0)
+    controller_surface: Literal["exact", "tangent_plane"] = "exact"
+    surface_error_m: Num = 0.0  # the true surface lies this far outside the controller's (eta)
+    # The registration error beside eta (sim/trial/geometry.py registration): the true surface is the model tilted
+    # by surface_tilt_deg about a tangent axis at surface_tilt_axis_deg from t1 through the aim point,
+    # and shifted by surface_shift_t1_m and surface_shift_t2_m along t1 and t2. The controller knows
+    # only its model: the start, the DS's frame and its target are placed by the model.
+    surface_tilt_deg: Num = Field(0.0, ge=-30, le=30)
+    surface_tilt_axis_deg: Num = Field(0.0, ge=-360, le=360)
+    surface_shift_t1_m: Num = Field(0.0, ge=-0.1, le=0.1)
+    surface_shift_t2_m: Num = Field(0.0, ge=-0.1, le=0.1)
+    # What switches the controller to its contact phases: "simulator", MuJoCo's contact (the first
+    # physics step in contact); "sensor", the wrist sensor's tared normal force (as the robot reads it:
+    # faults.sensor) above contact_threshold_n at a tick, as a robot detects contact. 2 N is above the
+    # tared estimate's free-motion residual in Table I's approaches (at most 1.02 N, docs/baselines.md).
+    contact_detection: Literal["simulator", "sensor"] = "simulator"
+    contact_threshold_n: Num = Field(2.0, gt=0, le=100)
+    physics_dt_s: Num = Field(0.00025, gt=0, le=0.001)
+    control_rate_hz: Num = Field(200.0, gt=0, le=1000)
+    modulation: ModulationConfig = ModulationConfig()
+    contact: ContactConfig = ContactConfig()
+    wipe: WipeConfig = WipeConfig()
+    baselines: BaselinesConfig = BaselinesConfig()
+    target_lateral_m: tuple[Num, Num] = (0.0, 0.0)
+    start: StartRegion = StartRegion()
+    approach_timeout_s: Num = Field(5.0, gt=0, le=120)  # no contact by then: the trial ends
+    debounce_s: Num = Field(0.002, ge=0, le=0.1)  # see sim/metrics.py: impacts
+    separation_gap_m: Num = Field(1e-5, ge=0, le=0.01)
+    # The sensor count (sim/metrics.py): the wrist F/T sensor's sample rate and noise floor (1 sigma,
+    # N). 1/16 N is of the order of the force resolution listed for wrist sensors of the ATI Mini45
+    # class; an assumed figure, not checked against a datasheet here: set it from your sensor's.
+    sensor_rate_hz: Num = Field(1000.0, gt=0, le=10000)
+    sensor_noise_n: Num = Field(0.0625, gt=0, le=10)
+    faults: FaultsConfig = FaultsConfig()
+    # the compliances in series with the contact (docs/contact.md): the sheet and the arm's joints
+    sheet: SheetConfig = SheetConfig()
+    joints: JointsConfig = JointsConfig()
+
+    @field_validator("controller")
+    @classmethod
+    def _known_controller(cls, v: str) -> str:
+        if v in CONTROLLERS:
+            return v
+        if not is_plugin_name(v):
+            raise ValueError(
+                f"controller must be one of {', '.join(CONTROLLERS)} or a plug-in 'module:Class'; got {v!r}"
+            )
+        return v  # the name's form only: validating data never imports (controllers/plugin.py)
+
+    def plugin(self):
+        """A fresh instance of the plug-in controller (None for a built-in one): this imports and runs
+        the plug-in's code (a ValueError names the module or class that is missing)."""
+        return None if self.controller in CONTROLLERS else make_controller(self.controller, self.controller_params)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _controller_table(cls, data):
+        """`controller = { path = "file.py:Class", params = { ... } }`: the plug-in and its parameters."""
+        if isinstance(data, dict) and isinstance(data.get("controller"), dict):
+            table = dict(data["controller"])
+            unknown = set(table) - {"path", "params"}
+            if unknown or "path" not in table:
+                raise ValueError(f"controller as a table takes path (and params), got {sorted(table)}")
+            data = {**data, "controller": table["path"], "controller_params": table.get("params", {})}
+        return data
+
+    @field_validator("scene", mode="before")
+    @classmethod
+    def _scene_alias(cls, v):
+        return canonical_surface(v) if isinstance(v, str) else v
+
+    @field_validator("robot")
+    @classmethod
+    def _known_robot(cls, v: str) -> str:
+        if v not in ROBOTS:
+            raise ValueError(f"unknown robot {v!r}; robots: {', '.join(ROBOTS)}")
+        return v
+
+    @model_validator(mode="after")
+    def _timesteps_divisible(self) -> TrialConfig:
+        ratio = 1.0 / (self.control_rate_hz * self.physics_dt_s)
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(
+                f"control period 1/{self.control_rate_hz} s must be a whole multiple of "
+                f"physics_dt_s={self.physics_dt_s} s (got {ratio:.6g} steps)"
+            )
+        per_sample = 1.0 / (self.sensor_rate_hz * self.physics_dt_s)
+        if abs(per_sample - round(per_sample)) > 1e-6 or round(per_sample) < 1:
+            raise ValueError(
+                f"sensor period 1/{self.sensor_rate_hz} s must be a whole multiple of physics_dt_s="
+                f"{self.physics_dt_s} s (got {per_sample:.6g} steps)"
+            )
+        if self.sensor_faults().active and self.substeps % round(per_sample):
+            raise ValueError(
+                f"a faulted sensor is read sample by sample: the control period ({self.substeps} physics steps) "
+                f"must be a whole number of sensor periods ({round(per_sample)} steps)"
+            )
+        sw = self.baselines.switched
+        if self.controller == "switched" and sw.profile == "appendix_a":
+            if sw.gamma1_per_s * self.control_dt_s > 0.5:
+                raise ValueError(
+                    f"baselines.switched gamma1_per_s = {sw.gamma1_per_s:.4g} 1/s is too fast for Appendix A's force "
+                    f"filter (A.1a) at the {self.control_rate_hz} Hz tick (gamma1 x dt must be <= 0.5)"
+                )
+        if abs(self.surface_error_m) >= self.modulation.rho_m:
+            raise ValueError(f"|surface_error_m|={abs(self.surface_error_m)} must be < rho_m={self.modulation.rho_m}")
+        return self
+
+    def bounce_rules(self) -> BounceRules:
+        """The gap and sensor counts' thresholds; the sensor's is three times its noise floor, with an
+        injected noise (faults.sensor.noise_n) added in quadrature: a robot sets its contact threshold
+        from the noise it sees."""
+        noise = math.hypot(self.sensor_noise_n, self.faults.sensor.noise_n)
+        return BounceRules(self.debounce_s, self.separation_gap_m, self.sensor_rate_hz, 3.0 * noise)
+
+    def sensor_faults(self) -> SensorFaults:
+        return SensorFaults(**self.faults.sensor.model_dump())
+
+    def link_faults(self) -> LinkFaults:
+        return LinkFaults(**self.faults.link.model_dump())
+
+    def panel(self):
+        """The sheet's panel (scenes/compliance.py), None where the surface is rigid."""
+        if self.sheet.model == "rigid":
+            return None
+        from iiwa_wipe.scenes.compliance import panel_for
+
+        given = self.sheet.model_dump(exclude={"model"})
+        return panel_for(self.scene, self.surface_spec().radius_m, **given)
+
+    def elastic_joints(self):
+        """The arm's elastic joints, scaled (None: rigid); a ValueError where the arm has no figures."""
+        if self.joints.model == "rigid":
+            return None
+        figures = get_robot(self.robot).elastic_joints
+        if figures is None:
+            raise ValueError(f"robot {self.robot!r} gives no elastic-joint figures (robots/{self.robot}/spec.py)")
+        return figures.scaled(self.joints.stiffness_scale, self.joints.damping_scale)
+
+    def servo(self):
+        """The joint servo: the model's gains, times faults.servo_gain_scale (None: the model's own)."""
+        from iiwa_wipe.scenes.builder import ServoSpec
+
+        scale = self.faults.servo_gain_scale
+        if scale == 1.0:
+            return None
+        return ServoSpec.for_robot(get_robot(self.robot), scale)
+
+    def modulation_params(self) -> ModulationParams:
+        """The modulation's parameters, with eta_bar = |surface_error_m| (in place of modulation.eta_bar_m)
+        where faults.eta_bar_known."""
+        params = self.modulation.params()
+        if self.faults.eta_bar_known:
+            params = replace(params, eta_bar_m=abs(self.surface_error_m))
+        return params
+
+    def contact_pair(self) -> ContactPair:
+        """The tool-surface material pair, with this config's overrides. Whether MuJoCo can realise it
+        at this physics step is checked when the scene is built (scenes/materials.py), so a sweep point
+        it cannot realise fails its trials with the reason instead of refusing the whole campaign."""
+        spec = self.surface_spec()
+        return contact_pair(
+            get_tool(self.tool).material,
+            spec.material,
+            self.contact.restitution,
+            self.contact.timeconst_s,
+            self.contact.friction,
+        )
+
+    @property
+    def substeps(self) -> int:
+        return int(round(1.0 / (self.control_rate_hz * self.physics_dt_s)))
+
+    @property
+    def control_dt_s(self) -> float:
+        return self.substeps * self.physics_dt_s
+
+    def surface_spec(self) -> SurfaceSpec:
+        pos = self.surface_position_m or get_robot(self.robot).aim_m.get(self.scene) or DEFAULT_AIM[self.scene]
+        return SurfaceSpec(kind=self.scene, position_m=tuple(pos), rpy_deg=tuple(self.surface_rpy_deg))
+
+    @property
+    def after_contact_s(self) -> float:
+        """How long a trial runs after its first contact: the press, then the wipe."""
+        return self.contact.settle_s + (self.wipe.duration_s if self.wipe.pattern != "none" else 0.0)
+
+    def normal_axis(self):
+        """The baseline's normal-axis controller (None for the DS controllers)."""
+        if self.controller not in BASELINE_AXES:
+            return None
+        axis_class, params_class = BASELINE_AXES[self.controller]
+        fields = getattr(self.baselines, self.controller).model_dump()
+        if "dt_s" in params_class.__dataclass_fields__:  # a law that integrates over the control tick
+            fields["dt_s"] = self.control_dt_s
+        return axis_class(params_class(**fields), self.contact.force_target_n or 15.0)
+
+    def contact_params(self) -> ContactParams:
+        return self.contact.params(self.wipe.pattern_params(), self.wipe.duration_s)
