@@ -84,7 +84,7 @@ class Throughput:
     def line(self) -> str:
         r = self.report()
         text = f"{r['trials']} trials in {r['wall_s']:.1f} s: {r['trials_per_s']:.2f} trials/s ({r['workers']} workers)"
-        if r["loop_ms_per_trial"] is not None:
+        if r["loop_ms_per_trial"]:  # none timed, or no time in the loop (a stub): no split to print
             loop, rest = r["loop_ms_per_trial"], r["outside_loop_ms_per_trial"]
             text += f"; a trial: the loop {loop:.0f} ms, the rest {rest:.0f} ms ({100 * rest / loop:.0f} % of the loop)"
         if r["peak_rss_mb_worker"] is not None:

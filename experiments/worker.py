@@ -159,10 +159,21 @@ def io_failure(job: Job, exc: OSError, what: str) -> dict:
     return record
 
 
-def _run_job(job: Job) -> dict:
+def run_real_trial(cfg: TrialConfig):
+    """A job's trial: the MuJoCo trial of its config (sim/trial/), its scene cached per process."""
     from iiwa_wipe.sim.trial.build import scene_for
     from iiwa_wipe.sim.trial.loop import run_trial
 
+    return run_trial(cfg, scene_for(cfg))
+
+
+# What a job runs to get a trial's result from its config. The campaign machinery's tests put a stub
+# here (tests/stubs.py, the `stub_trials` fixture), so that they pay for no physics; forked pool workers
+# inherit it.
+trial_runner = run_real_trial
+
+
+def _run_job(job: Job) -> dict:
     out = Path(job.out_dir)
     base = _base(job)
     earlier = check_record(out, job.setup, job.index)
@@ -177,7 +188,7 @@ def _run_job(job: Job) -> dict:
     printed = io.StringIO()
     try:
         with trial_watchdog(job, out), contextlib.redirect_stdout(printed):
-            result = run_trial(cfg, scene_for(cfg))
+            result = trial_runner(cfg)
     except TrialTimeout:
         result = None
         record = {

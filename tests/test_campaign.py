@@ -227,6 +227,7 @@ def test_process_pool_gives_the_in_process_results(tmp_path):
         assert ma == mb
 
 
+@pytest.mark.slow
 def test_ray_executor_matches_the_process_pool(tmp_path):
     pytest.importorskip("ray")
     cfg = load_campaign(write(tmp_path))
@@ -243,6 +244,7 @@ def test_ray_executor_matches_the_process_pool(tmp_path):
     assert json.loads((a / "summary.json").read_text()) == json.loads((b / "summary.json").read_text())
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_campaign_runs_on_a_two_node_ray_cluster(tmp_path):
     """The multi-machine recipe (README: `ray start --head`, then `ray start --address` on each other

@@ -96,7 +96,8 @@ def test_droptest_writes_rows_and_a_plot_at_any_speed(tmp_path):
     assert bad.exit_code == 2 and "--speeds" in bad.output
 
 
-def test_reproduce_sensitivity_writes_its_rows_and_figure(tmp_path):
+def test_reproduce_sensitivity_writes_its_rows_and_figure(tmp_path, stub_trials):
+    # the command's rows, figure and failure report, on the stub trial (the physics is tested elsewhere)
     out = tmp_path / "sens"
     r = runner.invoke(app, ["reproduce", "sensitivity", "--out", str(out), "--trials", "1", "--workers", "1"])
     assert r.exit_code == 0, r.output

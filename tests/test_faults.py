@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # real processes: worker deaths, Ray, the CLI as a subprocess
+
 ROOT = Path(__file__).resolve().parents[1]
 WIPE = [sys.executable, "-m", "iiwa_wipe.experiments.cli"]
 

@@ -23,6 +23,8 @@ from iiwa_wipe.experiments.records import check_record, seal
 from iiwa_wipe.sim.io import slug
 from typer.testing import CliRunner
 
+pytestmark = pytest.mark.slow  # real processes: signals, two writers, a full file system, hanging plug-ins
+
 ROOT = Path(__file__).resolve().parents[1]
 WIPE = [sys.executable, "-m", "iiwa_wipe.experiments.cli"]
 runner = CliRunner()
