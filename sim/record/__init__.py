@@ -29,7 +29,7 @@ as a 3-D scene and transforms.
 
 from __future__ import annotations
 
-import importlib
+from iiwa_wipe._moved import lazy_exports
 
 # every name of the modules above, for `from iiwa_wipe.sim.record import X` and the old path
 # iiwa_wipe.sim.mcap_log (imported on first use: reading a log loads no Rerun, writing one no reader)
@@ -89,8 +89,4 @@ _WHERE = {
     "write_trial_mcap": "mcap_write",
 }
 
-
-def __getattr__(name: str):
-    if name in _WHERE:
-        return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_exports(__name__, _WHERE)

@@ -5,7 +5,7 @@ first use; `iiwa_wipe.sim.loop`, the old path, is this package."""
 
 from __future__ import annotations
 
-import importlib
+from iiwa_wipe._moved import lazy_exports
 
 _WHERE = {
     "ControlRecord": "signals",
@@ -40,8 +40,4 @@ _WHERE = {
     "trial_ticks": "loop",
 }
 
-
-def __getattr__(name: str):
-    if name in _WHERE:
-        return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_exports(__name__, _WHERE)
