@@ -1,6 +1,9 @@
-"""Old import paths kept for one release after a module moved (issue 22): the old module's file calls
-`moved(__name__, "new.path")`, which warns once with a DeprecationWarning naming the new path and makes
-the old name the new module itself (the same object: attributes, monkeypatching and `isinstance` agree)."""
+"""Old import paths kept for one release after a module moved (issue 22), and lazy re-exports.
+
+The old module's file calls `moved(__name__, "new.path")`, which warns with a DeprecationWarning naming
+the new path when the old one is first imported, and makes the old name the new module itself (the same
+object: attributes, monkeypatching and `isinstance` agree). `lazy_exports` gives a package the names of
+its submodules, each imported on first use."""
 
 from __future__ import annotations
 

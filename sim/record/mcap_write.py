@@ -196,7 +196,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
             ],
         )
         lam = ctrl.lam_rows()
-        model_surface = trial_surfaces(cfg)[1]
+        true_surface, model_surface = result.surfaces or trial_surfaces(cfg)  # as the trial set them up
         last = phys.time_s.size - 1
         ends = np.minimum((np.arange(ctrl.time_s.size) + 1) * n_sub - 1, last)  # each tick's last step
         vn_meas = normal_velocity(model_surface, phys.tip_pos_m[ends], phys.tip_vel_mps[ends])
@@ -217,7 +217,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
             ]
         )
 
-        surface = cfg.surface_spec().distance_function()
+        surface = true_surface
         contact = phys.contact_count > 0
         idx = contact_sample_indices(contact, n_sub, int(round(CONTACT_WINDOW_S / cfg.physics_dt_s)))
         normals = surface.gradient(phys.tip_pos_m[idx])
@@ -229,7 +229,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
             ("t", "count", "normal_force_n", "force_n", "normal", "point_m"),
             [phys.time_s[idx], phys.contact_count[idx], force, phys.contact_force_n[idx], normals, points],
         )
-        onsets = trial_impact_onsets(cfg, phys)
+        onsets = result.impact_onsets if result.impact_onsets is not None else trial_impact_onsets(cfg, phys)
         next_contact = next_impact = 0
 
         # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps

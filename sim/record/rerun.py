@@ -88,9 +88,10 @@ def _series(rec, path: str, t: np.ndarray, values: np.ndarray) -> None:
     rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=t)], columns=rr.Scalars.columns(scalars=values))
 
 
-def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, control) -> None:
+def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, control, onsets=None) -> None:
     """Log one trial's scene and signals. `control` is the loop's ControlRecord (or one read back from
-    an MCAP file): the same function draws a live trial and a replay."""
+    an MCAP file): the same function draws a live trial and a replay. `onsets`: the impacts' physics
+    steps as the trial measured them (TrialResult.impact_onsets); None: recomputed from the config."""
     from iiwa_wipe.sim.record.poses import body_poses
 
     # Static geometry: the arm's and tool's shapes in their body frames, the surface, the Γ = ρ shell.
@@ -183,7 +184,7 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
             origins=points, vectors=normals * (force[idx] * FORCE_ARROW_M_PER_N)[:, None]
         ).partition(np.ones(idx.size, dtype=int)),
     )
-    onsets = trial_impact_onsets(cfg, physics)
+    onsets = trial_impact_onsets(cfg, physics) if onsets is None else onsets
     for n, i in enumerate(onsets):
         rec.set_time(TIMELINE, duration=float(t[i]))
         rec.log(
@@ -220,7 +221,14 @@ def _grpc_address(url: str | None) -> tuple[str, int]:
 
 
 def record(
-    target: RerunTarget, name: str, cfg, scene, physics: PhysicsRecord, control, timeout_s: float = RERUN_TIMEOUT_S
+    target: RerunTarget,
+    name: str,
+    cfg,
+    scene,
+    physics: PhysicsRecord,
+    control,
+    timeout_s: float = RERUN_TIMEOUT_S,
+    onsets=None,
 ) -> None:
     """Log a trial to `target`; a saved .rrd is written as FILE.partial and renamed when complete. A
     viewer that cannot be reached within `timeout_s` (connect), cannot be started (spawn) or a file that
@@ -247,7 +255,7 @@ def record(
             ) from None
     try:
         rec = open_recording(target, name)
-        log_trial(rec, cfg, scene, physics, control)
+        log_trial(rec, cfg, scene, physics, control, onsets)
         rec.flush(timeout_sec=timeout_s)
         rec.disconnect()
     except Exception as exc:  # noqa: BLE001 - any viewer or file failure, named; the science is elsewhere
@@ -259,4 +267,4 @@ def record(
 
 
 def record_trial(target: RerunTarget, result, scene, name: str = "trial") -> None:
-    record(target, name, result.config, scene, result.physics, result.control)
+    record(target, name, result.config, scene, result.physics, result.control, onsets=result.impact_onsets)

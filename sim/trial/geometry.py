@@ -53,11 +53,12 @@ def trial_surfaces(cfg: TrialConfig):
     return true_surface, model.offset(-cfg.surface_error_m)
 
 
-def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None = None) -> dict:
+def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None = None, surfaces=None) -> dict:
     """The trial's metrics from its config and physics record alone: what `wipe run` writes live and
     what `wipe replay` recomputes from an MCAP file. `rho_m`: the transition region's depth in force,
-    where the caller has it (None: derived from the config, `trial_rho_m`)."""
-    true_surface, controller_surface = trial_surfaces(cfg)
+    where the caller has it (None: derived from the config, `trial_rho_m`); `surfaces`, the trial's
+    (true, controller's) surfaces where the caller has them (None: `trial_surfaces`)."""
+    true_surface, controller_surface = surfaces or trial_surfaces(cfg)
     tool = get_tool(cfg.tool)
     metrics = compute_metrics(
         physics,
@@ -73,10 +74,10 @@ def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None 
     return metrics
 
 
-def trial_impact_onsets(cfg: TrialConfig, physics: PhysicsRecord) -> list[int]:
+def trial_impact_onsets(cfg: TrialConfig, physics: PhysicsRecord, surfaces=None) -> list[int]:
     """The physics steps where the headline (gap-rule) impacts begin, as trial_metrics counts them:
     for the impact markers of the MCAP and Rerun logs."""
-    true_surface, controller_surface = trial_surfaces(cfg)
+    true_surface, controller_surface = surfaces or trial_surfaces(cfg)
     gap = tip_clearance(true_surface, controller_surface, physics.tip_pos_m, get_tool(cfg.tool).tip_radius_m)
     return impact_onsets(physics.contact_count > 0, gap, cfg.physics_dt_s, cfg.debounce_s, cfg.separation_gap_m)
 

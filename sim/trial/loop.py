@@ -30,7 +30,7 @@ from iiwa_wipe.sim.faults import CommandLink, Encoders, WristSensor
 from iiwa_wipe.sim.metrics import PhysicsRecord
 from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
-from iiwa_wipe.sim.trial.geometry import trial_metrics
+from iiwa_wipe.sim.trial.geometry import trial_impact_onsets, trial_metrics
 from iiwa_wipe.sim.trial.signals import (
     SCALAR_SIGNALS,
     VEC_SIGNALS,
@@ -274,7 +274,8 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     columns["mode"] = columns["mode"].astype(np.int8)
     control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
     mod = controller.modulator
-    metrics = trial_metrics(cfg, physics, mod.params.rho_m)
+    surfaces = (setup.true_surface, setup.controller_surface)  # set up once: the metrics and writers read them
+    metrics = trial_metrics(cfg, physics, mod.params.rho_m, surfaces)
     limits = start_axis_limits(scene, ik, q0, controller.frame[:, 2])
     info = {
         **approach_diagnostics(control, scene.qd_max_radps, contact_tick),
@@ -290,4 +291,5 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         "force_control_switches": None if controller.axis is None else controller.axis.switches,
         **({} if link is None else link.counts()),
     }
-    return TrialResult(cfg, metrics, physics, control, info, loop_s)
+    onsets = trial_impact_onsets(cfg, physics, surfaces)
+    return TrialResult(cfg, metrics, physics, control, info, loop_s, surfaces=surfaces, impact_onsets=onsets)
