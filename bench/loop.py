@@ -21,10 +21,11 @@ import time
 
 import mujoco
 import numpy as np
+from mujoco import rollout
+
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.build import setup_trial
 from iiwa_wipe.sim.trial.loop import run_trial
-from mujoco import rollout
 
 
 def measure(integrator: str, seed: int, repeats: int) -> dict:

@@ -31,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from iiwa_wipe.controllers.modulation import Modulator, blend_weight, normal_acceleration
 from iiwa_wipe.controllers.nominal_ds import LinearDS
 from iiwa_wipe.controllers.surfaces import Plane

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+
 from iiwa_wipe.controllers.surfaces import Surface
 
 Law = Literal["elastic", "inelastic"]

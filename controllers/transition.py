@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+
 from iiwa_wipe.controllers.baselines.axis import BASELINE_AXES
 from iiwa_wipe.controllers.flow import MODULATED_LAW, NOMINAL_LAW, PRESS_LAW, PlaneFrame, TickLaw
 from iiwa_wipe.controllers.modulation import (

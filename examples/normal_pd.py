@@ -16,6 +16,7 @@ directory; an installed module is named `package.module:NormalPD`).
 from __future__ import annotations
 
 import numpy as np
+
 from iiwa_wipe.controllers.plugin import ControllerState
 
 

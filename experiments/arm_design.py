@@ -33,6 +33,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+
 from iiwa_wipe.controllers.baselines.axis import HysteresisAxis, HysteresisParams, ReachParams, reach_design
 from iiwa_wipe.controllers.baselines.heck import HeckGains, gauss_stable, lambda_closed_form, visible_eigenvector
 from iiwa_wipe.scenes.materials import calibrate_dampratio

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
 from iiwa_wipe.experiments.configs import (
     MAX_TRIALS,
     ConfigError,
@@ -48,7 +50,6 @@ from iiwa_wipe.experiments.worker import (
 )
 from iiwa_wipe.sim.config import Int, Num, TrialConfig
 from iiwa_wipe.sim.io import slug
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 # The most trials one campaign may plan: its runs (set-ups x sweep points) times its trials a run. The
 # size is computed from the tables before any point is expanded.

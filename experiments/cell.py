@@ -20,6 +20,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+
 from iiwa_wipe.experiments.campaign import CampaignConfig, load_campaign, trial_dir
 
 HERE = Path(__file__).resolve().parent
@@ -174,6 +175,7 @@ def cell_figure(rows: dict[str, dict[str, dict]], path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     from iiwa_wipe.sim.io import write_atomic
 
     names = list(rows)

@@ -6,8 +6,9 @@ import json
 import tomllib
 from pathlib import Path
 
-from iiwa_wipe.sim.config import TrialConfig
 from pydantic import ValidationError
+
+from iiwa_wipe.sim.config import TrialConfig
 
 MAX_TRIALS = 100_000  # per set-up and sweep point, in a campaign file or from --trials
 

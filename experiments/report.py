@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.experiments.records import read_record
 from iiwa_wipe.sim.io import slug, write_atomic

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from iiwa_wipe.experiments.campaign import CampaignConfig
 from iiwa_wipe.sim.io import write_atomic
 

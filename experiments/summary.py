@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from iiwa_wipe.experiments.campaign import CampaignConfig, read_record
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import write_atomic, write_json

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 import pinocchio as pin
+
 from iiwa_wipe.robots import DEFAULT, RobotSpec, get_robot
 from iiwa_wipe.scenes import mjcf
 from iiwa_wipe.scenes.compliance import ROTOR, ElasticJoints, Panel, add_sheet, make_joints_elastic

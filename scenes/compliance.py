@@ -34,6 +34,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from iiwa_wipe.robots import ElasticJoints
 from iiwa_wipe.scenes import mjcf
 

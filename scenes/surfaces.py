@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+
 from iiwa_wipe.controllers.surfaces import Fender, Plane
 
 if TYPE_CHECKING:

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import normal_force, normal_velocity

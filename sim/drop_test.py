@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 
 import mujoco
 import numpy as np
+
 from iiwa_wipe.scenes import mjcf
 from iiwa_wipe.scenes.builder import add_tool_contacts
 from iiwa_wipe.scenes.materials import PHASES, ContactPair, contact_pair, hertz_impact

@@ -49,6 +49,7 @@ import dm_env
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.build import scene_for
 from iiwa_wipe.sim.trial.geometry import trial_surfaces

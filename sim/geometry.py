@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+
 from iiwa_wipe.sim.config import TrialConfig
 
 

@@ -42,6 +42,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from iiwa_wipe.controllers.surfaces import Surface
 
 

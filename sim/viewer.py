@@ -26,6 +26,7 @@ def view_trial(cfg, speed: float = 1.0):
         raise ValueError(f"--speed must be > 0, got {speed}")
     _check_display()
     import mujoco.viewer
+
     from iiwa_wipe.sim.trial.build import scene_for
     from iiwa_wipe.sim.trial.loop import trial_ticks
 

@@ -15,8 +15,9 @@ def pytest_configure(config):
 def stub_trials(monkeypatch):
     """Campaigns in this test run the stub trial of tests/stubs.py instead of the physics (pool workers
     fork after the patch, so they run it too); campaigns must be run with `--no-mcap`."""
-    from iiwa_wipe.experiments import worker
     from stubs import stub_trial
+
+    from iiwa_wipe.experiments import worker
 
     monkeypatch.setattr(worker, "trial_runner", stub_trial)
     return stub_trial

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.baselines.axis import HysteresisAxis, HysteresisParams, SwitchedAxis, SwitchedParams
 from iiwa_wipe.controllers.baselines.heck import HeckGains, gauss_stable
 from iiwa_wipe.controllers.modulation import ModulationParams

@@ -10,12 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from iiwa_wipe.experiments.campaign import load_campaign, plan, run_jobs, trial_dir
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.experiments.summary import _rank_key, summarize, write_summary
 from iiwa_wipe.sim.config import TrialConfig
-from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()

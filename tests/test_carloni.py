@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.baselines.carloni import (
     Hysteresis,
     bounds,

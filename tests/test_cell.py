@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from iiwa_wipe.experiments.campaign import load_campaign, plan
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
@@ -16,7 +18,6 @@ from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.build import scene_for, setup_trial
 from iiwa_wipe.sim.trial.geometry import trial_surfaces
 from iiwa_wipe.sim.trial.loop import run_trial
-from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()

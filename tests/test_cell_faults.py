@@ -5,6 +5,7 @@ import math
 import mujoco
 import numpy as np
 import pytest
+
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.faults import CommandLink, LinkFaults, SensorFaults, WristSensor
 from iiwa_wipe.sim.trial.build import scene_for

@@ -2,8 +2,9 @@
 
 import json
 
-from iiwa_wipe.experiments.cli import app
 from typer.testing import CliRunner
+
+from iiwa_wipe.experiments.cli import app
 
 runner = CliRunner()
 

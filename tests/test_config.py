@@ -1,9 +1,10 @@
 """Bad configuration is an error that names the problem."""
 
 import pytest
+from pydantic import ValidationError
+
 from iiwa_wipe.experiments.configs import ConfigError, load_mapping, trial_config
 from iiwa_wipe.sim.config import TrialConfig
-from pydantic import ValidationError
 
 
 def test_defaults_validate():

@@ -7,6 +7,7 @@ import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.env import ENV_ID, TABLE1_PLATE, WipeEnv
 from iiwa_wipe.sim.trial.build import setup_trial

@@ -5,11 +5,12 @@ import json
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
+
 from iiwa_wipe.experiments.campaign import load_campaign
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError, packaged_campaigns
 from iiwa_wipe.sim.config import TrialConfig
-from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()

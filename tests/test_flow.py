@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.flow import MODULATED_LAW, PlaneFrame, TickLaw, advance
 from iiwa_wipe.controllers.modulation import ModulationParams, Modulator
 from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds

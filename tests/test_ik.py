@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.ik import DampedLeastSquaresIK, cross3
 from iiwa_wipe.robots import DEFAULT, get_robot
 from iiwa_wipe.scenes.builder import build_pinocchio

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.sim.io import OutputError, atomic_open, check_output_dir, slug, trial_output_bytes, write_json
 
 

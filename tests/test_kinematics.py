@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from iiwa_wipe.robots import ROBOTS, get_robot
 from iiwa_wipe.scenes.builder import build_pinocchio, build_scene, tool_prefix
 from iiwa_wipe.scenes.surfaces import SurfaceSpec

@@ -3,6 +3,7 @@
 import mujoco
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.limits import kinematic_rho_m
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits

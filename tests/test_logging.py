@@ -3,10 +3,13 @@
 import json
 from pathlib import Path
 
-import iiwa_wipe.sim.record as mcap_log  # the MCAP modules, by their package
 import mcap.reader
 import numpy as np
 import pytest
+from rerun.chunk import McapReader, RrdReader
+from typer.testing import CliRunner
+
+import iiwa_wipe.sim.record as mcap_log  # the MCAP modules, by their package
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
@@ -16,8 +19,6 @@ from iiwa_wipe.sim.record.schemas import BLOCK_TICKS
 from iiwa_wipe.sim.replay import control_record, replay_file
 from iiwa_wipe.sim.trial.build import setup_trial
 from iiwa_wipe.sim.trial.loop import run_trial
-from rerun.chunk import McapReader, RrdReader
-from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()

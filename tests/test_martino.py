@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.baselines.martino import (
     PRINTED_GAINS,
     SIMPLICES,

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.surfaces import Plane
 from iiwa_wipe.sim.metrics import (
     BounceRules,

@@ -3,6 +3,7 @@ and the 2-D study's critically damped one."""
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.nominal_ds import (
     PAPER_IIWA_A,
     LinearDS,

@@ -3,6 +3,7 @@
 import dataclasses
 
 import pytest
+
 from iiwa_wipe.experiments.papers.salehian.planar import fig4_sets, run_set, simulate, start_states
 
 
@@ -34,8 +35,9 @@ def test_halving_the_step_barely_moves_the_contact_velocity():
 def test_reproduce_fig4_writes_the_json_and_the_figure(tmp_path):
     import json
 
-    from iiwa_wipe.experiments.cli import app
     from typer.testing import CliRunner
+
+    from iiwa_wipe.experiments.cli import app
 
     n = 6
     r = CliRunner().invoke(app, ["reproduce", "fig4", "--out", str(tmp_path), "--trials", str(n), "--workers", "1"])

@@ -5,11 +5,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from iiwa_wipe.controllers.plugin import Controller, ControllerState, load_controller
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.loop import run_trial
-from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = "examples/normal_pd.py:NormalPD"

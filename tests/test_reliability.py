@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from iiwa_wipe.experiments.campaign import load_campaign, plan, trial_dir
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.experiments.records import check_record, seal
 from iiwa_wipe.sim.io import slug
-from typer.testing import CliRunner
 
 pytestmark = pytest.mark.slow  # real processes: signals, two writers, a full file system, hanging plug-ins
 
@@ -596,8 +597,9 @@ def test_the_env_refuses_non_finite_or_misshapen_actions():
 
 
 def test_an_mcap_without_physics_samples_is_named(tmp_path):
-    from iiwa_wipe.sim.config import TrialConfig
     from mcap.writer import Writer
+
+    from iiwa_wipe.sim.config import TrialConfig
 
     path = tmp_path / "bare.mcap"
     with open(path, "wb") as fh:

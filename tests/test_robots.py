@@ -6,6 +6,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from typer.testing import CliRunner
+
 from iiwa_wipe.experiments.campaign import load_campaign, with_robot
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.robots import DEFAULT, ROBOTS, get_robot
@@ -17,7 +19,6 @@ from iiwa_wipe.sim.geometry import robot_primitives
 from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
 from iiwa_wipe.sim.trial.build import scene_for
 from iiwa_wipe.sim.trial.loop import run_trial
-from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()

@@ -3,6 +3,7 @@
 import mujoco
 import numpy as np
 import pytest
+
 from iiwa_wipe.robots import DEFAULT, get_robot
 from iiwa_wipe.scenes.builder import build_scene
 from iiwa_wipe.scenes.materials import RestitutionUnreachable, calibrate_dampratio, contact_pair, hertz_impact

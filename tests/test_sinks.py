@@ -2,6 +2,7 @@
 Rerun sink saves a recording, and a sink that fails stops the ones after it (the caller decides)."""
 
 import pytest
+
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
 from iiwa_wipe.sim.replay import trial_record

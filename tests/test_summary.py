@@ -1,6 +1,7 @@
 """experiments/summary.py: a campaign's records to its summary, counted as the README's tables count."""
 
 import pytest
+
 from iiwa_wipe.experiments.summary import label_runs, summarize
 
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.surfaces import (
     Cylinder,
     Ellipse,

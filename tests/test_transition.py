@@ -3,6 +3,7 @@ tangential motion left to the DS, and the checks on what a controller is given."
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.modulation import ModulationParams
 from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
 from iiwa_wipe.controllers.surfaces import Plane

@@ -4,6 +4,7 @@
 import mujoco
 import numpy as np
 import pytest
+
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.build import setup_trial
 from iiwa_wipe.sim.trial.loop import run_trial

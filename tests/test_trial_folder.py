@@ -5,9 +5,10 @@ import json
 import os
 
 import pytest
+from typer.testing import CliRunner
+
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.records import check_record
-from typer.testing import CliRunner
 
 SHORT = {"start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.09},
          "wipe": {"duration_s": 0.3}, "contact": {"settle_s": 0.1}}  # fmt: skip

@@ -1,11 +1,12 @@
 """`wipe run --viewer`: the trial it shows is run_trial's, and without a display it says so."""
 
 import mujoco.viewer
+from typer.testing import CliRunner
+
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.loop import run_trial
 from iiwa_wipe.sim.viewer import view_trial
-from typer.testing import CliRunner
 
 runner = CliRunner()
 

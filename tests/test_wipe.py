@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from iiwa_wipe.controllers.wipe import WipePattern
 
 

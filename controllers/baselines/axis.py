@@ -44,6 +44,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+
 from iiwa_wipe.controllers.baselines.carloni import CarloniDesign, Hysteresis, design, force_control, position_control
 from iiwa_wipe.controllers.baselines.heck import force_control as heck_force_control
 from iiwa_wipe.controllers.baselines.heck import motion_control

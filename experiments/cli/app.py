@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
 from iiwa_wipe.controllers.transition import CONTROLLERS
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
 from iiwa_wipe.experiments.cli.app import (
     ROBOT_HELP,
     RobotName,
@@ -123,6 +124,8 @@ def _run_campaign(
 def _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd, trial_timeout) -> dict:
     import json as _json
 
+    from tqdm import tqdm
+
     from iiwa_wipe.experiments.campaign import (
         CampaignInterrupted,
         DiskFull,
@@ -134,7 +137,6 @@ def _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd,
     from iiwa_wipe.experiments.summary import write_summary
     from iiwa_wipe.experiments.worker import max_sim_s
     from iiwa_wipe.sim.io import check_output_dir, trial_output_bytes, write_json
-    from tqdm import tqdm
 
     n_trials = trials or cfg.trials
     notes: list[str] = []

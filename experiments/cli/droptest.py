@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
 from iiwa_wipe.experiments.cli.app import (
     app,
     fail,
@@ -80,10 +81,11 @@ def droptest(
     stem = "droptest_arm" if arm else "droptest"
     json_path, plot = (None, None) if out is None else (out / f"{stem}.json", out / f"{stem}.png")
     if arm:
+        from tqdm import tqdm
+
         from iiwa_wipe.scenes.tools import TOOLS
         from iiwa_wipe.sim.arm_drop import MODELS
         from iiwa_wipe.sim.config import DEFAULT_AIM
-        from tqdm import tqdm
 
         with tqdm(total=len(TOOLS) * len(DEFAULT_AIM) * len(MODELS) * len(values), desc="arm drops", unit="drop",
                   file=sys.stderr) as bar:  # fmt: skip

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
 from iiwa_wipe.experiments.cli.app import (
     DEFAULT_ROBOT,
     DEFAULT_SCENE,

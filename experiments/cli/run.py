@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
 from iiwa_wipe.experiments.cli.app import (
     RERUN_OPTION,
     ROBOT_HELP,

@@ -5,6 +5,7 @@ gives the source of every figure."""
 from __future__ import annotations
 
 import numpy as np
+
 from iiwa_wipe.robots import RobotSpec
 from iiwa_wipe.robots.urdf import UrdfArm, example_robot_data
 

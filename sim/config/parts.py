@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 from typing import Literal
 
+from pydantic import Field, model_validator
+
 from iiwa_wipe.controllers.baselines.axis import (
     HysteresisParams,
     ReachParams,
@@ -16,7 +18,6 @@ from iiwa_wipe.controllers.modulation import ModulationParams
 from iiwa_wipe.controllers.transition import ContactParams
 from iiwa_wipe.controllers.wipe import WipePattern
 from iiwa_wipe.sim.config.fields import Int, Num, Strict, renamed
-from pydantic import Field, model_validator
 
 _MOD = ModulationParams()
 

@@ -8,6 +8,8 @@ import math
 from dataclasses import replace
 from typing import Literal
 
+from pydantic import Field, field_validator, model_validator
+
 from iiwa_wipe.controllers.baselines.axis import (
     BASELINE_AXES,
 )
@@ -32,7 +34,6 @@ from iiwa_wipe.sim.config.parts import (
 )
 from iiwa_wipe.sim.faults import LinkFaults, SensorFaults
 from iiwa_wipe.sim.metrics import BounceRules
-from pydantic import Field, field_validator, model_validator
 
 TOOL_NAMES, SURFACE_NAMES = tuple(TOOLS), tuple(SURFACES)
 DEFAULT_AIM = {"plate": (0.6, 0.0, 0.2), "fender": (0.6, 0.0, 0.25)}

@@ -9,14 +9,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from mcap.exceptions import EndOfFile, InvalidMagic
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import PhysicsRecord
 from iiwa_wipe.sim.record.protobuf import decode_packed
 from iiwa_wipe.sim.record.schemas import CONTROL_FIELDS, PHYSICS_FIELDS, TICK_FIELDS, control_fields
 from iiwa_wipe.sim.trial.signals import JOINTS
-from mcap.exceptions import EndOfFile, InvalidMagic
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 
 
 class McapDamaged(RuntimeError):

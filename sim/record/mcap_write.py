@@ -12,6 +12,9 @@ import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from mcap.writer import CompressionType, IndexType, Writer
+from mcap_protobuf.schema import register_schema
+
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import atomic_open
 from iiwa_wipe.sim.record.poses import body_poses, body_tree, frame_id, relative_poses
@@ -25,8 +28,6 @@ from iiwa_wipe.sim.record.schemas import (
     packed_descriptor,
 )
 from iiwa_wipe.sim.trial.geometry import trial_impact_onsets, trial_surfaces
-from mcap.writer import CompressionType, IndexType, Writer
-from mcap_protobuf.schema import register_schema
 
 
 @functools.cache

@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+
 from iiwa_wipe.sim.trial.signals import JOINTS
 
 

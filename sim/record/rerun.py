@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+
 from iiwa_wipe.sim.geometry import robot_primitives, surface_mesh, wxyz_to_xyzw
 from iiwa_wipe.sim.metrics import PhysicsRecord, contact_signals
 from iiwa_wipe.sim.trial.geometry import trial_impact_onsets

@@ -7,6 +7,7 @@ from collections import OrderedDict
 from dataclasses import dataclass, replace
 
 import numpy as np
+
 from iiwa_wipe.controllers.ik import DampedLeastSquaresIK
 from iiwa_wipe.controllers.limits import AxisLimits, axis_limits, kinematic_rho_m
 from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds

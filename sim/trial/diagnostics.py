@@ -4,6 +4,7 @@ against its reference."""
 from __future__ import annotations
 
 import numpy as np
+
 from iiwa_wipe.sim.trial.signals import (
     ControlRecord,
 )

@@ -67,8 +67,9 @@ VOLATILE = ("setup", "trial", "status", "sha256")  # timings and the run's own i
 
 
 def wipe(*args: str) -> str:
-    from iiwa_wipe.experiments.cli import app
     from typer.testing import CliRunner
+
+    from iiwa_wipe.experiments.cli import app
 
     r = CliRunner().invoke(app, list(args))
     if r.exit_code != 0:

@@ -14,6 +14,7 @@ import json
 import sys
 
 import numpy as np
+
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.loop import run_trial
 

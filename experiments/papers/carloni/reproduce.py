@@ -7,6 +7,7 @@ import io
 from pathlib import Path
 
 import numpy as np
+
 from iiwa_wipe.controllers.baselines.carloni import CarloniDesign, design, kf_interval_q_positive
 from iiwa_wipe.experiments.papers.carloni.plant import farthest_start, max_impact_velocity, simulate
 from iiwa_wipe.sim.io import write_atomic, write_json

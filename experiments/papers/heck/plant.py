@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from iiwa_wipe.controllers.baselines.heck import force_control, motion_control
 from iiwa_wipe.experiments.papers.integrate import rk4_step
 

@@ -6,6 +6,7 @@ import io
 from pathlib import Path
 
 import numpy as np
+
 from iiwa_wipe.controllers.baselines.heck import (
     bt_min,
     heck_rigid_example,

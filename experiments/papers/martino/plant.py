@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from iiwa_wipe.controllers.baselines.martino import MartinoParams, ReachController
 from iiwa_wipe.experiments.papers.integrate import rk4_step
 

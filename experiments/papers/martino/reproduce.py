@@ -7,6 +7,7 @@ import io
 from pathlib import Path
 
 import numpy as np
+
 from iiwa_wipe.controllers.baselines.martino import (
     SIMPLICES,
     VERTICES,

@@ -7,6 +7,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+
 from iiwa_wipe.experiments.papers.salehian.planar import PlanarTrial, fig4_sets, simulate, start_states
 from iiwa_wipe.sim.io import write_atomic, write_json
 

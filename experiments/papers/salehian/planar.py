@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from iiwa_wipe.controllers.modulation import ModulationParams, Modulator
 from iiwa_wipe.controllers.nominal_ds import critically_damped_ds
 from iiwa_wipe.controllers.surfaces import Ellipse, Oval, Sphere
