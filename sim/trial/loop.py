@@ -27,8 +27,9 @@ from iiwa_wipe.controllers.flow import advance, zero_order_hold
 from iiwa_wipe.controllers.transition import APPROACH
 from iiwa_wipe.scenes.builder import Scene
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.faults import CommandLink, Encoders, WristSensor
+from iiwa_wipe.sim.faults import Encoders
 from iiwa_wipe.sim.metrics import PhysicsRecord
+from iiwa_wipe.sim.stages import trial_stages
 from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
 from iiwa_wipe.sim.trial.geometry import trial_impact_onsets, trial_metrics
@@ -126,16 +127,9 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     # The load data's mass is the tool's, times faults.tool_mass_scale.
     tool_mass = scene.tool.mass_kg * cfg.faults.tool_mass_scale
     tool_weight = tool_mass * np.asarray(m.opt.gravity)
-    # Faults (sim/faults.py): the sensor as the robot reads it, and the link to the servo; off, the
-    # loop reads the tick's mean force and the servo takes every command at once.
-    sensor = link = None
-    sensor_faults, link_faults = cfg.sensor_faults(), cfg.link_faults()
-    if sensor_faults.active:
-        per_tick = n_sub // int(round(1.0 / (cfg.sensor_rate_hz * cfg.physics_dt_s)))
-        sensor = WristSensor(sensor_faults, cfg.sensor_rate_hz, cfg.physics_dt_s, cfg.seed, max_ticks * per_tick)
-        readings = np.empty((max_ticks, n_sub))  # each physics step holds its sample period's reading
-    if link_faults.active:
-        link = CommandLink(link_faults, cfg.seed, max_ticks)
+    # The stages between the physics and the controller (sim/stages.py): the force the controller reads,
+    # and the link that carries its commands to the servo; the config's faults pick them.
+    stages = trial_stages(cfg, n_sub, max_ticks)
     tip_vel_cols = scene.sensor_slices["tip_linvel"]
     prev_tip_vel = np.zeros(3)
 
@@ -205,19 +199,14 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         row[col:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n, out.mode)
 
         # The servo reference starts the tick at q_cmd and ramps at qd (the robot model's *_pos actuators).
-        if link is None:
-            d.act[act_adr] = q_cmd
-            d.ctrl[pos_act] = qd
-            d.ctrl[vel_act] = qd
+        command = stages.link.send(k, (q_cmd, qd), contact_seen)
+        if command is None:  # none arrived: the servo holds its reference
+            d.ctrl[pos_act] = 0.0
+            d.ctrl[vel_act] = 0.0
         else:
-            command = link.exchange(k, (q_cmd, qd), contact_seen)
-            if command is None:  # none arrived: the servo holds its reference
-                d.ctrl[pos_act] = 0.0
-                d.ctrl[vel_act] = 0.0
-            else:
-                d.act[act_adr] = command[0]
-                d.ctrl[pos_act] = command[1]
-                d.ctrl[vel_act] = command[1]
+            d.act[act_adr] = command[0]
+            d.ctrl[pos_act] = command[1]
+            d.ctrl[vel_act] = command[1]
         mujoco.mj_step(m, d, nstep=n_sub)
         cursor = int(d.history[cursor_adr])
         sens[k] = d.history[values_at[cursor]]
@@ -226,12 +215,7 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         tip_vel = sens[k, -1, tip_vel_cols]
         tip_acc = (tip_vel - prev_tip_vel) / dt
         prev_tip_vel = tip_vel
-        if sensor is None:  # the tick's mean (sum / n = .mean())
-            raw_n = sens[k, :, wrist_z].sum() / n_sub
-        else:  # the newest reading of the faulted sensor
-            new = sensor.feed(sens[k, :, wrist_z])
-            readings[k] = np.repeat(new, sensor.per)
-            raw_n = new[-1]
+        raw_n = stages.sensor.read(k, sens[k, :, wrist_z])
         force_n = float(raw_n + (tool_weight - tool_mass * tip_acc) @ kin.axis)
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
@@ -264,7 +248,7 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         contact_force_n=flat[:, contact_col + 1 : contact_col + 4],
         wrist_force_n=flat[:, sl["wrist_force"]],
         wrist_torque_nm=flat[:, sl["wrist_torque"]],
-        sensor_reading_n=None if sensor is None else readings[:n_ticks].reshape(-1),
+        sensor_reading_n=stages.sensor.readings(n_ticks),
         surface_offset_m=flat[:, sl["sheet_pos"]][:, 0] if "sheet_pos" in sl else None,
     )
     columns = {key: log[:n_ticks, cols[key]] for key, _ in vec}
@@ -290,7 +274,7 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         "condition_violations": list(mod.violations),
         "reached_contact_phase": bool(np.any(control.phase != APPROACH)),
         "force_control_switches": None if controller.axis is None else controller.axis.switches,
-        **({} if link is None else link.counts()),
+        **stages.link.counts(),
     }
     onsets = trial_impact_onsets(cfg, physics, surfaces)
     return TrialResult(cfg, metrics, physics, control, info, loop_s, surfaces=surfaces, impact_onsets=onsets)
