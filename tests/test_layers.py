@@ -113,15 +113,21 @@ def test_every_moved_module_is_only_its_shim():
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("old", sorted(SHIMS))
-def test_an_old_import_path_warns_and_is_the_new_module(old):
+def test_an_old_import_path_warns_and_is_the_new_module():
+    # one fresh interpreter for every shim (each import of a shim warns only the first time)
     code = (
-        "import importlib, warnings\n"
-        "with warnings.catch_warnings(record=True) as w:\n"
-        "    warnings.simplefilter('always')\n"
-        f"    old = importlib.import_module({old!r})\n"
-        f"new = importlib.import_module({SHIMS[old]!r})\n"
-        "assert old is new, (old, new)\n"
-        f"assert any(issubclass(x.category, DeprecationWarning) and {SHIMS[old]!r} in str(x.message) for x in w), w\n"
+        "import importlib, json, sys, warnings\n"
+        f"shims = {SHIMS!r}\n"
+        "bad = []\n"
+        "for old, new in shims.items():\n"
+        "    with warnings.catch_warnings(record=True) as w:\n"
+        "        warnings.simplefilter('always')\n"
+        "        module = importlib.import_module(old)\n"
+        "    if module is not importlib.import_module(new):\n"
+        "        bad.append(old + ' is not ' + new)\n"
+        "    if not any(issubclass(x.category, DeprecationWarning) and new in str(x.message) for x in w):\n"
+        "        bad.append(old + ' did not warn')\n"
+        "print(json.dumps(bad))\n"
     )
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=110)
+    out = subprocess.run([sys.executable, "-c", code], check=True, timeout=110, capture_output=True, text=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
