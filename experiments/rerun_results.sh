@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Every campaign whose table the README and the docs print, rerun into OUT (default logs/results), one
+# after another, each timed: what a change that moves results (an integrator, a contact model) must
+# rerun before the tables are updated. About 1 h 40 min on a 2-core machine, most of it the full
+# robustness study. Run from the repository root: experiments/rerun_results.sh [OUT]
+set -uo pipefail
+cd "$(dirname "$0")/.."
+W=${WIPE:-.venv/bin/wipe}
+V=${1:-logs/results}
+mkdir -p "$V"
+t() { local name=$1; shift; local s; s=$(date +%s); echo "== $name start $(date +%T)"; "$@" > "$V/$name.out" 2> "$V/$name.err"; echo "== $name rc=$? $(( $(date +%s) - s )) s"; }
+t table1 "$W" campaign experiments/table1.toml --out "$V/table1" --workers 2
+t compare "$W" campaign experiments/compare.toml --out "$V/compare" --workers 2 --no-mcap
+t ablation "$W" campaign experiments/ablation.toml --out "$V/ablation" --workers 2 --no-mcap
+t table1_far "$W" campaign experiments/table1_far.toml --out "$V/table1_far" --workers 2 --no-mcap
+t table1_far_kinematic "$W" campaign experiments/table1_far_kinematic.toml --out "$V/table1_far_kinematic" --workers 2 --no-mcap
+t cell "$W" reproduce cell --out "$V/cell"
+t table1_panda "$W" campaign experiments/table1_panda.toml --out "$V/table1_panda" --workers 2 --no-mcap
+t table1_ur5 "$W" campaign experiments/table1.toml --robot ur5 --out "$V/table1_ur5" --workers 2 --no-mcap
+t robustness_delta "$W" campaign experiments/robustness_delta.toml --out "$V/robustness_delta" --workers 2 --no-mcap
+t robustness_search "$W" campaign experiments/robustness_search.toml --out "$V/robustness_search" --workers 2 --no-mcap
+t robustness_servo "$W" campaign experiments/robustness_servo.toml --out "$V/robustness_servo" --workers 2 --no-mcap
+t sensitivity "$W" reproduce sensitivity --out "$V/sensitivity"
+t heck_bf "$W" campaign experiments/heck_bf.toml --out "$V/heck_bf" --workers 2 --no-mcap
+t cell_sweeps_fender "$W" campaign experiments/cell_sweeps_fender.toml --out "$V/cell_sweeps_fender" --workers 2 --no-mcap
+t cell_sweeps_plate "$W" campaign experiments/cell_sweeps_plate.toml --out "$V/cell_sweeps_plate" --workers 2 --no-mcap
+t robustness "$W" campaign experiments/robustness.toml --out "$V/robustness" --workers 2 --no-mcap
+echo "== all done $(date +%T)"
