@@ -79,10 +79,9 @@ def droptest(
     except (ConfigError, OutputError) as exc:
         fail(str(exc))
     stem = "droptest_arm" if arm else "droptest"
-    json_path, plot = (None, None) if out is None else (out / f"{stem}.json", out / f"{stem}.png")
-    if arm:
-        from tqdm import tqdm
+    from tqdm import tqdm
 
+    if arm:
         from iiwa_wipe.scenes.tools import TOOLS
         from iiwa_wipe.sim.arm_drop import MODELS
         from iiwa_wipe.sim.config import DEFAULT_AIM
@@ -90,24 +89,15 @@ def droptest(
         with tqdm(total=len(TOOLS) * len(DEFAULT_AIM) * len(MODELS) * len(values), desc="arm drops", unit="drop",
                   file=sys.stderr) as bar:  # fmt: skip
             rows = arm_rows(values, bar.update)
-        for line in arm_drop_lines(rows):
-            typer.echo(line)
-        if json_path is not None:
-            write_json(json_path, rows)
-            typer.echo(f"wrote {json_path}")
-        if plot is not None:
-            arm_plot(rows, plot)
-            typer.echo(f"wrote {plot}")
-        return
-    from tqdm import tqdm
-
-    with tqdm(total=len(values) * DROP_PAIRS, desc="drops", unit="drop", file=sys.stderr) as bar:
-        rows = drop_rows(values, gravity is GravityName.on, bar.update)
-    for line in drop_lines(rows):
+        lines, plotter = arm_drop_lines(rows), arm_plot
+    else:
+        with tqdm(total=len(values) * DROP_PAIRS, desc="drops", unit="drop", file=sys.stderr) as bar:
+            rows = drop_rows(values, gravity is GravityName.on, bar.update)
+        lines, plotter = drop_lines(rows), drop_plot
+    for line in lines:
         typer.echo(line)
-    if json_path is not None:
-        write_json(json_path, rows)
-        typer.echo(f"wrote {json_path}")
-    if plot is not None:
-        drop_plot(rows, plot)
-        typer.echo(f"wrote {plot}")
+    if out is not None:
+        write_json(out / f"{stem}.json", rows)
+        typer.echo(f"wrote {out / f'{stem}.json'}")
+        plotter(rows, out / f"{stem}.png")
+        typer.echo(f"wrote {out / f'{stem}.png'}")
