@@ -15,9 +15,9 @@ from iiwa_wipe.experiments.records import write_record
 from iiwa_wipe.sim.io import write_atomic, write_json
 
 
-def _named(what: str, write) -> None:
+def _named(what: str, write):
     try:
-        write()
+        return write()
     except OSError as exc:
         exc.what = what
         raise
@@ -63,10 +63,4 @@ def write_results(
 
 def write_metrics(out: Path, record: dict) -> dict:
     """metrics.json, last, sealed; returns the sealed record."""
-    sealed: dict = {}
-
-    def write() -> None:
-        sealed.update(write_record(Path(out), record))
-
-    _named("metrics.json", write)
-    return sealed
+    return _named("metrics.json", lambda: write_record(Path(out), record))

@@ -230,7 +230,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
             ("t", "count", "normal_force_n", "force_n", "normal", "point_m"),
             [phys.time_s[idx], phys.contact_count[idx], force, phys.contact_force_n[idx], normals, points],
         )
-        onsets = result.impact_onsets if result.impact_onsets is not None else trial_impact_onsets(cfg, phys)
+        onsets = trial_impact_onsets(cfg, phys, result.surfaces)
         next_contact = next_impact = 0
 
         # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps

@@ -92,7 +92,7 @@ def _series(rec, path: str, t: np.ndarray, values: np.ndarray) -> None:
 def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, control, onsets=None) -> None:
     """Log one trial's scene and signals. `control` is the loop's ControlRecord (or one read back from
     an MCAP file): the same function draws a live trial and a replay. `onsets`: the impacts' physics
-    steps as the trial measured them (TrialResult.impact_onsets); None: recomputed from the config."""
+    steps, where the caller has them; None: found from the config's surfaces."""
     from iiwa_wipe.sim.record.poses import body_poses
 
     # Static geometry: the arm's and tool's shapes in their body frames, the surface, the Γ = ρ shell.
@@ -268,4 +268,5 @@ def record(
 
 
 def record_trial(target: RerunTarget, result, scene, name: str = "trial") -> None:
-    record(target, name, result.config, scene, result.physics, result.control, onsets=result.impact_onsets)
+    onsets = trial_impact_onsets(result.config, result.physics, result.surfaces)  # on the trial's own surfaces
+    record(target, name, result.config, scene, result.physics, result.control, onsets=onsets)

@@ -32,7 +32,7 @@ from iiwa_wipe.sim.metrics import PhysicsRecord
 from iiwa_wipe.sim.stages import trial_stages
 from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
-from iiwa_wipe.sim.trial.geometry import trial_impact_onsets, trial_metrics
+from iiwa_wipe.sim.trial.geometry import trial_metrics
 from iiwa_wipe.sim.trial.signals import (
     SCALAR_SIGNALS,
     VEC_SIGNALS,
@@ -276,5 +276,4 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         "force_control_switches": None if controller.axis is None else controller.axis.switches,
         **stages.link.counts(),
     }
-    onsets = trial_impact_onsets(cfg, physics, surfaces)
-    return TrialResult(cfg, metrics, physics, control, info, loop_s, surfaces=surfaces, impact_onsets=onsets)
+    return TrialResult(cfg, metrics, physics, control, info, loop_s, surfaces=surfaces)

@@ -55,11 +55,9 @@ class TrialResult:
     control: ControlRecord
     info: dict = field(default_factory=dict)
     loop_s: float = 0.0  # wall time of the control loop alone (for throughput reports; never logged)
-    # What the trial was set up with and measured, for the writers to read rather than rebuild: the
-    # (true, controller's) surfaces and the physics steps where the gap-rule impacts begin. None: a
-    # result made elsewhere; the writers then derive them from the config.
+    # The (true, controller's) surfaces the trial was set up with, for the writers to read rather than
+    # rebuild (None: a result made elsewhere; the writers then derive them from the config).
     surfaces: tuple | None = None
-    impact_onsets: list[int] | None = None
 
 
 JOINTS = "joints"  # a signal's width: the arm's joint count (`signal_widths`)
