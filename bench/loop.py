@@ -5,11 +5,15 @@ step's sensors recorded), timed from the initial state to the end of the trial, 
 Bare physics: the same scene and initial state stepped by MuJoCo alone through the full loop's own
 recorded joint commands (so contacts and solver work are the same), one `mujoco.rollout` call in C
 that also records every step's sensors.
-Each is timed `--repeats` times; the best of each is used. The ratio is full-loop wall time per
-simulated second over bare-physics wall time per simulated second. It is measured for each of the
-loop's integrators (`modulation.integrator`: "exact", the default, and "semi_implicit"), interleaved in
-one run, each against the bare replay of its own trial, so that the two ratios compare on one machine
-state; `exact_minus_semi_implicit` is their difference.
+The ratio is full-loop wall time per simulated second over bare-physics wall time per simulated
+second. It is measured for each of the loop's integrators (`modulation.integrator`: "exact", the
+default, and "semi_implicit"), each against the bare replay of its own trial. A round times the four
+back to back (exact full, exact bare, semi-implicit full, semi-implicit bare), so that a drift of a
+shared machine's speed, which moves absolute times by tens of percent between seconds, hits a ratio's
+two terms alike. Of `--repeats` rounds, the headline ratio is the best full loop over the best bare
+replay (a shared machine only ever slows a run down, so the fastest of each is the least disturbed);
+each round's own ratio (median and range) and the quartiles of the rounds' `exact_minus_semi_implicit`
+are printed beside it, to show how much the machine moved.
 
 Run: python bench/loop.py [--repeats N] [--seed S]
 """
@@ -28,83 +32,97 @@ from iiwa_wipe.sim.trial.build import setup_trial
 from iiwa_wipe.sim.trial.loop import run_trial
 
 
-def measure(integrator: str, seed: int, repeats: int) -> dict:
-    """The loop overhead ratio of one integrator: its trial's full loop against the bare replay of it."""
-    cfg = TrialConfig(
-        scene="plate", tool="metal", controller="modulated", seed=seed, modulation={"integrator": integrator}
-    )
-    setup = setup_trial(cfg)
-    scene, q0 = setup.scene, setup.q0
+class Pair:
+    """One integrator's trial and the bare replay of its recorded commands, each timed on demand."""
 
-    full_times, result = [], None
-    for _ in range(repeats):
+    def __init__(self, integrator: str, seed: int) -> None:
+        self.cfg = TrialConfig(
+            scene="plate", tool="metal", controller="modulated", seed=seed, modulation={"integrator": integrator}
+        )
+        setup = setup_trial(self.cfg)
+        self.scene, q0 = setup.scene, setup.q0
+        result = run_trial(self.cfg, self.scene)
+        self.sim_s, self.ticks = float(result.physics.time_s[-1]), result.control.time_s.size
+        # The full loop's joint velocity commands at every physics step; the servo references integrate
+        # them from q0 exactly as in the loop (which also resets them to q_cmd at every tick).
+        scene = self.scene
+        vel = np.repeat(result.control.qd_cmd, self.cfg.substeps, axis=0)
+        m = scene.model
+        self.controls = np.zeros((1, vel.shape[0], m.nu))
+        self.controls[0][:, scene.pos_actuators] = vel
+        self.controls[0][:, scene.vel_actuators] = vel
+        self.d = mujoco.MjData(m)
+        self.d.qpos[scene.joint_qpos_adr] = q0
+        self.d.act[scene.pos_act_adr] = q0
+        mujoco.mj_forward(m, self.d)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self.state0 = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, self.d, self.state0, spec)
+        self.n = self.controls.shape[1]
+        self.states = np.empty((1, self.n, self.state0.size))
+        self.sens = np.empty((1, self.n, m.nsensordata))
+        self.tip = result.physics.tip_pos_m
+
+    def full(self) -> float:
+        """Wall seconds per simulated second of the full loop."""
         t0 = time.perf_counter()
-        result = run_trial(cfg, scene)
-        full_times.append(time.perf_counter() - t0)
-    sim_s = float(result.physics.time_s[-1])
+        run_trial(self.cfg, self.scene)
+        return (time.perf_counter() - t0) / self.sim_s
 
-    # The full loop's joint velocity commands at every physics step; the servo references integrate
-    # them from q0 exactly as in the loop (which also resets them to q_cmd at every tick).
-    c = result.control
-    vel = np.repeat(c.qd_cmd, cfg.substeps, axis=0)
-    m = scene.model
-    controls = np.zeros((1, vel.shape[0], m.nu))
-    controls[0][:, scene.pos_actuators] = vel
-    controls[0][:, scene.vel_actuators] = vel
-    d = mujoco.MjData(m)
-    d.qpos[scene.joint_qpos_adr] = q0
-    d.act[scene.pos_act_adr] = q0
-    mujoco.mj_forward(m, d)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state0 = np.empty(mujoco.mj_stateSize(m, spec))
-    mujoco.mj_getState(m, d, state0, spec)
-    n = controls.shape[1]
-    states = np.empty((1, n, state0.size))
-    sens = np.empty((1, n, m.nsensordata))
-    bare_times = []
-    with rollout.Rollout(nthread=0) as roller:
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            roller.rollout(
-                [m],
-                [d],
-                state0[None],
-                controls,
-                control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
-                skip_checks=True,
-                nstep=n,
-                state=states,
-                sensordata=sens,
-            )
-            bare_times.append(time.perf_counter() - t0)
-    same = bool(np.allclose(sens[0, :, scene.sensor_slices["tip_pos"]], result.physics.tip_pos_m, atol=1e-6))
-    full, bare = min(full_times) / sim_s, min(bare_times) / sim_s
-    return {"sim_s": sim_s, "n": n, "ticks": c.time_s.size, "full": full, "bare": bare, "same": same}
+    def bare(self, roller: rollout.Rollout) -> float:
+        """Wall seconds per simulated second of the bare replay (one `mujoco.rollout` call in C)."""
+        t0 = time.perf_counter()
+        roller.rollout(
+            [self.scene.model],
+            [self.d],
+            self.state0[None],
+            self.controls,
+            control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
+            skip_checks=True,
+            nstep=self.n,
+            state=self.states,
+            sensordata=self.sens,
+        )
+        return (time.perf_counter() - t0) / self.sim_s
+
+    def same(self) -> bool:
+        """Whether the bare replay reproduced the loop's tip path (so that it did the same contact work)."""
+        tip = self.sens[0, :, self.scene.sensor_slices["tip_pos"]]
+        return bool(np.allclose(tip, self.tip, atol=1e-6))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    rounds: dict[str, list[dict]] = {"exact": [], "semi_implicit": []}
-    for _ in range(2):  # interleaved: a drift of the machine's speed hits both alike
-        for integrator in rounds:
-            rounds[integrator].append(measure(integrator, args.seed, args.repeats))
-    ratios = {}
-    for integrator, runs in rounds.items():
-        best = min(runs, key=lambda r: r["full"] / r["bare"])
-        ratios[integrator] = best["full"] / best["bare"]
-        print(
-            f"{integrator}: simulated {best['sim_s']:.3f} s per trial "
-            f"({best['n']} physics steps, {best['ticks']} ticks)"
-        )
-        print(f"  bare physics: {best['bare'] * 1e3:.1f} ms wall per simulated s (best of {args.repeats})")
-        print(f"  full loop:    {best['full'] * 1e3:.1f} ms wall per simulated s (best of {args.repeats})")
-        print(f"  bare replay reproduces the loop's tip path: {best['same']}")
-        print(f"  loop_overhead_ratio: {ratios[integrator]:.2f}")
-    print(f"loop_overhead_ratio: {ratios['exact']:.2f} (exact, the default)")
-    print(f"exact_minus_semi_implicit: {ratios['exact'] - ratios['semi_implicit']:+.2f}")
+    pairs = {integrator: Pair(integrator, args.seed) for integrator in ("exact", "semi_implicit")}
+    times: dict[str, dict[str, list[float]]] = {k: {"full": [], "bare": [], "ratio": []} for k in pairs}
+    diffs = []
+    with rollout.Rollout(nthread=0) as roller:
+        for _ in range(args.repeats):  # one round: each integrator's full loop and bare replay, back to back
+            ratio = {}
+            for integrator, pair in pairs.items():
+                full, bare = pair.full(), pair.bare(roller)
+                ratio[integrator] = full / bare
+                for key, value in (("full", full), ("bare", bare), ("ratio", ratio[integrator])):
+                    times[integrator][key].append(value)
+            diffs.append(ratio["exact"] - ratio["semi_implicit"])
+    best = {}
+    for integrator, pair in pairs.items():
+        t = times[integrator]
+        best[integrator] = min(t["full"]) / min(t["bare"])
+        print(f"{integrator}: simulated {pair.sim_s:.3f} s per trial ({pair.n} physics steps, {pair.ticks} ticks)")
+        print(f"  bare physics: {min(t['bare']) * 1e3:.1f} ms wall per simulated s (best of {args.repeats})")
+        print(f"  full loop:    {min(t['full']) * 1e3:.1f} ms wall per simulated s (best of {args.repeats})")
+        print(f"  bare replay reproduces the loop's tip path: {pair.same()}")
+        lo, hi = min(t["ratio"]), max(t["ratio"])
+        print(f"  loop_overhead_ratio: {best[integrator]:.2f} (best over best)")
+        print(f"  the rounds' own ratios: median {np.median(t['ratio']):.2f}, range {lo:.2f}-{hi:.2f}")
+    print(f"loop_overhead_ratio: {best['exact']:.2f} (exact, the default)")
+    print(f"exact_minus_semi_implicit: {best['exact'] - best['semi_implicit']:+.2f} (best over best)")
+    q1, q2, q3 = np.percentile(diffs, [25, 50, 75])
+    print(f"  the rounds' own differences: median {q2:+.2f}, quartiles {q1:+.2f} {q3:+.2f}")
 
 
 if __name__ == "__main__":

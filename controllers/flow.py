@@ -41,9 +41,9 @@ NOMINAL_LAW, MODULATED_LAW, PRESS_LAW = "nominal", "modulated", "press"
 
 @dataclass
 class TickLaw:
-    """The law a tick integrates: its kind, the DS (target already moved by the wiping offset), the
-    controller's surface model, the modulator (its params and entry state), and the press's rate w and
-    depth d."""
+    """The law a tick integrates: its kind, the DS, where the DS pulls this tick (its target moved by
+    the wiping offset; None: the DS's own target), the controller's surface model, the modulator (its
+    params and entry state), and the press's rate w and depth d."""
 
     kind: str
     ds: LinearDS
@@ -52,6 +52,13 @@ class TickLaw:
     press_rate_per_s: float = 0.0
     press_depth_m: float = 0.0
     frame: PlaneFrame | None = None  # a planar model's frame, made once a trial (the float path)
+    target_m: np.ndarray | None = None
+
+    def pulled_ds(self) -> LinearDS:
+        """The DS with this tick's target."""
+        if self.target_m is None or self.target_m is self.ds.target_m:
+            return self.ds
+        return self.ds.with_target(self.target_m)
 
     def omega(self, gamma: float, vn: float) -> float:
         """Proposition 1's omega: fixed at the entry state once entered; before, the same formula at the
@@ -78,7 +85,7 @@ class TickLaw:
     def accel(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """a(x, v) on numpy arrays (any surface model): f with its normal component replaced by the
         law's normal acceleration."""
-        f = self.ds(x, v)
+        f = self.pulled_ds()(x, v)
         gamma, q1, dq1 = self.surface.normal_frame(x)
         vn = float(q1 @ v)
         kappa = 0.0 if dq1 is None else float(v @ dq1 @ v)
@@ -123,27 +130,36 @@ class PlaneFrame:
         return law.surface is self.plane and law.ds.damping is self.damping and law.ds.stiffness is self.stiffness
 
     def advance(self, law: TickLaw, x: np.ndarray, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        r, o = self.r, self.o
-
-        def to_frame(a0, a1, a2):  # R^T a
-            return (
-                r[0] * a0 + r[3] * a1 + r[6] * a2,
-                r[1] * a0 + r[4] * a1 + r[7] * a2,
-                r[2] * a0 + r[5] * a1 + r[8] * a2,
-            )
-
-        tx, ty, tz = law.ds.target_m.tolist()
-        target = to_frame(tx - o[0], ty - o[1], tz - o[2])
-        x0, x1, x2 = x.tolist()
-        start = to_frame(x0 - o[0], x1 - o[1], x2 - o[2]) + to_frame(*v.tolist())
-        d, k, normal = self.d, self.k, law.normal
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self.r
+        o0, o1, o2 = self.o
+        # R^T (target - o), R^T (x - o), R^T v
+        a0, a1, a2 = (law.ds.target_m if law.target_m is None else law.target_m).tolist()
+        a0, a1, a2 = a0 - o0, a1 - o1, a2 - o2
+        t0, t1, t2 = r0 * a0 + r3 * a1 + r6 * a2, r1 * a0 + r4 * a1 + r7 * a2, r2 * a0 + r5 * a1 + r8 * a2
+        a0, a1, a2 = x.tolist()
+        a0, a1, a2 = a0 - o0, a1 - o1, a2 - o2
+        b0, b1, b2 = v.tolist()
+        start = (
+            r0 * a0 + r3 * a1 + r6 * a2, r1 * a0 + r4 * a1 + r7 * a2, r2 * a0 + r5 * a1 + r8 * a2,
+            r0 * b0 + r3 * b1 + r6 * b2, r1 * b0 + r4 * b1 + r7 * b2, r2 * b0 + r5 * b1 + r8 * b2,
+        )  # fmt: skip
+        d0, d1, d2, d3, d4, d5, d6, d7, d8 = self.d
+        k0, k1, k2, k3, k4, k5, k6, k7, k8 = self.k
+        normal, kind = law.normal, law.kind
+        press = kind == PRESS_LAW
+        # The press's normal law, written out (the same operations as TickLaw.normal, kappa = 0 on a
+        # plane): it is most of a trial's ticks.
+        w = law.press_rate_per_s
+        two_w, w_sq, depth = 2.0 * w, w * w, law.press_depth_m
 
         def deriv(y0, y1, y2, u0, u1, u2):
-            e0, e1, e2 = y0 - target[0], y1 - target[1], y2 - target[2]
-            f0 = -(d[0] * u0 + d[1] * u1 + d[2] * u2) - (k[0] * e0 + k[1] * e1 + k[2] * e2)
-            f1 = -(d[3] * u0 + d[4] * u1 + d[5] * u2) - (k[3] * e0 + k[4] * e1 + k[5] * e2)
-            f2 = -(d[6] * u0 + d[7] * u1 + d[8] * u2) - (k[6] * e0 + k[7] * e1 + k[8] * e2)
-            return f0, f1, normal(y2, u2, f2, 0.0)
+            e0, e1, e2 = y0 - t0, y1 - t1, y2 - t2
+            f0 = -(d0 * u0 + d1 * u1 + d2 * u2) - (k0 * e0 + k1 * e1 + k2 * e2)
+            f1 = -(d3 * u0 + d4 * u1 + d5 * u2) - (k3 * e0 + k4 * e1 + k5 * e2)
+            if press:  # the law replaces f's normal component whole
+                return f0, f1, -0.0 - two_w * u2 - w_sq * (y2 + depth)
+            f2 = -(d6 * u0 + d7 * u1 + d8 * u2) - (k6 * e0 + k7 * e1 + k8 * e2)
+            return f0, f1, f2 if kind == NOMINAL_LAW else normal(y2, u2, f2, 0.0)
 
         def step(s, h):
             y0, y1, y2, u0, u1, u2 = s
@@ -151,10 +167,10 @@ class PlaneFrame:
             g = 0.5 * h
             p0, p1, p2, q0, q1, q2 = y0 + g * u0, y1 + g * u1, y2 + g * u2, u0 + g * a0, u1 + g * a1, u2 + g * a2
             b0, b1, b2 = deriv(p0, p1, p2, q0, q1, q2)
-            r0, r1, r2, s0, s1, s2 = y0 + g * q0, y1 + g * q1, y2 + g * q2, u0 + g * b0, u1 + g * b1, u2 + g * b2
-            c0, c1, c2 = deriv(r0, r1, r2, s0, s1, s2)
-            t0, t1, t2, w0, w1, w2 = y0 + h * s0, y1 + h * s1, y2 + h * s2, u0 + h * c0, u1 + h * c1, u2 + h * c2
-            e0, e1, e2 = deriv(t0, t1, t2, w0, w1, w2)
+            m0, m1, m2, s0, s1, s2 = y0 + g * q0, y1 + g * q1, y2 + g * q2, u0 + g * b0, u1 + g * b1, u2 + g * b2
+            c0, c1, c2 = deriv(m0, m1, m2, s0, s1, s2)
+            n0, n1, n2, w0, w1, w2 = y0 + h * s0, y1 + h * s1, y2 + h * s2, u0 + h * c0, u1 + h * c1, u2 + h * c2
+            e0, e1, e2 = deriv(n0, n1, n2, w0, w1, w2)
             h6 = h / 6.0
             return (
                 y0 + h6 * (u0 + 2.0 * (q0 + s0) + w0),
@@ -168,14 +184,14 @@ class PlaneFrame:
         y0, y1, y2, u0, u1, u2 = _split_at_entry(law, step, lambda s: (s[2], s[5]), start, dt)
         return (
             np.array([
-                o[0] + r[0] * y0 + r[1] * y1 + r[2] * y2,
-                o[1] + r[3] * y0 + r[4] * y1 + r[5] * y2,
-                o[2] + r[6] * y0 + r[7] * y1 + r[8] * y2,
+                o0 + r0 * y0 + r1 * y1 + r2 * y2,
+                o1 + r3 * y0 + r4 * y1 + r5 * y2,
+                o2 + r6 * y0 + r7 * y1 + r8 * y2,
             ]),
             np.array([
-                r[0] * u0 + r[1] * u1 + r[2] * u2,
-                r[3] * u0 + r[4] * u1 + r[5] * u2,
-                r[6] * u0 + r[7] * u1 + r[8] * u2,
+                r0 * u0 + r1 * u1 + r2 * u2,
+                r3 * u0 + r4 * u1 + r5 * u2,
+                r6 * u0 + r7 * u1 + r8 * u2,
             ]),
         )  # fmt: skip
 

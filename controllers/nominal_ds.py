@@ -32,7 +32,15 @@ class LinearDS:
         return -self.damping @ v - self.stiffness @ (x - self.target_m)
 
     def with_target(self, target_m: np.ndarray) -> LinearDS:
-        return LinearDS(self.damping, self.stiffness, target_m)
+        """The same gains pulling to another target. The gains were validated when this DS was made, so
+        only the target is checked (the exact flow moves the target every wiping tick)."""
+        target = np.asarray(target_m, dtype=float)
+        if target.shape != self.target_m.shape:
+            raise ValueError(f"LinearDS target must have shape {self.target_m.shape}, got {target.shape}")
+        out = object.__new__(LinearDS)
+        for name, value in (("damping", self.damping), ("stiffness", self.stiffness), ("target_m", target)):
+            object.__setattr__(out, name, value)
+        return out
 
 
 def surface_frame_ds(

@@ -165,18 +165,17 @@ class TransitionController:
         normal-axis law after its approach, a plug-in), for a zero-order hold."""
         if self.plugin is not None:
             return None
-        ds = self.ds.with_target(self.ds.target_m + self._offset) if self._offset.any() else self.ds
         if self._frame is None and isinstance(self.surface, Plane) and self.ds.target_m.size == 3:
             self._frame = PlaneFrame(self.surface, self.ds)  # once a trial: the float path's frame
         if self.phase == APPROACH:
             if self.axis is not None and not self.axis.modulated_approach:
                 return None
             kind = MODULATED_LAW if self.kind == "modulated" or self.axis is not None else NOMINAL_LAW
-            return TickLaw(kind, ds, self.surface, self.modulator, frame=self._frame)
+            return TickLaw(kind, self.ds, self.surface, self.modulator, frame=self._frame, target_m=self.target_m)
         if self.axis is not None:
             return None
         w = self.contact.press_omega_per_s
-        return TickLaw(PRESS_LAW, ds, self.surface, self.modulator, w, self.depth_m, frame=self._frame)
+        return TickLaw(PRESS_LAW, self.ds, self.surface, self.modulator, w, self.depth_m, self._frame, self.target_m)
 
     def _baseline(self, x: np.ndarray, v: np.ndarray, f: np.ndarray, force_n: float) -> ControlOutput:
         """The baseline's normal law with the DS's tangential motion: q1 . x_ddot = -p_ddot - kappa, so
