@@ -10,10 +10,11 @@ second. It is measured for each of the loop's integrators (`modulation.integrato
 default, and "semi_implicit"), each against the bare replay of its own trial. A round times the four
 back to back (exact full, exact bare, semi-implicit full, semi-implicit bare), so that a drift of a
 shared machine's speed, which moves absolute times by tens of percent between seconds, hits a ratio's
-two terms alike. Of `--repeats` rounds, the headline ratio is the best full loop over the best bare
-replay (a shared machine only ever slows a run down, so the fastest of each is the least disturbed);
-each round's own ratio (median and range) and the quartiles of the rounds' `exact_minus_semi_implicit`
-are printed beside it, to show how much the machine moved.
+two terms alike. Of `--repeats` rounds, each figure is the median of the rounds' own (the ratio with
+its range, the difference with its quartiles); the best full loop over the best bare replay is printed
+beside it. On a shared 2-core machine whose speed moves by tens of percent within a run, the best
+over best moved by up to 0.3 between runs, the median of the rounds' differences by a few hundredths
+(docs/performance.md).
 
 Run: python bench/loop.py [--repeats N] [--seed S]
 """
@@ -108,21 +109,20 @@ def main() -> None:
                 for key, value in (("full", full), ("bare", bare), ("ratio", ratio[integrator])):
                     times[integrator][key].append(value)
             diffs.append(ratio["exact"] - ratio["semi_implicit"])
-    best = {}
+    median = {}
     for integrator, pair in pairs.items():
         t = times[integrator]
-        best[integrator] = min(t["full"]) / min(t["bare"])
+        median[integrator] = float(np.median(t["ratio"]))
         print(f"{integrator}: simulated {pair.sim_s:.3f} s per trial ({pair.n} physics steps, {pair.ticks} ticks)")
         print(f"  bare physics: {min(t['bare']) * 1e3:.1f} ms wall per simulated s (best of {args.repeats})")
         print(f"  full loop:    {min(t['full']) * 1e3:.1f} ms wall per simulated s (best of {args.repeats})")
         print(f"  bare replay reproduces the loop's tip path: {pair.same()}")
         lo, hi = min(t["ratio"]), max(t["ratio"])
-        print(f"  loop_overhead_ratio: {best[integrator]:.2f} (best over best)")
-        print(f"  the rounds' own ratios: median {np.median(t['ratio']):.2f}, range {lo:.2f}-{hi:.2f}")
-    print(f"loop_overhead_ratio: {best['exact']:.2f} (exact, the default)")
-    print(f"exact_minus_semi_implicit: {best['exact'] - best['semi_implicit']:+.2f} (best over best)")
+        print(f"  loop_overhead_ratio: {median[integrator]:.2f} (median of the rounds; range {lo:.2f}-{hi:.2f})")
+        print(f"  best full over best bare: {min(t['full']) / min(t['bare']):.2f}")
+    print(f"loop_overhead_ratio: {median['exact']:.2f} (exact, the default)")
     q1, q2, q3 = np.percentile(diffs, [25, 50, 75])
-    print(f"  the rounds' own differences: median {q2:+.2f}, quartiles {q1:+.2f} {q3:+.2f}")
+    print(f"exact_minus_semi_implicit: {q2:+.2f} (median of the rounds' differences; quartiles {q1:+.2f} {q3:+.2f})")
 
 
 if __name__ == "__main__":

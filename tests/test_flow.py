@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iiwa_wipe.controllers.flow import MODULATED_LAW, PlaneFrame, TickLaw, advance
+from iiwa_wipe.controllers.flow import MODULATED_LAW, NOMINAL_LAW, PRESS_LAW, PlaneFrame, TickLaw, advance
 from iiwa_wipe.controllers.modulation import ModulationParams, Modulator
 from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
 from iiwa_wipe.controllers.surfaces import Plane
@@ -86,11 +86,28 @@ def test_in_3d_the_flow_stays_within_a_tenth_of_a_millimetre_of_the_continuous_t
     assert fine[:, 2].min() < 0.002  # it reached the surface's neighbourhood
 
 
-def test_the_float_path_is_the_numpy_path_on_a_plane():
+@pytest.mark.parametrize("kind", [MODULATED_LAW, NOMINAL_LAW, PRESS_LAW])
+@pytest.mark.parametrize("moved", [False, True])
+def test_the_float_path_is_the_numpy_path_on_a_plane(kind, moved):
+    # every law the float path writes out (the press's in full), with the DS's own target and with a
+    # wiping tick's moved one, against the numpy path's TickLaw.accel
     x0, v0 = np.array([0.01, -0.007, 0.085]), np.array([0.1, 0.0, -0.2])
-    floats, _ = _run(_law(frame=True), x0, v0, 60)
-    arrays, _ = _run(_law(frame=False), x0, v0, 60)
+    if kind == PRESS_LAW:
+        x0, v0 = np.array([0.01, -0.007, 0.0004]), np.array([0.02, 0.01, -0.01])
+
+    def run(frame: bool, moved: bool):
+        law = _law(frame=frame)
+        law.kind, law.press_rate_per_s, law.press_depth_m = kind, 30.0, 0.001
+        if moved:
+            law.target_m = law.ds.target_m + np.array([0.02, -0.01, 0.0])
+        return _run(law, x0, v0, 60)
+
+    (floats, v_floats), (arrays, v_arrays) = run(True, moved), run(False, moved)
     np.testing.assert_allclose(floats, arrays, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(v_floats, v_arrays, atol=1e-10, rtol=0)
+    if moved:  # the moved target is the one pulled to, tangentially
+        unmoved, _ = run(True, False)
+        assert np.abs(floats[-1, :2] - unmoved[-1, :2]).min() > 1e-3
 
 
 def _table1(seed: int, **over) -> TrialConfig:
