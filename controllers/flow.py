@@ -130,6 +130,11 @@ class PlaneFrame:
         return law.surface is self.plane and law.ds.damping is self.damping and law.ds.stiffness is self.stiffness
 
     def advance(self, law: TickLaw, x: np.ndarray, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """One tick of the law's flow in the plane's frame, on floats: (x, v) and the target into the
+        frame, RK4 (split at the entry, `_split_at_entry`), and back.
+
+        Long because it is written out on unpacked floats: a 6-vector RK4 on numpy arrays costs several
+        times as much a tick (docs/performance.md, the exact flow's cost)."""
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = self.r
         o0, o1, o2 = self.o
         # R^T (target - o), R^T (x - o), R^T v

@@ -266,7 +266,10 @@ def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
     worker that dies breaks the pool: the finished results are kept, the trials that were in flight
     count a try and run again in a fresh pool (a trial that kills its worker on every one of
     WORKER_TRIES tries is recorded failed, `worker died (signal N)`, and `--resume` tries it again),
-    and those that never started are simply queued again."""
+    and those that never started are simply queued again.
+
+    Long because the pool's hand-out, its results and its failures (a dead worker, a timeout, a signal) are
+    one state machine over the in-flight set: split, the pieces would pass that state back and forth."""
     from concurrent.futures.process import BrokenProcessPool
 
     tries: dict[tuple[str, int], int] = {}

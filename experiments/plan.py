@@ -96,7 +96,10 @@ def plan(
     gives now, and its plug-in file (if any) has the hash it ran with; a record that does not verify is
     named in `notes` and run again (refused where its trial.mcap, which a sound trial of an MCAP
     campaign has, is gone too), a timeout under a shorter limit than now is run again, and any other
-    difference is a ConfigError."""
+    difference is a ConfigError.
+
+    Long because each finished trial's checks (the record verifies, the config matches, the plug-in's hash
+    matches) are made in one pass over the campaign folder, each a short branch that names its reason."""
     n = cfg.trials if trials is None else trials
     try:
         check_size(cfg, n)

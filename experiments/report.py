@@ -83,7 +83,11 @@ def write_report(
 ) -> list[Path]:
     """The campaign's figures (and sweeps.md for a sweep campaign), into `out` (default: the campaign's
     directory); `warnings` collects what was drawn from damaged files; `progress`: a bar on stderr over
-    the trials read."""
+    the trials read.
+
+    Long because normal_velocity.png and wipe_force.png are drawn in one pass over the trials' MCAP files (each
+    read once, with the progress bar), then speeds.png; the figures' blocks share the set-ups and their
+    axes."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -167,7 +167,11 @@ def build_scene(
     `history_samples`: how many past physics steps every recorded sensor keeps in MuJoCo's sensor
     history (mjData.history); the loop sets it to the physics steps per control tick, so one
     mj_step(nstep=...) call per tick still yields every step's sensor values. `contact`: the tool-surface
-    pair's parameters (default: the materials' own, scenes/materials.py)."""
+    pair's parameters (default: the materials' own, scenes/materials.py).
+
+    Long because it is MJCF composition in the order MuJoCo needs it (the arena, the arm and its servos, the
+    tool, the surface and its compliances, the sensors, the compile), then the compiled model's addresses,
+    which depend on every step before; each step is a few lines calling the module's helpers."""
     robot = robot or get_robot(DEFAULT)
     servo = servo or ServoSpec.for_robot(robot)
     if len(servo.kp_nm_per_rad) != robot.nq:

@@ -214,6 +214,13 @@ def compute_metrics(
     gravity_mps2: tuple[float, float, float] = (0.0, 0.0, -9.81),
     tip_radius_m: float = 0.0,
 ) -> dict:
+    """The trial's contact metrics from its physics record: the impacts and bounces by the gap, strict
+    and sensor rules (`rules`), the pre-contact and pre-transition speeds, the forces. `true_surface` is
+    where the contact is, `controller_surface` the controller's model of it (for the transition's
+    Gamma < rho_m).
+
+    Long because every metric reads the same per-step signals (contact, gap, force, normal velocity),
+    computed once at the top; each metric below is a few lines of them."""
     contact, _, _, force = contact_signals(true_surface, rec)
     gap = tip_clearance(true_surface, controller_surface, rec.tip_pos_m, tip_radius_m)
     if rec.surface_offset_m is not None:  # a compliant sheet: the gap to the sheet where it is now

@@ -202,7 +202,10 @@ def design(
     P_f = (a, b, c) is given (the worked example) or chosen by `choose_p`. Unless given, x_1^d is
     `x1d_factor` x_1min^d (the worked example's ratio is 1.58 / 0.79 = 2) and gamma_1, gamma_2 sit at
     `gamma1_frac`, `gamma2_frac` of their ranges. A choice outside the bounds a)-e) raises ValueError
-    naming the bound; with strict=False it is kept and listed in `broken` (to run the paper's own picks)."""
+    naming the bound; with strict=False it is kept and listed in `broken` (to run the paper's own picks).
+
+    Long because it checks Section V's bounds a)-e) in order, each a short branch naming the bound it breaks,
+    and returns every figure of the design that the reproduction prints."""
     for name, val in (("k_c", kc), ("b_c", bc), ("f_c^d", fcd), ("k_f", kf), ("k_p", kp), ("k_d", kd)):
         if not val > 0:
             raise ValueError(f"Carloni's design needs {name} > 0, got {val}")

@@ -69,7 +69,9 @@ def campaign(
 ) -> None:
     """Run a campaign of seeded trials in parallel; writes per-trial results and the summary. A campaign
     file that names a controller plug-in runs that plug-in's code, as a Makefile runs its recipes (its
-    path is relative to the campaign file's folder)."""
+    path is relative to the campaign file's folder).
+
+    Long because its signature is the command's options (Typer reads them from it); the body is 21 lines."""
     from iiwa_wipe.experiments.campaign import load_campaign, with_robot
 
     if list_:
@@ -122,6 +124,13 @@ def _run_campaign(
 
 
 def _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd, trial_timeout) -> dict:
+    """The campaign with its output folder locked: plan it (with --resume, keep what verifies), check the
+    free space, run the jobs with a progress bar, and write the summary; an interrupt, a full disk or a
+    bad config stops it with a partial summary and the resume hint.
+
+    Long because each way a campaign can end (planned, finished, interrupted, out of disk, refused) is
+    a branch that must leave the folder in a state `--resume` can take up, and they share the plan,
+    the progress bar and the finished set."""
     import json as _json
 
     from tqdm import tqdm

@@ -69,7 +69,10 @@ def run(
         float, typer.Option(min=0.01, max=100.0, help="With --viewer: times real time (0.1: ten times slower).")
     ] = 1.0,
 ) -> None:
-    """Run one trial: the arm approaches the surface, makes contact and presses; prints a summary."""
+    """Run one trial: the arm approaches the surface, makes contact and presses; prints a summary.
+
+    Long because its 43-line signature is the command's options (Typer reads them from it); the body
+    validates them into one config, runs the trial and prints it."""
     try:
         target = _rerun_target(rerun)
         base = resolve_plugin_paths(load_mapping(config), config.resolve().parent) if config else {}

@@ -44,7 +44,10 @@ class McapTrial:
 def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> McapTrial:
     """Read a trial log. A truncated or corrupt file raises McapDamaged naming the file and the damage,
     carrying every message read before it. `topics`: decode only these (None: all); every message is
-    still read, counted and CRC-checked."""
+    still read, counted and CRC-checked.
+
+    Long because the file is read in one pass, message by message, each channel's decoder a short branch
+    filling its arrays, so that a damaged file keeps everything read before the damage."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such MCAP file: {path}")

@@ -116,9 +116,61 @@ def _joint_states_template(joint_names) -> tuple[JointStates, list]:
     return js, joints
 
 
+def _register_channels(writer: Writer) -> dict[str, int]:
+    """Every channel of a trial's file, by topic: JSON for the tip, the contacts and the impacts;
+    Foxglove's protobuf schemas (each registered once) for the scene, the frames and the joints; ours for
+    the physics samples and the control ticks."""
+    ids = {}
+    for topic, schema in (
+        ("/tool/tip", "iiwa_wipe.ToolTip"),
+        ("/contact", "iiwa_wipe.Contact"),
+        ("/events/impact", "iiwa_wipe.Impact"),
+    ):
+        sid = writer.register_schema(schema, "jsonschema", json.dumps(SCHEMAS[schema]).encode())
+        ids[topic] = writer.register_channel(topic, "json", sid)
+    schemas = {t: register_schema(writer, t) for t in (SceneUpdate, FrameTransforms, JointStates)}  # once each
+    for topic, msg_type in (
+        ("/scene", SceneUpdate),
+        ("/tf", FrameTransforms),
+        ("/joints/measured", JointStates),
+        ("/joints/commanded", JointStates),
+    ):
+        ids[topic] = writer.register_channel(topic, "protobuf", schemas[msg_type])
+    for topic, name in (
+        ("/physics/samples", "iiwa_wipe.PhysicsSamples"),
+        ("/control/tick", "iiwa_wipe.ControlTick"),
+    ):
+        sid = writer.register_schema(name, "protobuf", packed_descriptor(name))
+        ids[topic] = writer.register_channel(topic, "protobuf", sid)
+    return ids
+
+
+def _contact_messages(cfg, phys, surface) -> tuple[list[float], list[bytes]]:
+    """The /contact messages' times and JSON payloads: the physics steps in and around contact
+    (`contact_sample_indices`), each with the normal force, the contact force, the surface's normal and
+    the contact point on it."""
+    from iiwa_wipe.sim.metrics import normal_force
+
+    contact = phys.contact_count > 0
+    idx = contact_sample_indices(contact, cfg.substeps, int(round(CONTACT_WINDOW_S / cfg.physics_dt_s)))
+    normals = surface.gradient(phys.tip_pos_m[idx])
+    force = np.where(contact[idx], normal_force(surface, phys.tip_pos_m[idx], phys.contact_force_n[idx]), 0.0)
+    points = phys.tip_pos_m[idx] - surface.gamma(phys.tip_pos_m[idx])[:, None] * normals
+    rows = _json_rows(
+        _CONTACT_JSON,
+        ("t", "count", "normal_force_n", "force_n", "normal", "point_m"),
+        [phys.time_s[idx], phys.contact_count[idx], force, phys.contact_force_n[idx], normals, points],
+    )
+    return phys.time_s[idx].tolist(), rows
+
+
 def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None = None) -> Path:
-    """Write the trial to `path` atomically (`path.partial` until it is finished)."""
-    from iiwa_wipe.sim.metrics import normal_force, normal_velocity
+    """Write the trial to `path` atomically (`path.partial` until it is finished).
+
+    Long because the file is written in one pass, block by block of BLOCK_TICKS ticks in time order (a
+    truncated file keeps every channel up to the damage), from arrays prepared once above the loop;
+    the loop body is the one place that knows every channel's order within a block."""
+    from iiwa_wipe.sim.metrics import normal_velocity
 
     cfg, phys, ctrl = result.config, result.physics, result.control
     path = Path(path)
@@ -143,28 +195,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
                 **{k: str(v) for k, v in (extra or {}).items()},
             },
         )
-        ids = {}
-        for topic, schema in (
-            ("/tool/tip", "iiwa_wipe.ToolTip"),
-            ("/contact", "iiwa_wipe.Contact"),
-            ("/events/impact", "iiwa_wipe.Impact"),
-        ):
-            sid = writer.register_schema(schema, "jsonschema", json.dumps(SCHEMAS[schema]).encode())
-            ids[topic] = writer.register_channel(topic, "json", sid)
-        schemas = {t: register_schema(writer, t) for t in (SceneUpdate, FrameTransforms, JointStates)}  # once each
-        for topic, msg_type in (
-            ("/scene", SceneUpdate),
-            ("/tf", FrameTransforms),
-            ("/joints/measured", JointStates),
-            ("/joints/commanded", JointStates),
-        ):
-            ids[topic] = writer.register_channel(topic, "protobuf", schemas[msg_type])
-        for topic, name in (
-            ("/physics/samples", "iiwa_wipe.PhysicsSamples"),
-            ("/control/tick", "iiwa_wipe.ControlTick"),
-        ):
-            sid = writer.register_schema(name, "protobuf", packed_descriptor(name))
-            ids[topic] = writer.register_channel(topic, "protobuf", sid)
+        ids = _register_channels(writer)
         put = writer.add_message
 
         t0 = _ns(float(ctrl.time_s[0]))
@@ -219,17 +250,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
         )
 
         surface = true_surface
-        contact = phys.contact_count > 0
-        idx = contact_sample_indices(contact, n_sub, int(round(CONTACT_WINDOW_S / cfg.physics_dt_s)))
-        normals = surface.gradient(phys.tip_pos_m[idx])
-        force = np.where(contact[idx], normal_force(surface, phys.tip_pos_m[idx], phys.contact_force_n[idx]), 0.0)
-        points = phys.tip_pos_m[idx] - surface.gamma(phys.tip_pos_m[idx])[:, None] * normals
-        contact_times = phys.time_s[idx].tolist()
-        contacts = _json_rows(
-            _CONTACT_JSON,
-            ("t", "count", "normal_force_n", "force_n", "normal", "point_m"),
-            [phys.time_s[idx], phys.contact_count[idx], force, phys.contact_force_n[idx], normals, points],
-        )
+        contact_times, contacts = _contact_messages(cfg, phys, surface)
         onsets = trial_impact_onsets(cfg, phys, result.surfaces)
         next_contact = next_impact = 0
 

@@ -92,7 +92,11 @@ def _series(rec, path: str, t: np.ndarray, values: np.ndarray) -> None:
 def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, control, onsets=None) -> None:
     """Log one trial's scene and signals. `control` is the loop's ControlRecord (or one read back from
     an MCAP file): the same function draws a live trial and a replay. `onsets`: the impacts' physics
-    steps, where the caller has them; None: found from the config's surfaces."""
+    steps, where the caller has them; None: found from the config's surfaces.
+
+    Long because Rerun's logging is a sequence of entity paths, each logged with its archetype (the arm's
+    primitives, the surfaces, the bodies' transforms, the time series, the joints, the impacts); the blocks
+    share the trial's arrays and the recording stream."""
     from iiwa_wipe.sim.record.poses import body_poses
 
     # Static geometry: the arm's and tool's shapes in their body frames, the surface, the Γ = ρ shell.

@@ -86,7 +86,12 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     and takes back the next tick's command: None (the config's controller's own), ("tip_velocity",
     (3,) m/s, the DLS IK's target as for every controller) or ("joint_velocity", (n,) rad/s, clipped to
     the limits). The config's controller runs in every tick either way: its phase, surface and tool
-    axis are the trial's bookkeeping and the IK's tool-axis task."""
+    axis are the trial's bookkeeping and the IK's tool-axis task.
+
+    Long because the 200 Hz tick is one sequence over locals hoisted out of it (column slices, actuator
+    indices, the stages, the sensor history's index): split into functions, every tick would pay the calls
+    and attribute lookups that bench/loop.py counts against the loop's overhead. Its parts are set off by
+    comments: the set-up, the tick (state, law, IK, record, link, physics, sensor, contact), the records."""
     setup = setup_trial(cfg, scene)
     scene, controller, ik, q0, x0 = setup.scene, setup.controller, setup.ik, setup.q0, setup.x0
     m = scene.model

@@ -71,7 +71,10 @@ def simulate(
 ) -> Outcome:
     """Simulate every initial state (x1_0[i], x2_0[i]) with q = 0. `trace_every` > 0 records the states
     (every that many steps, for the first trajectory only: the figures). `stop_at_switch` ends a
-    trajectory's bookkeeping at its first 0 -> 1 jump (used for x_2^*)."""
+    trajectory's bookkeeping at its first 0 -> 1 jump (used for x_2^*).
+
+    Long because it is the paper's plant and hysteresis controller integrated step by step for every initial
+    state at once, with the bookkeeping of the switches the figures need."""
     if law not in ("hybrid", "disc"):
         raise ValueError(f"law must be 'hybrid' or 'disc', got {law!r}")
     x1 = np.atleast_1d(np.asarray(x1_0, dtype=float)).copy()

@@ -44,7 +44,11 @@ def simulate(
     trace_every: int = 0,
 ) -> MartinoRun:
     """Start at rest at xi0 (m_2 at the spring's rest length). dt: 5 ms for the reduced model, 0.5 ms
-    for the two-mass model (its spring mode)."""
+    for the two-mass model (its spring mode).
+
+    Long because it integrates either of the paper's models (reduced or two-mass) for every stiffness at once,
+    in one loop over arrays with the sensed force, the mode switch and the bookkeeping of contacts, switches
+    and the trace that the figures need."""
     if model not in ("reduced", "two_mass"):
         raise ValueError(f"model must be 'reduced' or 'two_mass', got {model!r}")
     p = params or MartinoParams()

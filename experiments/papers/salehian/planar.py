@@ -104,7 +104,10 @@ def simulate(
     modulated: bool = True,
 ) -> PlanarTrial:
     """One trial; modulated=False runs the nominal DS alone from the same start (the reference the
-    modulation's effect is measured against)."""
+    modulation's effect is measured against).
+
+    Long because it is the 2-D study's loop in one: the DS and the modulation by semi-implicit Euler at dt_s,
+    the perfectly inelastic impact at contact, the impenetrable curve after it, and the separations counted."""
     surface = pset.surface
     mod = Modulator(pset.params, surface)
     ds = critically_damped_ds(pset.k_hz, pset.target_m)
