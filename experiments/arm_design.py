@@ -40,6 +40,7 @@ from iiwa_wipe.scenes.materials import calibrate_dampratio
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import write_atomic, write_json
+from iiwa_wipe.sim.trial.parts import contact_pair
 
 SETUPS = (("plate", "metal"), ("fender", "plastic"))
 START_HEIGHT_M = 0.085  # the middle of Table I's 8-9 cm
@@ -84,7 +85,7 @@ def axis_figures(scene: str, tool: str) -> dict:
     jn = normal @ ik.kinematics(q0).jacobian[:3]
     kv = scene_obj.model.actuator_gainprm[scene_obj.vel_actuators, 0]
     b_n = 1.0 / float(np.sum(jn**2 / kv))
-    pair = cfg.contact_pair()
+    pair = contact_pair(cfg)
     zeta = calibrate_dampratio(pair.restitution, pair.timeconst_s, cfg.physics_dt_s, pair.impedance, pair.friction[0])
     omega_c = 1.0 / pair.timeconst_s
     k_c, b_c = limits.mass_kg * omega_c**2, 2.0 * zeta * omega_c * limits.mass_kg

@@ -11,6 +11,7 @@ import numpy as np
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.experiments.records import read_record
 from iiwa_wipe.sim.io import slug, write_atomic
+from iiwa_wipe.sim.trial.parts import contact_pair
 
 
 def _save(fig, path: Path) -> None:
@@ -242,7 +243,7 @@ def nominal_at(cfg, path: str):
     for key in path.split("."):
         value = value[key]
     if value is None and path.startswith("contact."):
-        value = getattr(cfg.contact_pair(), path.split(".", 1)[1], None)
+        value = getattr(contact_pair(cfg), path.split(".", 1)[1], None)
         value = value[0] if isinstance(value, tuple) else value  # friction: the sliding coefficient
     return value
 

@@ -148,19 +148,21 @@ def _fender_mesh(spec: SurfaceSpec, offset_m: float, n: int) -> tuple[np.ndarray
 @dataclass(frozen=True)
 class SurfaceKind:
     """What a kind of surface provides: its exact distance function Gamma (controllers/surfaces.py),
-    its MuJoCo geom, and a mesh for the viewers."""
+    its MuJoCo geom, a mesh for the viewers, and the point the tool aims at where neither the config
+    nor the robot's spec gives one (m, world)."""
 
     distance: Callable[[SurfaceSpec], Plane | Fender]
     add_geom: Callable[[mjcf.RootElement, SurfaceSpec], mjcf.Element]
     mesh: Callable[[SurfaceSpec, float, int], tuple[np.ndarray, np.ndarray]]
+    aim_m: tuple[float, float, float]
 
 
 # The one registry of surfaces (config, CLI and docs read its names): adding one is a SurfaceKind here.
 # "plate" is the flat sheet (the paper's word); ALIASES are other names the configs, campaign files and
 # the CLI accept for one (old files and MCAP logs say "plane").
 SURFACES = {
-    "plate": SurfaceKind(_plane_distance, _plane_geom, _plane_mesh),
-    "fender": SurfaceKind(_fender_distance, _fender_geom, _fender_mesh),
+    "plate": SurfaceKind(_plane_distance, _plane_geom, _plane_mesh, aim_m=(0.6, 0.0, 0.2)),
+    "fender": SurfaceKind(_fender_distance, _fender_geom, _fender_mesh, aim_m=(0.6, 0.0, 0.25)),
 }
 
 

@@ -194,7 +194,7 @@ def sensor_bounces(
 
 @dataclass(frozen=True)
 class BounceRules:
-    """The thresholds of the gap and sensor counts; TrialConfig.bounce_rules() builds them from its
+    """The thresholds of the gap and sensor counts; sim.trial.parts.bounce_rules builds them from its
     fields of the same names (their one source of defaults)."""
 
     debounce_s: float

@@ -20,6 +20,7 @@ from typing import Protocol
 import numpy as np
 
 from iiwa_wipe.sim.faults import CommandLink, WristSensor
+from iiwa_wipe.sim.trial import parts
 
 
 class ForceStage(Protocol):
@@ -93,7 +94,7 @@ class Stages:
 
 def trial_stages(cfg, n_sub: int, max_ticks: int) -> Stages:
     """The trial's stages from its config: the faulted sensor and link where their faults are on."""
-    sensor_faults, link_faults = cfg.sensor_faults(), cfg.link_faults()
+    sensor_faults, link_faults = parts.sensor_faults(cfg), parts.link_faults(cfg)
     sensor: ForceStage = IdealSensor(n_sub)
     if sensor_faults.active:
         per_tick = n_sub // int(round(1.0 / (cfg.sensor_rate_hz * cfg.physics_dt_s)))

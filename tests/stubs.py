@@ -10,6 +10,8 @@ from __future__ import annotations
 import random
 from types import SimpleNamespace
 
+from iiwa_wipe.sim.trial.parts import contact_pair
+
 METRIC_KEYS = (
     "pre_transition_normal_velocity", "pre_contact_normal_velocity", "impacts", "stable", "impacts_strict",
     "stable_strict", "impacts_sensor", "stable_sensor", "peak_contact_force", "time_to_contact",
@@ -19,7 +21,7 @@ METRIC_KEYS = (
 
 
 def stub_trial(cfg):
-    cfg.contact_pair().mujoco_params(cfg.physics_dt_s)  # an unrealisable contact fails, as in a real trial
+    contact_pair(cfg).mujoco_params(cfg.physics_dt_s)  # an unrealisable contact fails, as in a real trial
     rng = random.Random(f"{cfg.model_dump_json()}")  # the config (seed included) decides, nothing else
     e = cfg.contact.restitution if cfg.contact.restitution is not None else 0.5
     sep = 1e-5 * (0.5 + rng.random()) * (1 + 4 * e)

@@ -15,6 +15,7 @@ from iiwa_wipe.controllers.transition import TransitionController
 from iiwa_wipe.experiments.arm_design import arm_design, carloni_on_axis, round_up
 from iiwa_wipe.experiments.campaign import load_campaign
 from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.trial import parts
 
 DT = 0.005
 
@@ -169,4 +170,4 @@ def test_appendix_a_config_is_checked():
     with pytest.raises(ValueError, match="gamma1_per_s"):
         TrialConfig(controller="switched", baselines={"switched": {"profile": "appendix_a", "gamma1_per_s": 500.0}})
     cfg = TrialConfig(controller="switched", baselines={"switched": {"profile": "appendix_a"}})
-    assert cfg.normal_axis().params.dt_s == cfg.control_dt_s
+    assert parts.normal_axis(cfg).params.dt_s == cfg.control_dt_s

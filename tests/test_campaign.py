@@ -17,6 +17,7 @@ from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.experiments.summary import _rank_key, summarize, write_summary
 from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.trial import parts
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -529,7 +530,7 @@ def test_sweeps_are_a_union_of_products_and_each_gets_a_report_figure(tmp_path):
         "plate@surface_error_m=0.004,faults.eta_bar_known=true",
     ]
     tcfg = cfg.trial_config("plate@surface_error_m=0.004,faults.eta_bar_known=true", 1)
-    assert tcfg.modulation_params().eta_bar_m == 0.004 and tcfg.seed == 1
+    assert parts.modulation_params(tcfg).eta_bar_m == 0.004 and tcfg.seed == 1
     out = tmp_path / "out"
     result = run(write(tmp_path, SWEEPS), out)  # the file's `mcap = false` holds without --no-mcap
     assert result.exit_code == 0, result.output

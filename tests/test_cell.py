@@ -15,6 +15,7 @@ from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.scenes.compliance import PANELS, Panel, panel_for
 from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.trial import parts
 from iiwa_wipe.sim.trial.build import scene_for, setup_trial
 from iiwa_wipe.sim.trial.geometry import trial_surfaces
 from iiwa_wipe.sim.trial.loop import run_trial
@@ -195,7 +196,7 @@ def test_elastic_joints_put_the_servo_on_rotors_behind_springs():
     r = run_trial(cfg)
     assert r.metrics["time_to_contact"] is not None
     with pytest.raises(ValueError, match="no elastic-joint figures"):
-        TrialConfig(robot="panda", joints={"model": "elastic"}).elastic_joints()
+        parts.elastic_joints(TrialConfig(robot="panda", joints={"model": "elastic"}))
 
 
 def test_on_the_arm_the_material_alone_keeps_its_restitution():

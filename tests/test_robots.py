@@ -17,6 +17,7 @@ from iiwa_wipe.scenes.tools import METAL_TOOL
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.geometry import robot_primitives
 from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
+from iiwa_wipe.sim.trial import parts
 from iiwa_wipe.sim.trial.build import scene_for
 from iiwa_wipe.sim.trial.loop import run_trial
 
@@ -41,7 +42,7 @@ def test_the_servo_takes_the_robots_gains():
     assert ServoSpec.for_robot(panda).kp_nm_per_rad == (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
     assert ServoSpec.for_robot(panda, 2.0).kv_nms_per_rad[0] == 100.0
     cfg = TrialConfig(robot="panda", faults={"servo_gain_scale": 0.5})
-    assert cfg.servo().kp_nm_per_rad[4] == 125.0
+    assert parts.servo(cfg).kp_nm_per_rad[4] == 125.0
     with pytest.raises(ValueError, match="7 joints"):
         build_scene(METAL_TOOL, SurfaceSpec("plane", (0.6, 0.0, 0.2)), ServoSpec((1.0,) * 6, (1.0,) * 6), robot=panda)
 

@@ -151,7 +151,15 @@ class ContactConfig(Strict):
         )
 
 
-class HysteresisConfig(Strict):
+class BaselineConfig(Strict):
+    """A baseline's table under [baselines]: its law's parameters. `check_tick` refuses a control tick
+    the law cannot be run at (none by default)."""
+
+    def check_tick(self, dt_s: float) -> None:
+        """Raise ValueError where the law cannot run at a control tick of dt_s seconds."""
+
+
+class HysteresisConfig(BaselineConfig):
     """Carloni et al. on the normal axis (controllers/baselines/axis.py): admittance mass, the design
     estimate of the axis's stiffness and damping, k_f, and the position PD. The defaults of the three
     baseline configs are their parameter classes' (one source); the bounds are the config's."""
@@ -165,7 +173,7 @@ class HysteresisConfig(Strict):
     approach: Literal["pd", "modulated"] = HysteresisParams.approach
 
 
-class SwitchedConfig(Strict):
+class SwitchedConfig(BaselineConfig):
     """Heck et al. on the normal axis: admittance mass, k_f, b_f and the contact threshold of the
     wrist sensor; profile "appendix_a" (the modulated DS up to contact, then Appendix A's reference,
     tracked by (3a) with kp, kd after a loss) uses the estimates k_e_hat, b_e_hat and the rate gamma1."""
@@ -181,8 +189,15 @@ class SwitchedConfig(Strict):
     b_e_hat_ns_per_m: Num = Field(SwitchedParams.b_e_hat_ns_per_m, gt=0, le=1e6)
     gamma1_per_s: Num = renamed("gamma1_per_s", "gamma1_hz", SwitchedParams.gamma1_per_s, gt=0, le=1000)
 
+    def check_tick(self, dt_s: float) -> None:
+        if self.profile == "appendix_a" and self.gamma1_per_s * dt_s > 0.5:
+            raise ValueError(
+                f"baselines.switched gamma1_per_s = {self.gamma1_per_s:.4g} 1/s is too fast for Appendix A's force "
+                f"filter (A.1a) at the {1.0 / dt_s:.4g} Hz tick (gamma1 x dt must be <= 0.5)"
+            )
 
-class ReachConfig(Strict):
+
+class ReachConfig(BaselineConfig):
     """Martino and Broucke on the normal axis: Problem 3.1's data for the iiwa (see ReachParams)."""
 
     mass_kg: Num = Field(ReachParams.mass_kg, gt=0, le=100)

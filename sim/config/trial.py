@@ -4,23 +4,16 @@ the field). Units are in the field names. Everything a trial does follows from t
 
 from __future__ import annotations
 
-import math
-from dataclasses import replace
 from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from iiwa_wipe.controllers.baselines.axis import (
-    BASELINE_AXES,
-)
-from iiwa_wipe.controllers.modulation import ModulationParams
-from iiwa_wipe.controllers.plugin import is_plugin_name, make_controller
-from iiwa_wipe.controllers.transition import CONTROLLERS, ContactParams
+from iiwa_wipe.controllers.plugin import is_plugin_name
+from iiwa_wipe.controllers.transition import CONTROLLERS
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
 from iiwa_wipe.robots import ROBOTS, get_robot
-from iiwa_wipe.scenes.materials import ContactPair, contact_pair
 from iiwa_wipe.scenes.surfaces import SURFACES, SurfaceSpec, canonical_surface
-from iiwa_wipe.scenes.tools import TOOLS, get_tool
+from iiwa_wipe.scenes.tools import TOOLS
 from iiwa_wipe.sim.config.fields import Int, Num, Strict, Vec3
 from iiwa_wipe.sim.config.parts import (
     BaselinesConfig,
@@ -32,11 +25,10 @@ from iiwa_wipe.sim.config.parts import (
     StartRegion,
     WipeConfig,
 )
-from iiwa_wipe.sim.faults import LinkFaults, SensorFaults
-from iiwa_wipe.sim.metrics import BounceRules
+from iiwa_wipe.sim.faults import SensorFaults
 
 TOOL_NAMES, SURFACE_NAMES = tuple(TOOLS), tuple(SURFACES)
-DEFAULT_AIM = {"plate": (0.6, 0.0, 0.2), "fender": (0.6, 0.0, 0.25)}
+DEFAULT_AIM = {name: kind.aim_m for name, kind in SURFACES.items()}  # each surface's, from its registry entry
 
 
 class TrialConfig(Strict):
@@ -99,11 +91,6 @@ class TrialConfig(Strict):
             )
         return v  # the name's form only: validating data never imports (controllers/plugin.py)
 
-    def plugin(self):
-        """A fresh instance of the plug-in controller (None for a built-in one): this imports and runs
-        the plug-in's code (a ValueError names the module or class that is missing)."""
-        return None if self.controller in CONTROLLERS else make_controller(self.controller, self.controller_params)
-
     @model_validator(mode="before")
     @classmethod
     def _controller_table(cls, data):
@@ -142,82 +129,16 @@ class TrialConfig(Strict):
                 f"sensor period 1/{self.sensor_rate_hz} s must be a whole multiple of physics_dt_s="
                 f"{self.physics_dt_s} s (got {per_sample:.6g} steps)"
             )
-        if self.sensor_faults().active and self.substeps % round(per_sample):
+        if SensorFaults(**self.faults.sensor.model_dump()).active and self.substeps % round(per_sample):
             raise ValueError(
                 f"a faulted sensor is read sample by sample: the control period ({self.substeps} physics steps) "
                 f"must be a whole number of sensor periods ({round(per_sample)} steps)"
             )
-        sw = self.baselines.switched
-        if self.controller == "switched" and sw.profile == "appendix_a":
-            if sw.gamma1_per_s * self.control_dt_s > 0.5:
-                raise ValueError(
-                    f"baselines.switched gamma1_per_s = {sw.gamma1_per_s:.4g} 1/s is too fast for Appendix A's force "
-                    f"filter (A.1a) at the {self.control_rate_hz} Hz tick (gamma1 x dt must be <= 0.5)"
-                )
+        if self.controller in BaselinesConfig.model_fields:  # a baseline: its own table checks the tick
+            getattr(self.baselines, self.controller).check_tick(self.control_dt_s)
         if abs(self.surface_error_m) >= self.modulation.rho_m:
             raise ValueError(f"|surface_error_m|={abs(self.surface_error_m)} must be < rho_m={self.modulation.rho_m}")
         return self
-
-    def bounce_rules(self) -> BounceRules:
-        """The gap and sensor counts' thresholds; the sensor's is three times its noise floor, with an
-        injected noise (faults.sensor.noise_n) added in quadrature: a robot sets its contact threshold
-        from the noise it sees."""
-        noise = math.hypot(self.sensor_noise_n, self.faults.sensor.noise_n)
-        return BounceRules(self.debounce_s, self.separation_gap_m, self.sensor_rate_hz, 3.0 * noise)
-
-    def sensor_faults(self) -> SensorFaults:
-        return SensorFaults(**self.faults.sensor.model_dump())
-
-    def link_faults(self) -> LinkFaults:
-        return LinkFaults(**self.faults.link.model_dump())
-
-    def panel(self):
-        """The sheet's panel (scenes/compliance.py), None where the surface is rigid."""
-        if self.sheet.model == "rigid":
-            return None
-        from iiwa_wipe.scenes.compliance import panel_for
-
-        given = self.sheet.model_dump(exclude={"model"})
-        return panel_for(self.scene, self.surface_spec().radius_m, **given)
-
-    def elastic_joints(self):
-        """The arm's elastic joints, scaled (None: rigid); a ValueError where the arm has no figures."""
-        if self.joints.model == "rigid":
-            return None
-        figures = get_robot(self.robot).elastic_joints
-        if figures is None:
-            raise ValueError(f"robot {self.robot!r} gives no elastic-joint figures (robots/{self.robot}/spec.py)")
-        return figures.scaled(self.joints.stiffness_scale, self.joints.damping_scale)
-
-    def servo(self):
-        """The joint servo: the model's gains, times faults.servo_gain_scale (None: the model's own)."""
-        from iiwa_wipe.scenes.builder import ServoSpec
-
-        scale = self.faults.servo_gain_scale
-        if scale == 1.0:
-            return None
-        return ServoSpec.for_robot(get_robot(self.robot), scale)
-
-    def modulation_params(self) -> ModulationParams:
-        """The modulation's parameters, with eta_bar = |surface_error_m| (in place of modulation.eta_bar_m)
-        where faults.eta_bar_known."""
-        params = self.modulation.params()
-        if self.faults.eta_bar_known:
-            params = replace(params, eta_bar_m=abs(self.surface_error_m))
-        return params
-
-    def contact_pair(self) -> ContactPair:
-        """The tool-surface material pair, with this config's overrides. Whether MuJoCo can realise it
-        at this physics step is checked when the scene is built (scenes/materials.py), so a sweep point
-        it cannot realise fails its trials with the reason instead of refusing the whole campaign."""
-        spec = self.surface_spec()
-        return contact_pair(
-            get_tool(self.tool).material,
-            spec.material,
-            self.contact.restitution,
-            self.contact.timeconst_s,
-            self.contact.friction,
-        )
 
     @property
     def substeps(self) -> int:
@@ -228,23 +149,10 @@ class TrialConfig(Strict):
         return self.substeps * self.physics_dt_s
 
     def surface_spec(self) -> SurfaceSpec:
-        pos = self.surface_position_m or get_robot(self.robot).aim_m.get(self.scene) or DEFAULT_AIM[self.scene]
+        pos = self.surface_position_m or get_robot(self.robot).aim_m.get(self.scene) or SURFACES[self.scene].aim_m
         return SurfaceSpec(kind=self.scene, position_m=tuple(pos), rpy_deg=tuple(self.surface_rpy_deg))
 
     @property
     def after_contact_s(self) -> float:
         """How long a trial runs after its first contact: the press, then the wipe."""
         return self.contact.settle_s + (self.wipe.duration_s if self.wipe.pattern != "none" else 0.0)
-
-    def normal_axis(self):
-        """The baseline's normal-axis controller (None for the DS controllers)."""
-        if self.controller not in BASELINE_AXES:
-            return None
-        axis_class, params_class = BASELINE_AXES[self.controller]
-        fields = getattr(self.baselines, self.controller).model_dump()
-        if "dt_s" in params_class.__dataclass_fields__:  # a law that integrates over the control tick
-            fields["dt_s"] = self.control_dt_s
-        return axis_class(params_class(**fields), self.contact.force_target_n or 15.0)
-
-    def contact_params(self) -> ContactParams:
-        return self.contact.params(self.wipe.pattern_params(), self.wipe.duration_s)

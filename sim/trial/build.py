@@ -16,6 +16,7 @@ from iiwa_wipe.robots import get_robot
 from iiwa_wipe.scenes.builder import Scene, build_scene
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.trial import parts
 from iiwa_wipe.sim.trial.geometry import _registered, _surface_frame, registration, trial_surfaces
 
 _SCENES: OrderedDict = OrderedDict()
@@ -27,9 +28,9 @@ def scene_for(cfg: TrialConfig) -> Scene:
     servo) and reused, the SCENE_CACHE most recently used kept (a Scene is read-only: every trial makes
     its own MjData and Pinocchio data)."""
     spec = cfg.surface_spec()
-    pair = cfg.contact_pair()
-    servo = cfg.servo()
-    sheet, elastic = cfg.panel(), cfg.elastic_joints()
+    pair = parts.contact_pair(cfg)
+    servo = parts.servo(cfg)
+    sheet, elastic = parts.panel(cfg), parts.elastic_joints(cfg)
     key = (cfg.robot, cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair, servo, sheet, elastic)
     if key in _SCENES:
         _SCENES.move_to_end(key)
@@ -98,7 +99,7 @@ def _start_state(cfg: TrialConfig, scene: Scene) -> _Start:
 
 def _trial_params(cfg: TrialConfig, start: _Start):
     """The modulation's parameters, with the kinematic rule's rho where it is asked for."""
-    params = cfg.modulation_params()
+    params = parts.modulation_params(cfg)
     if cfg.modulation.rho_rule == "kinematic":
         limits = start_axis_limits(start.scene, start.ik, start.q0, start.frame[:, 2])
         rho = kinematic_rho_m(limits, params.delta_mps, params.eta_bar_m, cfg.modulation.bandwidth_ratio)
@@ -115,8 +116,8 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialSetup:
     ds = paper_iiwa_ds(start.target, start.frame)
     params = _trial_params(cfg, start)
     controller = TransitionController(
-        cfg.controller, ds, controller_surface, params, cfg.contact_params(), start.frame, cfg.normal_axis(),
-        cfg.plugin(),
+        cfg.controller, ds, controller_surface, params, parts.contact_params(cfg), start.frame, parts.normal_axis(cfg),
+        parts.plugin(cfg),
     )  # fmt: skip
     return TrialSetup(scene, true_surface, controller_surface, controller, start.ik, start.q0, start.x0)
 

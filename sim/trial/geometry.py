@@ -11,6 +11,7 @@ from iiwa_wipe.controllers.surfaces import rigidly_moved, tangent_plane_at
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import PhysicsRecord, compute_metrics, impact_onsets, tip_clearance
+from iiwa_wipe.sim.trial.parts import bounce_rules
 
 
 def _surface_frame(surface, aim: np.ndarray, rot: np.ndarray) -> np.ndarray:
@@ -66,7 +67,7 @@ def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None 
         true_surface,
         controller_surface,
         _rho_m(cfg) if rho_m is None else rho_m,
-        cfg.bounce_rules(),
+        bounce_rules(cfg),
         cfg.contact.settle_s,
         tool.mass_kg * cfg.faults.tool_mass_scale,  # the robot's load data
         tip_radius_m=tool.tip_radius_m,

@@ -1,0 +1,54 @@
+"""sim/trial/parts.py: a config's values made into a trial's parts; the config itself holds values only."""
+
+import pytest
+
+from iiwa_wipe.controllers.transition import ContactParams
+from iiwa_wipe.scenes.surfaces import SURFACES
+from iiwa_wipe.sim.config import DEFAULT_AIM, TrialConfig
+from iiwa_wipe.sim.trial import parts
+
+BUILDERS = (
+    "bounce_rules", "sensor_faults", "link_faults", "panel", "elastic_joints", "servo", "modulation_params",
+    "contact_pair", "contact_params", "normal_axis", "plugin",
+)  # fmt: skip
+
+
+def test_the_config_builds_nothing():
+    # every part is made here, none by the config model (issue 22: config is data)
+    for name in BUILDERS:
+        assert callable(getattr(parts, name))
+        assert not hasattr(TrialConfig, name), f"TrialConfig.{name} is back"
+
+
+def test_a_baseline_holds_the_contact_force_target_or_the_default_where_the_config_holds_a_depth():
+    held = parts.normal_axis(TrialConfig(controller="switched", contact={"force_target_n": 22.0}))
+    assert held.force_target_n == 22.0
+    depth = parts.normal_axis(TrialConfig(controller="switched", contact={"force_target_n": None}))
+    assert depth.force_target_n == ContactParams().force_target_n == parts.BASELINE_FORCE_FALLBACK_N
+    assert parts.normal_axis(TrialConfig(controller="modulated")) is None
+
+
+def test_a_baseline_table_checks_its_own_tick():
+    # Appendix A's force filter at gamma1 x dt > 0.5 is refused, and only while the switched law runs
+    fast = {"switched": {"profile": "appendix_a", "gamma1_per_s": 150.0}}
+    with pytest.raises(ValueError, match="too fast for Appendix A"):
+        TrialConfig(controller="switched", baselines=fast)
+    assert TrialConfig(controller="switched", baselines=fast, control_rate_hz=400.0).baselines.switched.gamma1_per_s
+    assert TrialConfig(controller="modulated", baselines=fast).controller == "modulated"
+
+
+def test_each_surface_aims_where_its_registry_entry_says():
+    assert DEFAULT_AIM == {name: kind.aim_m for name, kind in SURFACES.items()}
+    for scene, kind in SURFACES.items():  # no shipped arm's spec moves the aim
+        assert TrialConfig(scene=scene).surface_spec().position_m == kind.aim_m
+    assert TrialConfig(scene="plate", surface_position_m=(0.5, 0.1, 0.3)).surface_spec().position_m == (0.5, 0.1, 0.3)
+
+
+def test_the_faults_and_the_rules_follow_the_config():
+    clean = TrialConfig()
+    assert not parts.sensor_faults(clean).active and not parts.link_faults(clean).active
+    noisy = TrialConfig(faults={"sensor": {"noise_n": 1.0}})
+    assert parts.sensor_faults(noisy).active
+    assert parts.bounce_rules(noisy).sensor_threshold_n > parts.bounce_rules(clean).sensor_threshold_n
+    known = TrialConfig(surface_error_m=0.004, faults={"eta_bar_known": True})
+    assert parts.modulation_params(known).eta_bar_m == 0.004
