@@ -9,6 +9,7 @@ import numpy as np
 from iiwa_wipe.experiments.campaign import CampaignConfig, read_record
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import write_atomic, write_json
+from iiwa_wipe.sim.metrics import METRICS
 
 # The bounce counts beside the headline (sim/metrics.py): strict, gap (= the headline), sensor.
 BOUNCE_COUNTS = ("strict", "gap", "sensor")
@@ -24,6 +25,21 @@ def _stats(values: list[float]) -> dict:
         "min": float(a.min()),
         "max": float(a.max()),
     }
+
+
+def registered_figures(ok: list[dict], contact: list[dict]) -> dict:
+    """The figures of the metrics registered with a `summary` (sim/metrics.py METRICS; the built-ins'
+    are the block above), over the run's trials that ran (`ok`) or touched (`contact`)."""
+    out = {}
+    for key, m in METRICS.items():
+        if m.summary is None:
+            continue
+        values = [r.get(key) for r in (ok if m.among == "ok" else contact)]
+        if m.summary == "count":
+            out[key] = sum(bool(v) for v in values)
+        else:
+            out[key] = _stats([v for v in values if isinstance(v, int | float)])
+    return out
 
 
 def summarize(records: list[dict], deltas: dict[str, float]) -> dict:
@@ -56,6 +72,7 @@ def summarize(records: list[dict], deltas: dict[str, float]) -> dict:
             "contact_fraction_after_impact": _stats([r["contact_fraction_after_impact"] for r in contact]),
             "max_separation_m": _stats([r["max_separation_m"] for r in contact if "max_separation_m" in r]),
             "mean_wipe_force": _stats(wipe),
+            **registered_figures(ok, contact),
             "failures": [{"trial": r.get("trial"), "reason": r.get("reason")} for r in rows if r not in ok],
         }
         drawn = [r["drawn"] for r in rows if r.get("drawn")]

@@ -1,4 +1,5 @@
-"""Trial metrics as pure functions of the recorded physics-rate signals.
+"""Trial metrics as pure functions of the recorded physics-rate signals, each registered in METRICS
+(`@metric`): a new metric is one function, which metrics.json, the summary, `wipe run` and replay read.
 
 The same function runs on a live recording and on one read back from a log, so both give the same
 numbers. Conventions: SI units; normal velocities are signed, negative toward the surface.
@@ -39,7 +40,9 @@ nothing to count). `contact_onsets` (= impacts_strict) and `max_separation_m` ar
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -203,6 +206,114 @@ class BounceRules:
     sensor_threshold_n: float
 
 
+@dataclass(frozen=True)
+class Metric:
+    """A per-trial metric: its `metrics.json` key, its physical meaning (with the unit), the function
+    that computes it from a trial's `TrialSignals`, and what the rest of the tool does with it:
+    - `summary`: how a campaign's summary.json gathers it over a run's trials, None (not at all),
+      "stats" (mean, sample std, min, max of the trials' values that are not None) or "count" (the
+      trials where it is true); the built-in metrics' figures are the summary's own Table I block
+      (experiments/summary.py), so theirs is None;
+    - `among`: which trials the summary reads, "ok" (every trial that ran) or "contact" (those that
+      touched);
+    - `unknown_when_partial`: a record cut short (a damaged MCAP file) cannot tell it, so replay
+      reports it as None (sim/replay.py);
+    - `builtin`: one of this module's (the CLI's trial table prints the others after its own lines)."""
+
+    key: str
+    meaning: str
+    compute: Callable[[TrialSignals], object]
+    summary: str | None = None
+    among: str = "contact"
+    unknown_when_partial: bool = False
+    builtin: bool = False
+
+
+METRICS: dict[str, Metric] = {}  # by key, in the order of metrics.json
+
+
+def metric(
+    key: str | None = None,
+    *,
+    meaning: str,
+    summary: str | None = None,
+    among: str = "contact",
+    unknown_when_partial: bool = False,
+    builtin: bool = False,
+):
+    """Register the decorated function `f(signals: TrialSignals) -> value` as a metric (under `key`,
+    default its name). A new metric is this one function: `compute_metrics` puts it in every trial's
+    metrics.json (and so in replay's), the summary gathers it by `summary`, and `wipe run` prints it."""
+    if summary not in (None, "stats", "count"):
+        raise ValueError(f"a metric's summary is None, 'stats' or 'count'; got {summary!r}")
+    if among not in ("ok", "contact"):
+        raise ValueError(f"a metric's summary reads 'ok' or 'contact' trials; got {among!r}")
+
+    def register(fn: Callable[[TrialSignals], object]):
+        name = key or fn.__name__
+        if name in METRICS:
+            raise ValueError(f"metric {name!r} is registered already")
+        METRICS[name] = Metric(name, meaning, fn, summary, among, unknown_when_partial, builtin)
+        return fn
+
+    return register
+
+
+@dataclass
+class TrialSignals:
+    """What every metric reads, computed once a trial from its physics record: the contact flag, the
+    true normal force and the tip's clearance at every physics step, the separations, the first contact;
+    the three bounce counts, each computed when first read. See compute_metrics for the arguments."""
+
+    rec: PhysicsRecord
+    true_surface: Surface
+    controller_surface: Surface
+    rho_m: float
+    rules: BounceRules
+    settle_s: float = 0.0
+    tool_mass_kg: float = 0.0
+    gravity_mps2: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    tip_radius_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        rec = self.rec
+        self.contact, _, _, self.force = contact_signals(self.true_surface, rec)
+        gap = tip_clearance(self.true_surface, self.controller_surface, rec.tip_pos_m, self.tip_radius_m)
+        if rec.surface_offset_m is not None:  # a compliant sheet: the gap to the sheet where it is now
+            gap = gap - rec.surface_offset_m
+        self.gap = gap
+        self.n = self.contact.size
+        self.dt = float(rec.time_s[1] - rec.time_s[0]) if self.n > 1 else 0.0
+        self.seps = separations(self.contact, gap)
+        self.on = np.flatnonzero(self.contact)
+        self.first_contact = int(self.on[0]) if self.on.size else None
+
+    @cached_property
+    def impacts(self) -> int:
+        r = self.rules
+        return count_impacts(self.contact, self.gap, self.dt, r.debounce_s, r.separation_gap_m)
+
+    @cached_property
+    def strict(self) -> tuple[int, bool]:
+        return strict_bounces(self.contact) if self.n else (0, False)
+
+    @cached_property
+    def sensor(self) -> tuple[int, bool]:
+        # the tool axis is the controller's surface normal (it holds the tool along it), as in tip_clearance
+        gravity = np.asarray(self.gravity_mps2, dtype=float)
+        axial = sensor_axial_force(self.rec, self.controller_surface, self.tool_mass_kg, gravity)
+        r = self.rules
+        return sensor_bounces(axial, self.first_contact, self.dt, r.sensor_rate_hz, r.sensor_threshold_n)
+
+    @cached_property
+    def wipe(self) -> np.ndarray | None:
+        """The physics steps of the wipe (settle_s after the first contact on), None before a contact."""
+        if self.first_contact is None:
+            return None
+        time_s = self.rec.time_s
+        return time_s >= time_s[self.first_contact] + self.settle_s
+
+
 def compute_metrics(
     rec: PhysicsRecord,
     true_surface: Surface,
@@ -214,64 +325,112 @@ def compute_metrics(
     gravity_mps2: tuple[float, float, float] = (0.0, 0.0, -9.81),
     tip_radius_m: float = 0.0,
 ) -> dict:
-    """The trial's contact metrics from its physics record: the impacts and bounces by the gap, strict
-    and sensor rules (`rules`), the pre-contact and pre-transition speeds, the forces. `true_surface` is
-    where the contact is, `controller_surface` the controller's model of it (for the transition's
-    Gamma < rho_m).
+    """The trial's metrics from its physics record, every registered one (METRICS) in its order.
+    `true_surface` is where the contact is, `controller_surface` the controller's model of it (for the
+    transition's Gamma < rho_m); `rules` the bounce counts' thresholds; `settle_s` the press before the
+    wipe; the tool's mass, gravity and the tip's radius for the sensor count and the clearance."""
+    signals = TrialSignals(
+        rec, true_surface, controller_surface, rho_m, rules, settle_s, tool_mass_kg, gravity_mps2, tip_radius_m
+    )
+    return {key: m.compute(signals) for key, m in METRICS.items()}
 
-    Long because every metric reads the same per-step signals (contact, gap, force, normal velocity),
-    computed once at the top; each metric below is a few lines of them."""
-    contact, _, _, force = contact_signals(true_surface, rec)
-    gap = tip_clearance(true_surface, controller_surface, rec.tip_pos_m, tip_radius_m)
-    if rec.surface_offset_m is not None:  # a compliant sheet: the gap to the sheet where it is now
-        gap = gap - rec.surface_offset_m
-    n = contact.size
-    dt = float(rec.time_s[1] - rec.time_s[0]) if n > 1 else 0.0
-    debounce_s, separation_gap_m = rules.debounce_s, rules.separation_gap_m
-    seps = separations(contact, gap)
-    on = np.flatnonzero(contact)
-    strict = strict_bounces(contact) if n else (0, False)
-    # the tool axis is the controller's surface normal (it holds the tool along it), as in tip_clearance
-    axial = sensor_axial_force(rec, controller_surface, tool_mass_kg, np.asarray(gravity_mps2, dtype=float))
-    sensor = sensor_bounces(axial, int(on[0]) if on.size else None, dt, rules.sensor_rate_hz, rules.sensor_threshold_n)
-    out: dict = {
-        "pre_transition_normal_velocity": None,
-        "pre_contact_normal_velocity": None,
-        "impacts": count_impacts(contact, gap, dt, debounce_s, separation_gap_m),
-        "stable": False,
-        "impacts_strict": strict[0],
-        "stable_strict": strict[1],
-        "impacts_sensor": sensor[0],
-        "stable_sensor": sensor[1],
-        "peak_contact_force": 0.0,
-        "time_to_contact": None,
-        "contact_fraction_after_impact": 0.0,
-        "mean_wipe_force": None,
-        "wipe_force_std": None,
-        "contact_onsets": int(contact_runs(contact)[0].size),
-        "max_separation_m": max((g for _, _, g in seps), default=0.0),
-    }
-    gamma_ctrl = controller_surface.gamma(rec.tip_pos_m)
-    below = np.flatnonzero(gamma_ctrl < rho_m)
-    if below.size:
-        i = below[0]
-        out["pre_transition_normal_velocity"] = float(
-            normal_velocity(controller_surface, rec.tip_pos_m[i], rec.tip_vel_mps[i])
-        )
-    if on.size:
-        i0 = on[0]
-        out["pre_contact_normal_velocity"] = float(
-            normal_velocity(true_surface, rec.tip_pos_m[i0], rec.tip_vel_mps[i0])
-        )
-        out["time_to_contact"] = float(rec.time_s[i0])
-        out["contact_fraction_after_impact"] = float(np.mean(contact[i0:]))
-        out["peak_contact_force"] = float(np.max(force))
-        wipe = rec.time_s >= rec.time_s[i0] + settle_s
-        if np.any(wipe):
-            out["mean_wipe_force"] = float(np.mean(force[wipe]))
-            out["wipe_force_std"] = float(np.std(force[wipe]))
-        trailing = [sp for sp in seps if sp[0] + sp[1] == n]
-        kept = not trailing or not is_loss_of_contact(trailing[0][1], trailing[0][2], dt, debounce_s, separation_gap_m)
-        out["stable"] = bool(out["impacts"] == 1 and kept)
-    out["impacts_gap"], out["stable_gap"] = out["impacts"], out["stable"]
-    return out
+
+def _builtin(key: str | None = None, **kw):
+    return metric(key, builtin=True, **kw)
+
+
+@_builtin(meaning="tip normal velocity (controller's model, m/s) at the first step with Gamma < rho")
+def pre_transition_normal_velocity(s: TrialSignals) -> float | None:
+    below = np.flatnonzero(s.controller_surface.gamma(s.rec.tip_pos_m) < s.rho_m)
+    if not below.size:
+        return None
+    i = below[0]
+    return float(normal_velocity(s.controller_surface, s.rec.tip_pos_m[i], s.rec.tip_vel_mps[i]))
+
+
+@_builtin(meaning="tip normal velocity (true surface, m/s) at the first step in contact")
+def pre_contact_normal_velocity(s: TrialSignals) -> float | None:
+    if s.first_contact is None:
+        return None
+    i0 = s.first_contact
+    return float(normal_velocity(s.true_surface, s.rec.tip_pos_m[i0], s.rec.tip_vel_mps[i0]))
+
+
+@_builtin("impacts", meaning="impacts by the gap rule (the headline count)")
+def _impacts(s: TrialSignals) -> int:
+    return s.impacts
+
+
+@_builtin(meaning="one impact by the gap rule and contact kept to the end", unknown_when_partial=True)
+def stable(s: TrialSignals) -> bool:
+    if s.first_contact is None:
+        return False
+    trailing = [sp for sp in s.seps if sp[0] + sp[1] == s.n]
+    r = s.rules
+    kept = not trailing or not is_loss_of_contact(*trailing[0][1:], s.dt, r.debounce_s, r.separation_gap_m)
+    return bool(s.impacts == 1 and kept)
+
+
+@_builtin(meaning="contact onsets at physics rate (the strict count)")
+def impacts_strict(s: TrialSignals) -> int:
+    return s.strict[0]
+
+
+@_builtin(meaning="one onset and in contact at the last step", unknown_when_partial=True)
+def stable_strict(s: TrialSignals) -> bool:
+    return s.strict[1]
+
+
+@_builtin(meaning="runs of the tared wrist sensor's samples at or above its threshold (the sensor count)")
+def impacts_sensor(s: TrialSignals) -> int:
+    return s.sensor[0]
+
+
+@_builtin(meaning="one such run, holding at the last sample", unknown_when_partial=True)
+def stable_sensor(s: TrialSignals) -> bool:
+    return s.sensor[1]
+
+
+@_builtin(meaning="the largest tool-surface normal force (N)")
+def peak_contact_force(s: TrialSignals) -> float:
+    return float(np.max(s.force)) if s.first_contact is not None else 0.0
+
+
+@_builtin(meaning="time of the first contact from the trial's start (s)")
+def time_to_contact(s: TrialSignals) -> float | None:
+    return None if s.first_contact is None else float(s.rec.time_s[s.first_contact])
+
+
+@_builtin(meaning="share of physics steps in contact from the first contact on", unknown_when_partial=True)
+def contact_fraction_after_impact(s: TrialSignals) -> float:
+    return 0.0 if s.first_contact is None else float(np.mean(s.contact[s.first_contact :]))
+
+
+@_builtin(meaning="mean true normal force over the wipe (N)")
+def mean_wipe_force(s: TrialSignals) -> float | None:
+    return float(np.mean(s.force[s.wipe])) if s.wipe is not None and np.any(s.wipe) else None
+
+
+@_builtin(meaning="its standard deviation (N)")
+def wipe_force_std(s: TrialSignals) -> float | None:
+    return float(np.std(s.force[s.wipe])) if s.wipe is not None and np.any(s.wipe) else None
+
+
+@_builtin(meaning="contact onsets (= impacts_strict)")
+def contact_onsets(s: TrialSignals) -> int:
+    return int(contact_runs(s.contact)[0].size)
+
+
+@_builtin(meaning="the largest separation's clearance (m)")
+def max_separation_m(s: TrialSignals) -> float:
+    return max((g for _, _, g in s.seps), default=0.0)
+
+
+@_builtin(meaning="= impacts (the gap rule under its own name)")
+def impacts_gap(s: TrialSignals) -> int:
+    return s.impacts
+
+
+@_builtin(meaning="= stable", unknown_when_partial=True)
+def stable_gap(s: TrialSignals) -> bool:
+    return stable(s)

@@ -7,11 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
+from iiwa_wipe.sim.metrics import METRICS
 from iiwa_wipe.sim.record.mcap_read import McapDamaged, McapTrial, read_trial_mcap
 from iiwa_wipe.sim.trial.geometry import trial_metrics
 from iiwa_wipe.sim.trial.signals import SCALAR_SIGNALS, VEC_SIGNALS, ControlRecord
 
-UNKNOWN_WHEN_PARTIAL = ("stable", "stable_strict", "stable_gap", "stable_sensor", "contact_fraction_after_impact")
+
+def unknown_when_partial() -> list[str]:
+    """The metrics a record cut short cannot tell (the registry's flag, sim/metrics.py)."""
+    return [key for key, m in METRICS.items() if m.unknown_when_partial]
 
 
 def trial_record(trial: McapTrial) -> dict:
@@ -45,9 +49,10 @@ def replay_file(path: str | Path) -> tuple[dict, str | None]:
         record["recorded_until_s"] = float(trial.physics.time_s[-1])
         # Whether contact was kept to the end lies in the missing tail: unknown, not stable. The impact
         # counts are those up to the damage (at least that many).
-        for key in UNKNOWN_WHEN_PARTIAL:
+        unknown = unknown_when_partial()
+        for key in unknown:
             record[key] = None
-        record["unknown"] = list(UNKNOWN_WHEN_PARTIAL)
+        record["unknown"] = unknown
         return record, str(exc)
     if trial.physics is None:
         raise ValueError(f"{path}: no /physics/samples messages, so nothing to recompute the metrics from")

@@ -12,13 +12,6 @@ from types import SimpleNamespace
 
 from iiwa_wipe.sim.trial.parts import contact_pair
 
-METRIC_KEYS = (
-    "pre_transition_normal_velocity", "pre_contact_normal_velocity", "impacts", "stable", "impacts_strict",
-    "stable_strict", "impacts_sensor", "stable_sensor", "peak_contact_force", "time_to_contact",
-    "contact_fraction_after_impact", "mean_wipe_force", "wipe_force_std", "contact_onsets", "max_separation_m",
-    "impacts_gap", "stable_gap",
-)  # fmt: skip
-
 
 def stub_trial(cfg):
     contact_pair(cfg).mujoco_params(cfg.physics_dt_s)  # an unrealisable contact fails, as in a real trial

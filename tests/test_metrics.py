@@ -1,5 +1,7 @@
 """Impact counting (gap, strict, sensor) and the trial metrics on synthetic recordings with known answers."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -146,3 +148,60 @@ def test_tip_clearance_is_the_spheres_gap_not_the_tip_points():
     assert float(tip_clearance(fender, plane, tip, r)) == pytest.approx(0.0, abs=1e-12)
     lifted = tip + np.array([0.0, 0.0, 1e-3])
     assert float(tip_clearance(fender, fender, lifted, 0.0)) == float(fender.gamma(lifted))  # no radius: the point
+
+
+@pytest.fixture
+def lift_metric():
+    """A metric registered as a user would: one function (removed again after the test)."""
+    from iiwa_wipe.sim.metrics import METRICS, metric
+
+    @metric("test_peak_lift_m", meaning="the largest tip height over the surface after first contact (m)",
+            summary="stats", among="contact", unknown_when_partial=True)  # fmt: skip
+    def peak_lift(s):
+        if s.first_contact is None:
+            return None
+        return float(np.max(s.gap[s.first_contact :]))
+
+    yield "test_peak_lift_m"
+    METRICS.pop("test_peak_lift_m")
+
+
+def test_a_new_metric_is_one_function(lift_metric, tmp_path):
+    from types import SimpleNamespace
+
+    from iiwa_wipe.experiments.cli.tables import summary_lines
+    from iiwa_wipe.experiments.summary import summarize
+    from iiwa_wipe.sim.config import TrialConfig
+    from iiwa_wipe.sim.metrics import METRICS
+    from iiwa_wipe.sim.replay import replay_file, unknown_when_partial
+
+    # in every trial's metrics, after the built-ins
+    c = contact_from([(0, 100), (1, 40), (0, 40), (1, 100)])
+    z = np.where(c, 0.0, 3e-5)
+    rec = _record(z, np.zeros_like(z), c, force=np.where(c, 10.0, 0.0))
+    m = compute_metrics(rec, PLANE, PLANE, rho_m=0.05, rules=RULES)
+    assert list(m)[-1] == lift_metric and m[lift_metric] == pytest.approx(3e-5)
+    assert METRICS[lift_metric].builtin is False and METRICS["impacts"].builtin is True
+    # in the campaign summary, by its summary rule, over the trials that touched
+    records = [{**m, "setup": "s", "status": "ok", lift_metric: v} for v in (1.0, 3.0)]
+    records.append({**m, "setup": "s", "status": "ok", "pre_contact_normal_velocity": None, lift_metric: 50.0})
+    stats = summarize(records, {"s": -0.01})["s"][lift_metric]
+    assert (stats["mean"], stats["min"], stats["max"]) == (2.0, 1.0, 3.0)
+    # in `wipe run`'s table, with its meaning
+    metrics = {**m, "stable": True}
+    info = {"start_tip_m": [0.6, 0.0, 0.3], "condition_violations": []}
+    lines = summary_lines(SimpleNamespace(metrics=metrics, config=TrialConfig(), info=info))
+    assert any(line.startswith(f"  {lift_metric} = ") and "largest tip height" in line for line in lines)
+    # in replay, from a stored MCAP file (one written before the metric existed), and unknown when cut short
+    replayed, damage = replay_file(Path(__file__).parent / "data" / "trial_3851584.mcap")
+    assert damage is None and replayed[lift_metric] is not None and replayed[lift_metric] >= 0.0
+    assert lift_metric in unknown_when_partial() and "stable" in unknown_when_partial()
+
+
+def test_a_metric_registered_twice_or_with_an_unknown_rule_is_refused():
+    from iiwa_wipe.sim.metrics import metric
+
+    with pytest.raises(ValueError, match="registered already"):
+        metric("impacts", meaning="again")(lambda s: 0)
+    with pytest.raises(ValueError, match="summary is None, 'stats' or 'count'"):
+        metric("x", meaning="x", summary="mean")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 from iiwa_wipe.controllers.transition import CONTROLLERS
+from iiwa_wipe.sim.metrics import METRICS
 
 
 def _kind(controller: str) -> str:
@@ -44,6 +45,9 @@ def summary_lines(result) -> list[str]:
         f"  peak contact force {m['peak_contact_force']:.1f} N; in contact "
         f"{100 * m['contact_fraction_after_impact']:.1f}% of the time after the first impact"
     )
+    for key, metric in METRICS.items():  # a metric registered beyond the built-ins (sim/metrics.py)
+        if not metric.builtin and key in m:
+            lines.append(f"  {key} = {m[key]} ({metric.meaning})")
     if info.get("force_control_switches") is not None:
         lines.append(f"  switches to force control: {info['force_control_switches']}")
     if info["condition_violations"]:
