@@ -1,13 +1,25 @@
-"""sim/stages.py: the stages between the physics and the controller, one interface each, and the loop
-composing whatever stages it is given."""
+"""sim/stages/: the stages between the physics and the controller, one interface a slot, registered by
+their modules and found without a list; the loop composing whatever stages it is given."""
 
 import numpy as np
 import pytest
 
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.faults import CommandLink, LinkFaults, SensorFaults, WristSensor
-from iiwa_wipe.sim.stages import DirectLink, FaultyLink, IdealSensor, SampledSensor, Stages, trial_stages
+from iiwa_wipe.sim.stages import (
+    FACTORIES,
+    DirectLink,
+    FaultyLink,
+    IdealSensor,
+    SampledSensor,
+    StageContext,
+    Stages,
+    ToolLoad,
+    stage,
+    trial_stages,
+)
 
+CTX = StageContext(n_sub=20, max_ticks=10, dt_s=0.005, n_joints=7, tool_mass_kg=0.5, gravity_mps2=(0, 0, -9.81))
 SHORT = {"start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.09},
          "wipe": {"duration_s": 0.2}, "contact": {"settle_s": 0.1}, "approach_timeout_s": 0.5}  # fmt: skip
 
@@ -33,10 +45,50 @@ def test_the_faulty_link_delays_and_counts():
 
 
 def test_the_config_picks_the_stages():
-    ideal = trial_stages(TrialConfig(), n_sub=20, max_ticks=10)
+    ideal = trial_stages(TrialConfig(), CTX)
     assert isinstance(ideal.sensor, IdealSensor) and isinstance(ideal.link, DirectLink)
-    faulted = trial_stages(TrialConfig(faults={"sensor": {"noise_n": 0.5}, "link": {"delay_ticks": 1}}), 20, 10)
+    assert isinstance(ideal.load, ToolLoad) and ideal.load.mass == 0.5 and ideal.encoders is None
+    faulted = trial_stages(TrialConfig(faults={"sensor": {"noise_n": 0.5}, "link": {"delay_ticks": 1}}), CTX)
     assert isinstance(faulted.sensor, SampledSensor) and isinstance(faulted.link, FaultyLink)
+    measured = trial_stages(TrialConfig(modulation={"state": "measured"}, faults={"tool_mass_scale": 2.0}), CTX)
+    assert measured.encoders is not None and measured.load.mass == 1.0
+
+
+def test_the_load_data_remove_the_tools_weight_and_inertia():
+    load = ToolLoad(0.5, (0.0, 0.0, -9.81), dt_s=0.005)
+    axis = np.array([0.0, 0.0, -1.0])  # the tool points down
+    assert load.force(-4.905, np.zeros(3), axis) == pytest.approx(0.0)  # at rest: the weight tared away
+    # accelerating down (along the axis) at 2 m/s^2 over a tick: the sensor carries m a = 1 N less of the
+    # weight, and the stage takes that off too
+    assert load.force(-4.905 + 1.0, np.array([0.0, 0.0, -0.01]), axis) == pytest.approx(0.0)
+    assert load.force(-4.905, np.array([0.0, 0.0, -0.01]), axis) == pytest.approx(0.0)  # steady speed: no inertia
+
+
+@pytest.fixture
+def extra_link():
+    """A fault registered as a new module of sim/stages/ would register it (removed after the test)."""
+    held = []
+
+    @stage("link")
+    def never_delivers(cfg, ctx):  # on for one seed only (a test's own switch)
+        return Holding() if cfg.seed == 4242 else None
+
+    class Holding(DirectLink):
+        def send(self, tick, command, in_contact):
+            held.append(tick)
+
+    yield held
+    FACTORIES["link"][:] = [f for f in FACTORIES["link"] if f.make is not never_delivers]
+
+
+def test_a_registered_stage_is_found_without_a_list_and_two_for_one_slot_are_refused(extra_link):
+    link = trial_stages(TrialConfig(seed=4242), CTX).link
+    assert type(link).__name__ == "Holding" and link.send(3, "c", False) is None and extra_link == [3]
+    assert isinstance(trial_stages(TrialConfig(), CTX).link, DirectLink)  # off: the ideal link
+    with pytest.raises(ValueError, match="2 stages for the link"):  # with the faulty link on too
+        trial_stages(TrialConfig(seed=4242, faults={"link": {"delay_ticks": 1}}), CTX)
+    with pytest.raises(ValueError, match="unknown stage slot"):
+        stage("camera")
 
 
 def test_the_loop_runs_whatever_stages_it_is_given(monkeypatch):
@@ -49,7 +101,7 @@ def test_the_loop_runs_whatever_stages_it_is_given(monkeypatch):
         def counts(self):
             return {"held_by_test": True}
 
-    monkeypatch.setattr(loop, "trial_stages", lambda cfg, n_sub, max_ticks: Stages(IdealSensor(n_sub), Holding()))
+    monkeypatch.setattr(loop, "trial_stages", lambda cfg, ctx: Stages(IdealSensor(ctx.n_sub), Holding()))
     result = loop.run_trial(TrialConfig.model_validate(SHORT))
     assert result.info["held_by_test"] and result.metrics["time_to_contact"] is None
     moved = np.abs(result.control.q_meas - result.control.q_meas[0]).max()

@@ -27,9 +27,8 @@ from iiwa_wipe.controllers.flow import advance, zero_order_hold
 from iiwa_wipe.controllers.transition import APPROACH
 from iiwa_wipe.scenes.builder import Scene
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.faults import Encoders
 from iiwa_wipe.sim.metrics import PhysicsRecord
-from iiwa_wipe.sim.stages import trial_stages
+from iiwa_wipe.sim.stages import StageContext, trial_stages
 from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
 from iiwa_wipe.sim.trial.geometry import trial_metrics
@@ -123,20 +122,14 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     c_qm, c_qc, c_qd, c_xm = cols["q_meas"], cols["q_cmd"], cols["qd_cmd"], cols["x_meas"]
     c_xr, c_vr, c_f, c_q1, c_tg = cols["x_ref"], cols["v_ref"], cols["f"], cols["q1"], cols["target"]
     contact_col = scene.sensor_slices["tool_contact"].start
-    # The wrist sensor's z axis is the tool axis; it reads the push of the surface as +z (N), minus the
-    # tool's weight along that axis (the joints, not the sensor, compensate gravity): tare it, as the
-    # robot's configured load data do.
+    # The wrist sensor's axial force (its z axis is the tool axis), read through the stages between the
+    # physics and the controller (sim/stages/): the sensor, the tool's load data, the link that carries
+    # the commands to the servo, and the encoders where the DS runs on the measured state; the config
+    # picks each.
     wrist_z = scene.sensor_slices["wrist_force"].start + 2
-    # It also reads the force that accelerates the tool, m a along the axis: subtract it, with the tip's
-    # acceleration over the tick (as a robot does with its load data), so that free motion reads ~0 N.
-    # The load data's mass is the tool's, times faults.tool_mass_scale.
-    tool_mass = scene.tool.mass_kg * cfg.faults.tool_mass_scale
-    tool_weight = tool_mass * np.asarray(m.opt.gravity)
-    # The stages between the physics and the controller (sim/stages.py): the force the controller reads,
-    # and the link that carries its commands to the servo; the config's faults pick them.
-    stages = trial_stages(cfg, n_sub, max_ticks)
+    context = StageContext(n_sub, max_ticks, dt, scene.robot.nq, scene.tool.mass_kg, tuple(m.opt.gravity))
+    stages = trial_stages(cfg, context)
     tip_vel_cols = scene.sensor_slices["tip_linvel"]
-    prev_tip_vel = np.zeros(3)
 
     q_cmd = q0.copy()
     qd = np.zeros(scene.robot.nq)
@@ -148,15 +141,12 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     # Euler step a tick; "exact" keeps it as its own (x, v), advanced by the law's flow (controllers/flow.py),
     # which the IK makes the commanded tip follow, and resets it to the commanded tip where the IK had
     # to scale or clip (the arm could not follow) or a driver set the command; "measured" runs the DS on
-    # the encoder tip and its estimated velocity (sim/faults.py Encoders).
+    # the encoder tip and its estimated velocity (the encoders stage, sim/stages/encoders.py).
     by_sensor = cfg.contact_detection == "sensor"  # the phase switch on the wrist sensor's reading
     exact = cfg.modulation.integrator == "exact"
     measured = cfg.modulation.state == "measured"
     x_ds = v_ds = None  # the exact flow's own state, None: take the commanded tip
-    encoders = None
-    if measured:
-        encoders = Encoders(cfg.faults.encoder_noise_rad, scene.robot.nq, cfg.seed, max_ticks, dt,
-                            cfg.modulation.velocity_filter_hz)  # fmt: skip
+    encoders = stages.encoders
     if driven:
         drive = yield _view(-1, d, qpos, q_cmd, ik, qd, 0.0, False, False, dt, np.zeros(0))
     loop_start = time.perf_counter()
@@ -217,11 +207,8 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         sens[k] = d.history[values_at[cursor]]
         sens_t[k] = d.history[times_at[cursor]]
         q_cmd = q_cmd + qd * dt
-        tip_vel = sens[k, -1, tip_vel_cols]
-        tip_acc = (tip_vel - prev_tip_vel) / dt
-        prev_tip_vel = tip_vel
         raw_n = stages.sensor.read(k, sens[k, :, wrist_z])
-        force_n = float(raw_n + (tool_weight - tool_mass * tip_acc) @ kin.axis)
+        force_n = float(raw_n) if stages.load is None else stages.load.force(raw_n, sens[k, -1, tip_vel_cols], kin.axis)
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
         if not contact_seen and (

@@ -1,0 +1,127 @@
+"""The stage registry: what each slot between the physics and the controller takes, the factories
+that offer a stage for it, and `trial_stages`, which asks them for a trial (see the package's
+docstring)."""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+class ForceStage(Protocol):
+    """The force the controller reads: `read` turns a tick's physics-rate samples of the wrist's axial
+    force into one reading; `readings` gives what it recorded (the MCAP's `sensor_reading_n`, None if
+    nothing but the physics)."""
+
+    def read(self, tick: int, samples: np.ndarray) -> float: ...
+    def readings(self, n_ticks: int) -> np.ndarray | None: ...
+
+
+class CommandStage(Protocol):
+    """The link to the servo: `send` gives the command the servo applies now (None: hold its
+    reference); `counts` what it counted (into info.json)."""
+
+    def send(self, tick: int, command: tuple, in_contact: bool) -> tuple | None: ...
+    def counts(self) -> dict: ...
+
+
+class LoadStage(Protocol):
+    """The tool's load data: `force` is the normal force the controller reads, from the sensor's
+    reading, the tip's velocity at the tick's end and the tool axis, with the tool's weight and
+    inertia removed."""
+
+    def force(self, reading_n: float, tip_vel_mps: np.ndarray, axis: np.ndarray) -> float: ...
+
+
+class StateStage(Protocol):
+    """The measured state the DS runs on (`modulation.state = "measured"`): the joints as the encoders
+    give them, and the tip's velocity estimated from the encoder tip."""
+
+    def joints(self, tick: int, q: np.ndarray) -> np.ndarray: ...
+    def velocity(self, x_tip: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class StageContext:
+    """What a stage factory knows of the trial beyond its config."""
+
+    n_sub: int  # physics steps a control tick
+    max_ticks: int
+    dt_s: float  # the control tick
+    n_joints: int
+    tool_mass_kg: float
+    gravity_mps2: tuple[float, float, float]
+
+
+# The slots, in the order the loop meets them; a slot marked optional may stay empty.
+SLOTS = {"sensor": False, "load": False, "link": False, "encoders": True}
+
+
+@dataclass(frozen=True)
+class StageFactory:
+    slot: str
+    name: str
+    make: Callable  # (cfg, StageContext) -> a stage, or None where the config does not ask for it
+    default: bool
+
+
+FACTORIES: dict[str, list[StageFactory]] = {slot: [] for slot in SLOTS}
+
+
+def stage(slot: str, *, default: bool = False):
+    """Register the decorated factory `make(cfg, ctx) -> stage | None` for a slot. The slot takes the
+    stage of the one factory that offers one; where none does, the slot's default factory's (the ideal
+    cell's). Two factories offering a stage for one slot are refused: stages do not compose yet."""
+    if slot not in SLOTS:
+        raise ValueError(f"unknown stage slot {slot!r}; slots: {', '.join(SLOTS)}")
+
+    def register(make: Callable):
+        name = f"{make.__module__}.{make.__qualname__}"
+        if any(f.name == name for f in FACTORIES[slot]):
+            return make  # a module imported twice
+        if default and any(f.default for f in FACTORIES[slot]):
+            raise ValueError(f"stage slot {slot!r} has a default already")
+        FACTORIES[slot].append(StageFactory(slot, name, make, default))
+        return make
+
+    return register
+
+
+@dataclass(frozen=True)
+class Stages:
+    sensor: ForceStage
+    link: CommandStage
+    load: LoadStage | None = None  # None: the reading is the force (a test's stages)
+    encoders: StateStage | None = None  # None: the DS runs on the commanded path
+
+
+def discover() -> None:
+    """Import every module of this package, so that each registers its stages: a new stage is a module
+    here, and no list names it."""
+    package = importlib.import_module(__package__)
+    for info in pkgutil.iter_modules(package.__path__):
+        importlib.import_module(f"{__package__}.{info.name}")
+
+
+def trial_stages(cfg, ctx: StageContext) -> Stages:
+    """The trial's stage in each slot, from its config: the faulted sensor, the faulty link, the load
+    data, the encoders, each where the config turns it on; the ideal cell's otherwise."""
+    discover()
+    chosen = {}
+    for slot, optional in SLOTS.items():
+        offered = [(f, s) for f in FACTORIES[slot] if not f.default for s in [f.make(cfg, ctx)] if s is not None]
+        if len(offered) > 1:
+            names = ", ".join(f.name for f, _ in offered)
+            raise ValueError(f"the config turns on {len(offered)} stages for the {slot} ({names}); one at a time")
+        if not offered:
+            defaults = [f for f in FACTORIES[slot] if f.default]
+            offered = [(f, f.make(cfg, ctx)) for f in defaults]
+        if not offered and not optional:
+            raise RuntimeError(f"no stage for the {slot}: its default module did not register")
+        chosen[slot] = offered[0][1] if offered else None
+    return Stages(**chosen)
