@@ -51,8 +51,7 @@ import numpy as np
 from gymnasium import spaces
 
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.trial.build import scene_for
-from iiwa_wipe.sim.trial.geometry import trial_surfaces
+from iiwa_wipe.sim.trial.build import build_trial, scene_for
 from iiwa_wipe.sim.trial.loop import trial_ticks
 
 ENV_ID = "iiwa_wipe/Wipe-v0"
@@ -164,8 +163,9 @@ class WipeEnv(gym.Env):
         data = _merge(self.base.model_dump(), over) if over else self.base.model_dump()
         self._cfg = TrialConfig.model_validate({**data, "seed": int(seed)})
         self._scene = scene_for(self._cfg)  # the same scene unless the options changed it (cached)
-        self._model_surface = trial_surfaces(self._cfg)[1]
-        self._ticks = trial_ticks(self._cfg, self._scene, driven=True)
+        trial = build_trial(self._cfg, self._scene)  # once: the loop and the observations read it
+        self._model_surface = trial.controller_surface
+        self._ticks = trial_ticks(self._cfg, driven=True, trial=trial)
         view = next(self._ticks)
         self._view, self._onsets, self._touching = view, 0, False
         if self._renderer is not None and self._renderer.model is not self._scene.model:

@@ -1,6 +1,8 @@
 """sim/stages/: the stages between the physics and the controller, one interface a slot, registered by
 their modules and found without a list; the loop composing whatever stages it is given."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -18,6 +20,7 @@ from iiwa_wipe.sim.stages import (
     stage,
     trial_stages,
 )
+from iiwa_wipe.sim.trial.build import build_trial
 
 CTX = StageContext(n_sub=20, max_ticks=10, dt_s=0.005, n_joints=7, tool_mass_kg=0.5, gravity_mps2=(0, 0, -9.81))
 SHORT = {"start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.09},
@@ -91,7 +94,7 @@ def test_a_registered_stage_is_found_without_a_list_and_two_for_one_slot_are_ref
         stage("camera")
 
 
-def test_the_loop_runs_whatever_stages_it_is_given(monkeypatch):
+def test_the_loop_runs_whatever_stages_it_is_given():
     from iiwa_wipe.sim.trial import loop
 
     class Holding(DirectLink):  # a link that never delivers: the servo holds the start pose
@@ -101,8 +104,9 @@ def test_the_loop_runs_whatever_stages_it_is_given(monkeypatch):
         def counts(self):
             return {"held_by_test": True}
 
-    monkeypatch.setattr(loop, "trial_stages", lambda cfg, ctx: Stages(IdealSensor(ctx.n_sub), Holding()))
-    result = loop.run_trial(TrialConfig.model_validate(SHORT))
+    cfg = TrialConfig.model_validate(SHORT)
+    built = build_trial(cfg)
+    result = loop.run_trial(cfg, trial=replace(built, stages=Stages(IdealSensor(20), Holding(), built.stages.load)))
     assert result.info["held_by_test"] and result.metrics["time_to_contact"] is None
     moved = np.abs(result.control.q_meas - result.control.q_meas[0]).max()
     assert moved < 1e-3  # the arm stayed where it started

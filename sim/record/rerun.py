@@ -89,10 +89,11 @@ def _series(rec, path: str, t: np.ndarray, values: np.ndarray) -> None:
     rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=t)], columns=rr.Scalars.columns(scalars=values))
 
 
-def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, control, onsets=None) -> None:
+def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, control, onsets=None, surface=None) -> None:
     """Log one trial's scene and signals. `control` is the loop's ControlRecord (or one read back from
     an MCAP file): the same function draws a live trial and a replay. `onsets`: the impacts' physics
-    steps, where the caller has them; None: found from the config's surfaces.
+    steps, and `surface`: the true surface, where the caller has them (a live trial's result); None:
+    found from the config (a replay).
 
     Long because Rerun's logging is a sequence of entity paths, each logged with its archetype (the arm's
     primitives, the surfaces, the bodies' transforms, the time series, the joints, the impacts); the blocks
@@ -153,7 +154,7 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
     rec.log("world/ds_target", rr.Points3D.from_fields(radii=0.006, colors=[255, 200, 0]), static=True)
     rec.log("world/tip_path", rr.LineStrips3D([control.x_meas], colors=[[0, 200, 80]], radii=0.001), static=True)
 
-    surface = cfg.surface_spec().distance_function()
+    surface = surface or cfg.surface_spec().distance_function()
     t = physics.time_s
     contact, gap, vn, force = contact_signals(surface, physics)
     _series(rec, "plots/normal_velocity/measured", t, vn)
@@ -234,6 +235,7 @@ def record(
     control,
     timeout_s: float = RERUN_TIMEOUT_S,
     onsets=None,
+    surface=None,
 ) -> None:
     """Log a trial to `target`; a saved .rrd is written as FILE.partial and renamed when complete. A
     viewer that cannot be reached within `timeout_s` (connect), cannot be started (spawn) or a file that
@@ -260,7 +262,7 @@ def record(
             ) from None
     try:
         rec = open_recording(target, name)
-        log_trial(rec, cfg, scene, physics, control, onsets)
+        log_trial(rec, cfg, scene, physics, control, onsets, surface)
         rec.flush(timeout_sec=timeout_s)
         rec.disconnect()
     except Exception as exc:  # noqa: BLE001 - any viewer or file failure, named; the science is elsewhere
@@ -273,4 +275,5 @@ def record(
 
 def record_trial(target: RerunTarget, result, scene, name: str = "trial") -> None:
     onsets = trial_impact_onsets(result.config, result.physics, result.surfaces)  # on the trial's own surfaces
-    record(target, name, result.config, scene, result.physics, result.control, onsets=onsets)
+    surface = result.surfaces[0] if result.surfaces else None
+    record(target, name, result.config, scene, result.physics, result.control, onsets=onsets, surface=surface)

@@ -1,4 +1,5 @@
-"""One trial in MuJoCo: `build` sets it up (the scene, the start, the controller and IK), `loop` runs it
+"""One trial in MuJoCo: `build` builds it once (`build_trial`: the scene, the surfaces, the start, the
+controller and IK, the stages), `loop` runs it
 (the 200 Hz control loop over the physics), `signals` holds its records, `geometry` its surfaces and
 metrics, `diagnostics` what info.json says of the approach. Every name is re-exported here, imported on
 first use; `iiwa_wipe.sim.loop`, the old path, is this package."""
@@ -15,6 +16,7 @@ _WHERE = {
     "TickView": "loop",
     "TrialDiverged": "signals",
     "TrialResult": "signals",
+    "Trial": "build",
     "TrialSetup": "build",
     "VEC_SIGNALS": "signals",
     "_SCENES": "build",
@@ -26,6 +28,7 @@ _WHERE = {
     "_trial_params": "build",
     "_view": "loop",
     "approach_diagnostics": "diagnostics",
+    "build_trial": "build",
     "history_index": "signals",
     "registration": "geometry",
     "run_trial": "loop",

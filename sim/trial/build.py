@@ -1,5 +1,7 @@
-"""Setting a trial up: its scene (built once per process and cached), its seeded start state, its
-controller and IK, the arm's limits along the normal at the start."""
+"""Building a trial, once: its scene (built once per process and cached), its true and modelled
+surfaces, its seeded start state, its controller and IK, its stages (sim/stages/), the arm's limits
+along the normal at the start. `build_trial` is the one place; the loop, the env and the writers read
+the `Trial` it returns (the writers through the `TrialResult`, which carries its surfaces)."""
 
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from iiwa_wipe.robots import get_robot
 from iiwa_wipe.scenes.builder import Scene, build_scene
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.stages import StageContext, Stages, trial_stages
 from iiwa_wipe.sim.trial import parts
 from iiwa_wipe.sim.trial.geometry import _registered, _surface_frame, registration, trial_surfaces
 
@@ -53,8 +56,9 @@ def scene_for(cfg: TrialConfig) -> Scene:
 
 
 @dataclass(frozen=True)
-class TrialSetup:
-    """Everything a trial needs before its physics runs, drawn from its config and seed."""
+class Trial:
+    """Everything a trial needs before its physics runs, drawn from its config and seed. One trial's:
+    its controller and stages keep state as it runs."""
 
     scene: Scene
     true_surface: object  # the physical surface's distance function
@@ -63,6 +67,16 @@ class TrialSetup:
     ik: DampedLeastSquaresIK
     q0: np.ndarray  # the start joint configuration (IK from the robot's home pose)
     x0: np.ndarray  # the start tip position
+    stages: Stages | None = None  # between the physics and the controller (None: a setup's, no loop)
+    max_ticks: int = 0  # the approach's timeout and the contact phases, in ticks
+
+
+TrialSetup = Trial  # the name before build_trial (experiments and tests use both)
+
+
+def max_ticks(cfg: TrialConfig) -> int:
+    """The most control ticks a trial can run: the approach's timeout and the contact phases after it."""
+    return int(np.ceil((cfg.approach_timeout_s + cfg.after_contact_s) / cfg.control_dt_s)) + 1
 
 
 @dataclass(frozen=True)
@@ -107,9 +121,20 @@ def _trial_params(cfg: TrialConfig, start: _Start):
     return params
 
 
-def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialSetup:
-    """Everything a trial needs, drawn from its config and seed (no physics run yet). A plug-in
-    controller is imported and built here, and nowhere before."""
+def build_trial(cfg: TrialConfig, scene: Scene | None = None) -> Trial:
+    """The trial, built once from its config and seed (no physics run yet): `setup_trial` and its
+    stages. A plug-in controller is imported and built here, and nowhere before."""
+    setup = setup_trial(cfg, scene)
+    ticks = max_ticks(cfg)
+    m = setup.scene.model
+    context = StageContext(cfg.substeps, ticks, cfg.control_dt_s, setup.scene.robot.nq, setup.scene.tool.mass_kg,
+                           tuple(m.opt.gravity))  # fmt: skip
+    return replace(setup, stages=trial_stages(cfg, context), max_ticks=ticks)
+
+
+def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> Trial:
+    """A trial's parts without its stages: for what reads a trial's start, controller or surfaces and
+    runs no loop (a plug-in controller is imported and built here too)."""
     scene = scene or scene_for(cfg)
     true_surface, controller_surface = trial_surfaces(cfg)
     start = _start_state(cfg, scene)
@@ -119,7 +144,7 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialSetup:
         cfg.controller, ds, controller_surface, params, parts.contact_params(cfg), start.frame, parts.normal_axis(cfg),
         parts.plugin(cfg),
     )  # fmt: skip
-    return TrialSetup(scene, true_surface, controller_surface, controller, start.ik, start.q0, start.x0)
+    return Trial(scene, true_surface, controller_surface, controller, start.ik, start.q0, start.x0)
 
 
 def start_axis_limits(scene: Scene, ik: DampedLeastSquaresIK, q: np.ndarray, normal: np.ndarray) -> AxisLimits:

@@ -28,8 +28,7 @@ from iiwa_wipe.controllers.transition import APPROACH
 from iiwa_wipe.scenes.builder import Scene
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import PhysicsRecord
-from iiwa_wipe.sim.stages import StageContext, trial_stages
-from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
+from iiwa_wipe.sim.trial.build import Trial, build_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
 from iiwa_wipe.sim.trial.geometry import trial_metrics
 from iiwa_wipe.sim.trial.signals import (
@@ -71,15 +70,16 @@ class TickView:
     data: mujoco.MjData  # the trial's own MjData, live (for a viewer; read it, do not write it)
 
 
-def run_trial(cfg: TrialConfig, scene: Scene | None = None) -> TrialResult:
+def run_trial(cfg: TrialConfig, scene: Scene | None = None, trial: Trial | None = None) -> TrialResult:
+    """One trial, run to its end: `trial` as `build_trial(cfg, scene)` made it (None: built here)."""
     try:
-        next(trial_ticks(cfg, scene))  # with no driver it runs to the end without yielding
+        next(trial_ticks(cfg, scene, trial=trial))  # with no driver it runs to the end without yielding
     except StopIteration as stop:
         return stop.value
     raise RuntimeError("trial_ticks yielded without a driver")
 
 
-def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = False):
+def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = False, trial: Trial | None = None):
     """The trial loop as a generator. Undriven (run_trial) it never yields and returns the TrialResult.
     Driven (`driven=True`, sim/env.py), it yields a TickView before the first tick and after every tick,
     and takes back the next tick's command: None (the config's controller's own), ("tip_velocity",
@@ -91,7 +91,7 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     indices, the stages, the sensor history's index): split into functions, every tick would pay the calls
     and attribute lookups that bench/loop.py counts against the loop's overhead. Its parts are set off by
     comments: the set-up, the tick (state, law, IK, record, link, physics, sensor, contact), the records."""
-    setup = setup_trial(cfg, scene)
+    setup = trial or build_trial(cfg, scene)  # built once: the loop reads it, and rebuilds nothing
     scene, controller, ik, q0, x0 = setup.scene, setup.controller, setup.ik, setup.q0, setup.x0
     m = scene.model
     d = mujoco.MjData(m)
@@ -106,7 +106,7 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     d.act[act_adr] = q0
     mujoco.mj_forward(m, d)
 
-    max_ticks = int(np.ceil((cfg.approach_timeout_s + cfg.after_contact_s) / dt)) + 1
+    max_ticks = setup.max_ticks
     approach_ticks = int(np.ceil(cfg.approach_timeout_s / dt))
     # One mj_step(nstep=n_sub) call per tick; every recorded sensor keeps its last n_sub samples in
     # MuJoCo's sensor history, so each physics step's values are read back without a Python step loop.
@@ -127,8 +127,7 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     # the commands to the servo, and the encoders where the DS runs on the measured state; the config
     # picks each.
     wrist_z = scene.sensor_slices["wrist_force"].start + 2
-    context = StageContext(n_sub, max_ticks, dt, scene.robot.nq, scene.tool.mass_kg, tuple(m.opt.gravity))
-    stages = trial_stages(cfg, context)
+    stages = setup.stages
     tip_vel_cols = scene.sensor_slices["tip_linvel"]
 
     q_cmd = q0.copy()
