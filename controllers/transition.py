@@ -21,6 +21,12 @@ but set the normal acceleration in every phase from their own normal-axis law
 (controllers/baselines/axis.py), the DS only the tangential components; a law designed to approach
 with the modulated DS (`axis.modulated_approach`) leaves the APPROACH phase to the modulation and
 takes over at the first contact.
+
+Every controller is a `TransitionController`: the phase logic above is one method for all of them
+(`_advance_phase`), and what each does in a phase is its peer's: `DSPeer` (modulated, nominal),
+`AxisPeer` (a baseline's normal-axis law), `PluginPeer` (a user's controller). Each built-in is also
+called as a plug-in is (`controller(state)` with a `ControllerState`, controllers/plugin.py), so
+that one can stand, or be wrapped, wherever a plug-in does.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ from iiwa_wipe.controllers.modulation import (
     region_of,
 )
 from iiwa_wipe.controllers.nominal_ds import LinearDS
+from iiwa_wipe.controllers.plugin import ControllerState
 from iiwa_wipe.controllers.surfaces import Plane, Surface
 from iiwa_wipe.controllers.wipe import WipePattern
 
@@ -126,19 +133,40 @@ class TransitionController:
         self.t_contact: float | None = None
         self.depth_m = 0.0
         self._frame: PlaneFrame | None = None
+        # what this controller does in each phase: one peer a family, the phases shared (`step`)
+        self.peer = (
+            PluginPeer() if plugin is not None else AxisPeer() if axis is not None else DSPeer(kind == "modulated")
+        )
 
     def step(
         self, x: np.ndarray, v: np.ndarray, contact: bool, t_s: float = 0.0, force_n: float = 0.0, dt_s: float = 0.0
     ) -> ControlOutput:
         """One control tick at DS state (x, v), time t_s; `contact` and `force_n` (normal force from
-        the wrist sensor) are the loop's measurements; dt_s is the tick for the force integrator."""
+        the wrist sensor) are the loop's measurements; dt_s is the tick for the force integrator. The
+        phase logic is the same for every controller (`_advance_phase`); what each does in a phase is
+        its peer's (`DSPeer`, `AxisPeer`, `PluginPeer`)."""
+        self._advance_phase(contact, t_s)
+        return self.peer.step(self, x, v, contact, t_s, force_n, dt_s)
+
+    def __call__(self, state: ControllerState) -> np.ndarray:
+        """The plug-in protocol (controllers/plugin.py `Controller`): the tip acceleration for a tick's
+        state, so that a built-in controller serves wherever a plug-in does (a plug-in may wrap one)."""
+        out = self.step(state.x_m, state.v_mps, state.contact, state.t_s, state.force_n, state.dt_s)
+        return out.state.accel
+
+    @property
+    def mode(self) -> int:
+        """The control mode for the logs: a baseline's (1 in force control), a plug-in's own, else 0."""
+        if self.axis is not None:
+            return int(self.axis.mode)
+        return int(getattr(self.plugin, "mode", 0))
+
+    def _advance_phase(self, contact: bool, t_s: float) -> None:
+        """The phases every controller shares: the first contact starts the press, `settle_s` later the
+        wipe (if any), whose pattern then moves the DS target along the surface."""
         c = self.contact
         if contact and self.phase == APPROACH:
             self.phase, self.t_contact, self.depth_m = PRESS, t_s, c.press_depth_m
-        if self.phase == APPROACH and self.axis is None and self.plugin is None:
-            f = self.ds(x, v)
-            s = self.modulator(x, v, f) if self.kind == "modulated" else self._plain(x, v, f)
-            return ControlOutput(s, f, APPROACH, 0.0)
         if self.phase != APPROACH:
             since = t_s - self.t_contact
             if self.phase == PRESS and since >= c.settle_s and c.wipe.kind != "none":
@@ -147,35 +175,26 @@ class TransitionController:
                 # f with the target moved by the offset is the DS at x - offset: no new DS per tick.
                 self._offset = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
                 self.target_m = self.ds.target_m + self._offset
-        if self.axis is not None:
-            f = self.ds(x - self._offset, v)
-            return self._baseline(x, v, f, force_n)
-        if self.plugin is not None:
-            return self._plugin(x, v, contact, t_s, force_n, dt_s)
-        if c.force_target_n is not None:
-            d = self.depth_m + dt_s * c.force_gain_m_per_ns * (c.force_target_n - force_n)
-            self.depth_m = min(max(d, -c.depth_max_m), c.depth_max_m)
-        f = self.ds(x - self._offset, v)
-        return ControlOutput(self._press(x, v, f), f, self.phase, self.depth_m)
+
+    def _plane_frame(self) -> PlaneFrame | None:
+        """The float path's frame of a planar surface model (controllers/flow.py), made once a trial."""
+        if self._frame is None and isinstance(self.surface, Plane) and self.ds.target_m.size == 3:
+            self._frame = PlaneFrame(self.surface, self.ds)
+        return self._frame
 
     def tick_law(self) -> TickLaw | None:
         """The continuous law of the tick that `step` just began (controllers/flow.py), its discrete
         updates (phase, press depth, wiping offset) made: the modulated or nominal approach, or the
         press of the contact phases; None where the acceleration is one evaluation a tick (a baseline's
         normal-axis law after its approach, a plug-in), for a zero-order hold."""
-        if self.plugin is not None:
-            return None
-        if self._frame is None and isinstance(self.surface, Plane) and self.ds.target_m.size == 3:
-            self._frame = PlaneFrame(self.surface, self.ds)  # once a trial: the float path's frame
-        if self.phase == APPROACH:
-            if self.axis is not None and not self.axis.modulated_approach:
-                return None
-            kind = MODULATED_LAW if self.kind == "modulated" or self.axis is not None else NOMINAL_LAW
-            return TickLaw(kind, self.ds, self.surface, self.modulator, frame=self._frame, target_m=self.target_m)
-        if self.axis is not None:
-            return None
-        w = self.contact.press_omega_per_s
-        return TickLaw(PRESS_LAW, self.ds, self.surface, self.modulator, w, self.depth_m, self._frame, self.target_m)
+        return self.peer.tick_law(self)
+
+    def _law(self, kind: str) -> TickLaw:
+        if kind == PRESS_LAW:
+            w = self.contact.press_omega_per_s
+            return TickLaw(PRESS_LAW, self.ds, self.surface, self.modulator, w, self.depth_m, self._plane_frame(),
+                           self.target_m)  # fmt: skip
+        return TickLaw(kind, self.ds, self.surface, self.modulator, frame=self._plane_frame(), target_m=self.target_m)
 
     def _baseline(self, x: np.ndarray, v: np.ndarray, f: np.ndarray, force_n: float) -> ControlOutput:
         """The baseline's normal law with the DS's tangential motion: q1 . x_ddot = -p_ddot - kappa, so
@@ -195,8 +214,6 @@ class TransitionController:
         return ControlOutput(s, f, self.phase, 0.0, self.axis.mode)
 
     def _plugin(self, x: np.ndarray, v: np.ndarray, contact: bool, t_s: float, force_n: float, dt_s: float):
-        from iiwa_wipe.controllers.plugin import ControllerState
-
         f = self.ds(x - self._offset, v)
         gamma, q1, _ = self.surface.normal_frame(x)
         vn = float(q1 @ v)
@@ -232,3 +249,53 @@ class TransitionController:
             n_accel,
             q1,
         )
+
+
+class DSPeer:
+    """The DS controllers ("modulated", the paper's; "nominal", its unmodulated baseline): the DS,
+    modulated or not, in the approach; in the contact phases the press of the normal regulation, with
+    the press depth integrating the force error where a force target is set."""
+
+    def __init__(self, modulated: bool):
+        self.modulated = modulated
+
+    def step(self, c: TransitionController, x, v, contact, t_s, force_n, dt_s) -> ControlOutput:
+        if c.phase == APPROACH:
+            f = c.ds(x, v)
+            s = c.modulator(x, v, f) if self.modulated else c._plain(x, v, f)
+            return ControlOutput(s, f, APPROACH, 0.0)
+        cp = c.contact
+        if cp.force_target_n is not None:
+            d = c.depth_m + dt_s * cp.force_gain_m_per_ns * (cp.force_target_n - force_n)
+            c.depth_m = min(max(d, -cp.depth_max_m), cp.depth_max_m)
+        f = c.ds(x - c._offset, v)
+        return ControlOutput(c._press(x, v, f), f, c.phase, c.depth_m)
+
+    def tick_law(self, c: TransitionController) -> TickLaw:
+        if c.phase == APPROACH:
+            return c._law(MODULATED_LAW if self.modulated else NOMINAL_LAW)
+        return c._law(PRESS_LAW)
+
+
+class AxisPeer:
+    """A baseline (controllers/baselines/axis.py): its normal-axis law in every phase, the DS the
+    tangential motion; a law designed to approach with the modulated DS takes over at the contact."""
+
+    def step(self, c: TransitionController, x, v, contact, t_s, force_n, dt_s) -> ControlOutput:
+        f = c.ds(x - c._offset, v)
+        return c._baseline(x, v, f, force_n)
+
+    def tick_law(self, c: TransitionController) -> TickLaw | None:
+        if c.phase == APPROACH and c.axis.modulated_approach:
+            return c._law(MODULATED_LAW)
+        return None  # the law is one evaluation a tick: a zero-order hold
+
+
+class PluginPeer:
+    """A user's controller (controllers/plugin.py): the whole task acceleration in every phase."""
+
+    def step(self, c: TransitionController, x, v, contact, t_s, force_n, dt_s) -> ControlOutput:
+        return c._plugin(x, v, contact, t_s, force_n, dt_s)
+
+    def tick_law(self, c: TransitionController) -> None:
+        return None

@@ -78,3 +78,27 @@ def test_a_controller_is_one_the_registry_knows_and_a_baseline_needs_its_axis():
         TransitionController("pid", ds, SURFACE, ModulationParams())
     with pytest.raises(ValueError, match="needs"):
         TransitionController("hysteresis", ds, SURFACE, ModulationParams())
+
+
+def test_every_built_in_controller_is_a_peer_of_a_plug_in():
+    # the plug-in protocol: state in, tip acceleration out, the same as the loop's own step
+    from iiwa_wipe.controllers.plugin import Controller, ControllerState
+    from iiwa_wipe.controllers.transition import AxisPeer, DSPeer, PluginPeer
+    from iiwa_wipe.sim.config import TrialConfig
+    from iiwa_wipe.sim.trial.build import setup_trial
+
+    x, v = np.array([0.6, 0.01, 0.23]), np.array([0.0, 0.0, -0.4])
+    for kind, peer in (("modulated", DSPeer), ("nominal", DSPeer), ("hysteresis", AxisPeer), ("switched", AxisPeer)):
+        a, b = (setup_trial(TrialConfig(controller=kind)).controller for _ in range(2))
+        assert isinstance(a, Controller) and isinstance(a.peer, peer)
+        for t, contact in ((0.0, False), (0.005, True), (0.010, True)):  # the approach, then the press
+            f = a.ds(x, v)
+            gamma, q1, _ = a.surface.normal_frame(x)
+            state = ControllerState(t, 0.005, x, v, contact, 5.0, gamma, q1, float(q1 @ v), f, a.target_m, a.phase,
+                                    a.contact.force_target_n)  # fmt: skip
+            np.testing.assert_array_equal(a(state), b.step(x, v, contact, t, 5.0, 0.005).state.accel)
+        assert a.phase == b.phase == PRESS and a.mode == b.mode
+    assert isinstance(controller("modulated").peer, DSPeer) and controller("nominal").peer.modulated is False
+    plug = TransitionController("pkg:Ctl", paper_iiwa_ds(TARGET, np.eye(3)), SURFACE, ModulationParams(),
+                                plugin=lambda state: np.zeros(3))  # fmt: skip
+    assert isinstance(plug.peer, PluginPeer) and plug.tick_law() is None
