@@ -1,8 +1,14 @@
-"""The logging interface: a trial's result goes to any number of sinks once it is finished.
+"""The logging interface: a sink sees a trial as it runs and gets its result when it is finished.
 
-Both sinks are off unless asked for (`wipe run --out/--rerun`, `wipe campaign`, which writes MCAP by
+A sink has `write(result, scene)`, called once the trial is over (`write_all`), and may have the live
+hooks `start(trial, cfg)`, before the first tick, and `tick(view)`, after every control tick with the
+loop's `TickView` (`run_trial(cfg, sinks=[...])`). The MCAP file is written at the end, atomically; a
+Rerun viewer (spawn or connect) is streamed to live, every tick, then given the whole trial.
+
+The sinks are off unless asked for (`wipe run --out/--rerun`, `wipe campaign`, which writes MCAP by
 default and Rerun on `--rrd`), and cost nothing while off: the loop records its signals in memory
-either way, and a sink only reads the finished result (see bench/log_overhead.py for what they cost on).
+either way, and makes a TickView only for a sink with live hooks (bench/log_overhead.py: what they
+cost on).
 """
 
 from __future__ import annotations
@@ -14,6 +20,16 @@ from typing import Protocol
 
 class TrialSink(Protocol):
     def write(self, result, scene) -> None: ...
+
+
+class LiveSink(TrialSink, Protocol):
+    def start(self, trial, cfg) -> None: ...
+    def tick(self, view) -> None: ...
+
+
+def live(sinks) -> list:
+    """The sinks that see the trial as it runs."""
+    return [s for s in sinks if hasattr(s, "tick") and hasattr(s, "start")]
 
 
 @dataclass(frozen=True)
@@ -29,14 +45,29 @@ class McapSink:
         write_trial_mcap(self.path, result, scene, self.extra)
 
 
-@dataclass(frozen=True)
 class RerunSink:
-    """A Rerun recording (sim/record/rerun.py): spawn, connect or save."""
+    """A Rerun recording (sim/record/rerun.py): a spawned or connected viewer is streamed to live
+    (`LiveRecording`), a saved .rrd is written whole at the end."""
 
-    target: object  # sim.record.rerun.RerunTarget
-    name: str = "trial"
+    def __init__(self, target, name: str = "trial"):
+        self.target, self.name = target, name  # target: sim.record.rerun.RerunTarget
+        self._live = None
+
+    def start(self, trial, cfg) -> None:
+        if self.target.kind in ("spawn", "connect"):
+            from iiwa_wipe.sim.record.rerun import LiveRecording
+
+            self._live = LiveRecording(self.target, self.name)
+            self._live.start(trial, cfg)
+
+    def tick(self, view) -> None:
+        if self._live is not None:
+            self._live.tick(view)
 
     def write(self, result, scene) -> None:
+        if self._live is not None:
+            self._live.finish(result, scene)
+            return
         from iiwa_wipe.sim.record.rerun import record_trial
 
         record_trial(self.target, result, scene, self.name)

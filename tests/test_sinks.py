@@ -1,5 +1,6 @@
 """sim/sinks.py: a finished trial goes to each sink; the MCAP sink's file reads back as the trial, the
-Rerun sink saves a recording, and a sink that fails stops the ones after it (the caller decides)."""
+Rerun sink saves a recording or streams to a viewer as the trial runs, and a sink that fails stops the
+ones after it (the caller decides)."""
 
 import pytest
 
@@ -53,3 +54,49 @@ def test_a_failing_sink_raises_and_the_later_ones_do_not_run(tmp_path, trial):
     with pytest.raises(OSError):
         write_all([Broken(), Later()], result, scene)
     assert seen == []
+
+
+def test_a_viewer_is_streamed_to_while_the_trial_runs(monkeypatch, tmp_path):
+    # spawn and connect see every control tick as it happens, then the whole trial in the same recording
+    import rerun as rr
+    from rerun.chunk import RrdReader
+
+    from iiwa_wipe.sim import sinks as sinks_module
+    from iiwa_wipe.sim.record import rerun as rerun_module
+    from iiwa_wipe.sim.record.rerun import RerunTarget
+
+    streams, seen, received = [], [], []
+
+    def in_memory(target, name):  # a viewer stand-in: the recording kept in memory, read when it closes
+        rec = rr.RecordingStream("iiwa-wipe", recording_id=name)
+        streams.append(rec.memory_recording())
+        rec.disconnect = lambda: received.append(streams[-1].drain_as_bytes())
+        return rec
+
+    monkeypatch.setattr(rerun_module, "open_recording", in_memory)
+    cfg = TrialConfig.model_validate(SHORT)
+    sink = sinks_module.RerunSink(RerunTarget("spawn"), "live")
+    real_tick = sink.tick
+    sink.tick = lambda view: (seen.append(len(streams)), real_tick(view))  # opened before the first tick
+    result = run_trial(cfg, sinks=[sink])
+    assert sink._live.ticks == result.control.time_s.size == len(seen) and set(seen) == {1}
+    sinks_module.write_all([sink], result, scene_for(cfg))
+    path = tmp_path / "live.rrd"
+    path.write_bytes(received[0])
+    rows = {}
+    for chunk in RrdReader(path).stream():
+        rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+    assert rows["/world/tip_live"] == result.control.time_s.size  # one a tick, live
+    assert rows["/plots/force/read"] == result.control.time_s.size
+    assert rows["/plots/normal_velocity/measured"] > result.control.time_s.size  # and the whole trial after
+
+
+def test_an_unreachable_viewer_leaves_the_trial_and_fails_after_it():
+    from iiwa_wipe.sim.record.rerun import RerunTarget, RerunUnavailable
+
+    cfg = TrialConfig.model_validate(SHORT)
+    sink = RerunSink(RerunTarget("connect", "rerun+http://127.0.0.1:9/proxy"), "nobody")  # the discard port
+    result = run_trial(cfg, sinks=[sink])  # the trial runs whole
+    assert result.control.time_s.size > 10 and sink._live.error is not None
+    with pytest.raises(RerunUnavailable, match="no Rerun viewer"):
+        sink.write(result, None)

@@ -97,6 +97,10 @@ def run(
 
     if out is not None:  # the trial folder as a campaign's worker writes it (experiments/trial_folder.py)
         trial_folder.write_config(out, json.loads(cfg.model_dump_json()))
+    from iiwa_wipe.sim.sinks import RerunSink, write_all
+
+    # a viewer (spawn, connect) is streamed to as the trial runs; a saved .rrd is written at the end
+    sinks = [] if rerun is None else [RerunSink(target, f"{cfg.scene}-{cfg.tool}-{cfg.controller}-{cfg.seed}")]
     printed = io.StringIO()  # a plug-in's print output: the trial's log, not the summary's stdout
     try:
         with contextlib.redirect_stdout(printed):
@@ -108,7 +112,7 @@ def run(
                 except ViewerUnavailable as exc:
                     fail(str(exc))
             else:
-                result = run_trial(cfg)
+                result = run_trial(cfg, sinks=sinks)
     except ValueError as exc:
         fail(str(exc))
     finally:
@@ -118,7 +122,6 @@ def run(
             typer.echo(printed.getvalue(), err=True, nl=False)
     for line in summary_lines(result):
         typer.echo(line)
-    from iiwa_wipe.sim.sinks import RerunSink, write_all
     from iiwa_wipe.sim.trial.build import scene_for
 
     if out is not None:  # the results first: a viewer that fails must not lose them
@@ -129,9 +132,7 @@ def run(
         from iiwa_wipe.sim.record.rerun import RerunUnavailable
 
         try:
-            write_all(
-                [RerunSink(target, f"{cfg.scene}-{cfg.tool}-{cfg.controller}-{cfg.seed}")], result, scene_for(cfg)
-            )
+            write_all(sinks, result, scene_for(cfg))
         except RerunUnavailable as exc:
             typer.echo(f"warning: {exc}", err=True)
             raise typer.Exit(code=1) from None

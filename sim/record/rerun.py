@@ -240,8 +240,6 @@ def record(
     """Log a trial to `target`; a saved .rrd is written as FILE.partial and renamed when complete. A
     viewer that cannot be reached within `timeout_s` (connect), cannot be started (spawn) or a file that
     cannot be written (save) raises RerunUnavailable, and nothing is left behind."""
-    import socket
-
     final = None
     if target.kind == "save":
         final = Path(target.arg)
@@ -252,14 +250,7 @@ def record(
         except OSError as exc:
             raise RerunUnavailable(f"--rerun save={final}: {exc.strerror or exc}") from None
         target = RerunTarget("save", str(final.with_name(final.name + ".partial")))
-    if target.kind == "connect":
-        host, port = _grpc_address(target.arg)
-        try:
-            socket.create_connection((host, port), timeout=timeout_s).close()
-        except OSError as exc:
-            raise RerunUnavailable(
-                f"no Rerun viewer at {host}:{port} ({exc.strerror or exc}); start one with `rerun`, or drop --rerun"
-            ) from None
+    _reachable(target, timeout_s)
     try:
         rec = open_recording(target, name)
         log_trial(rec, cfg, scene, physics, control, onsets, surface)
@@ -271,6 +262,72 @@ def record(
         raise RerunUnavailable(f"--rerun {target.kind}: {type(exc).__name__}: {exc}") from None
     if final is not None:
         os.replace(target.arg, final)
+
+
+def _reachable(target: RerunTarget, timeout_s: float) -> None:
+    """Raise RerunUnavailable where a connect target has no viewer listening."""
+    import socket
+
+    if target.kind != "connect":
+        return
+    host, port = _grpc_address(target.arg)
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as exc:
+        raise RerunUnavailable(
+            f"no Rerun viewer at {host}:{port} ({exc.strerror or exc}); start one with `rerun`, or drop --rerun"
+        ) from None
+
+
+class LiveRecording:
+    """A recording a trial streams to while it runs (a spawned or connected viewer): every control tick,
+    the tip, its normal velocity on the true surface and the force the controller reads; when the
+    trial ends, the whole trial at physics rate into the same recording (`log_trial`), so that the live
+    plots fill in. A viewer that cannot be reached does not stop the trial: `finish` raises its
+    RerunUnavailable after the trial, when the results are safe."""
+
+    def __init__(self, target: RerunTarget, name: str, timeout_s: float = RERUN_TIMEOUT_S):
+        if target.kind not in ("spawn", "connect"):
+            raise ValueError(f"a live recording goes to a viewer (spawn or connect), not {target.kind!r}")
+        self.target, self.name, self.timeout_s = target, name, timeout_s
+        self.rec: rr.RecordingStream | None = None
+        self.error: RerunUnavailable | None = None
+        self.ticks = 0
+
+    def start(self, trial, cfg) -> None:
+        self.surface, self.slices = trial.true_surface, trial.scene.sensor_slices
+        try:
+            _reachable(self.target, self.timeout_s)
+            self.rec = open_recording(self.target, self.name)
+        except RerunUnavailable as exc:
+            self.error = exc
+        except Exception as exc:  # noqa: BLE001 - a viewer that cannot start, named after the trial
+            self.error = RerunUnavailable(f"--rerun {self.target.kind}: {type(exc).__name__}: {exc}")
+
+    def tick(self, view) -> None:
+        if self.rec is None:
+            return
+        from iiwa_wipe.sim.metrics import normal_velocity
+
+        tip, vel = view.sensordata[self.slices["tip_pos"]], view.sensordata[self.slices["tip_linvel"]]
+        rec = self.rec
+        rec.set_time(TIMELINE, duration=view.t_s)
+        rec.log("world/tip_live", rr.Points3D([tip], radii=0.004, colors=[[0, 200, 80]]))
+        rec.log("plots/normal_velocity/measured", rr.Scalars(float(normal_velocity(self.surface, tip, vel))))
+        rec.log("plots/force/read", rr.Scalars(float(view.force_n)))
+        self.ticks += 1
+
+    def finish(self, result, scene) -> None:
+        if self.error is not None:
+            raise self.error
+        onsets = trial_impact_onsets(result.config, result.physics, result.surfaces)
+        surface = result.surfaces[0] if result.surfaces else None
+        try:
+            log_trial(self.rec, result.config, scene, result.physics, result.control, onsets, surface)
+            self.rec.flush(timeout_sec=self.timeout_s)
+            self.rec.disconnect()
+        except Exception as exc:  # noqa: BLE001 - any viewer failure, named; the science is elsewhere
+            raise RerunUnavailable(f"--rerun {self.target.kind}: {type(exc).__name__}: {exc}") from None
 
 
 def record_trial(target: RerunTarget, result, scene, name: str = "trial") -> None:

@@ -28,6 +28,7 @@ from iiwa_wipe.controllers.transition import APPROACH
 from iiwa_wipe.scenes.builder import Scene
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import PhysicsRecord
+from iiwa_wipe.sim.sinks import live
 from iiwa_wipe.sim.trial.build import Trial, build_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
 from iiwa_wipe.sim.trial.geometry import trial_metrics
@@ -70,16 +71,19 @@ class TickView:
     data: mujoco.MjData  # the trial's own MjData, live (for a viewer; read it, do not write it)
 
 
-def run_trial(cfg: TrialConfig, scene: Scene | None = None, trial: Trial | None = None) -> TrialResult:
-    """One trial, run to its end: `trial` as `build_trial(cfg, scene)` made it (None: built here)."""
+def run_trial(cfg: TrialConfig, scene: Scene | None = None, trial: Trial | None = None, sinks=()) -> TrialResult:
+    """One trial, run to its end: `trial` as `build_trial(cfg, scene)` made it (None: built here).
+    `sinks` with live hooks see it tick by tick (sim/sinks.py); writing their results is the caller's."""
     try:
-        next(trial_ticks(cfg, scene, trial=trial))  # with no driver it runs to the end without yielding
+        next(trial_ticks(cfg, scene, trial=trial, sinks=sinks))  # with no driver it runs to the end without yielding
     except StopIteration as stop:
         return stop.value
     raise RuntimeError("trial_ticks yielded without a driver")
 
 
-def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = False, trial: Trial | None = None):
+def trial_ticks(
+    cfg: TrialConfig, scene: Scene | None = None, driven: bool = False, trial: Trial | None = None, sinks=()
+):
     """The trial loop as a generator. Undriven (run_trial) it never yields and returns the TrialResult.
     Driven (`driven=True`, sim/env.py), it yields a TickView before the first tick and after every tick,
     and takes back the next tick's command: None (the config's controller's own), ("tip_velocity",
@@ -146,6 +150,9 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
     measured = cfg.modulation.state == "measured"
     x_ds = v_ds = None  # the exact flow's own state, None: take the commanded tip
     encoders = stages.encoders
+    watching = live(sinks)  # the sinks that see the trial as it runs (sim/sinks.py)
+    for sink in watching:
+        sink.start(setup, cfg)
     if driven:
         drive = yield _view(-1, d, qpos, q_cmd, ik, qd, 0.0, False, False, dt, np.zeros(0))
     loop_start = time.perf_counter()
@@ -215,9 +222,13 @@ def trial_ticks(cfg: TrialConfig, scene: Scene | None = None, driven: bool = Fal
         ):
             contact_seen, contact_tick = True, k
             end_tick = k + 1 + int(round(cfg.after_contact_s / dt))
-        if driven:
+        if driven or watching:
             done = k + 1 >= end_tick
-            drive = yield _view(k, d, qpos, q_cmd, ik, qd, force_n, contact_seen, done, dt, sens[k, :, contact_col])
+            view = _view(k, d, qpos, q_cmd, ik, qd, force_n, contact_seen, done, dt, sens[k, :, contact_col])
+            for sink in watching:
+                sink.tick(view)
+            if driven:
+                drive = yield view
         if k + 1 >= end_tick:
             break
     loop_s = time.perf_counter() - loop_start
