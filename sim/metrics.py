@@ -206,7 +206,7 @@ class BounceRules:
     sensor_threshold_n: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Metric:
     """A per-trial metric: its `metrics.json` key, its physical meaning (with the unit), the function
     that computes it from a trial's `TrialSignals`, and what the rest of the tool does with it:
@@ -253,13 +253,16 @@ def metric(
         name = key or fn.__name__
         if name in METRICS:
             raise ValueError(f"metric {name!r} is registered already")
-        METRICS[name] = Metric(name, meaning, fn, summary, among, unknown_when_partial, builtin)
+        METRICS[name] = Metric(
+            key=name, meaning=meaning, compute=fn, summary=summary, among=among,
+            unknown_when_partial=unknown_when_partial, builtin=builtin,
+        )  # fmt: skip
         return fn
 
     return register
 
 
-@dataclass
+@dataclass(kw_only=True)
 class TrialSignals:
     """What every metric reads, computed once a trial from its physics record: the contact flag, the
     true normal force and the tip's clearance at every physics step, the separations, the first contact;
@@ -330,8 +333,9 @@ def compute_metrics(
     transition's Gamma < rho_m); `rules` the bounce counts' thresholds; `settle_s` the press before the
     wipe; the tool's mass, gravity and the tip's radius for the sensor count and the clearance."""
     signals = TrialSignals(
-        rec, true_surface, controller_surface, rho_m, rules, settle_s, tool_mass_kg, gravity_mps2, tip_radius_m
-    )
+        rec=rec, true_surface=true_surface, controller_surface=controller_surface, rho_m=rho_m, rules=rules,
+        settle_s=settle_s, tool_mass_kg=tool_mass_kg, gravity_mps2=gravity_mps2, tip_radius_m=tip_radius_m,
+    )  # fmt: skip
     return {key: m.compute(signals) for key, m in METRICS.items()}
 
 

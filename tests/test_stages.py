@@ -55,6 +55,10 @@ def test_the_config_picks_the_stages():
     assert isinstance(faulted.sensor, SampledSensor) and isinstance(faulted.link, FaultyLink)
     measured = trial_stages(TrialConfig(modulation={"state": "measured"}, faults={"tool_mass_scale": 2.0}), CTX)
     assert measured.encoders is not None and measured.load.mass == 1.0
+    assert type(ideal.detector).__name__ == "SimulatorContact"
+    sensed = trial_stages(TrialConfig(contact_detection="sensor", contact_threshold_n=3.0), CTX).detector
+    assert sensed.detect(3.5, np.zeros(20)) and not sensed.detect(2.5, np.ones(20))  # the force, not MuJoCo's
+    assert ideal.detector.detect(99.0, np.zeros(20)) is False and ideal.detector.detect(0.0, np.eye(1)[0]) is True
 
 
 def test_the_load_data_remove_the_tools_weight_and_inertia():
@@ -106,7 +110,9 @@ def test_the_loop_runs_whatever_stages_it_is_given():
 
     cfg = TrialConfig.model_validate(SHORT)
     built = build_trial(cfg)
-    result = loop.run_trial(cfg, trial=replace(built, stages=Stages(IdealSensor(20), Holding(), built.stages.load)))
+    result = loop.run_trial(
+        cfg, trial=replace(built, stages=Stages(sensor=IdealSensor(20), link=Holding(), load=built.stages.load))
+    )
     assert result.info["held_by_test"] and result.metrics["time_to_contact"] is None
     moved = np.abs(result.control.q_meas - result.control.q_meas[0]).max()
     assert moved < 1e-3  # the arm stayed where it started

@@ -6,17 +6,20 @@ interface a slot (sim/trial/loop.py):
 - **load** (`LoadStage`): the tool's load data, the reading into the normal force (`force`);
 - **link** (`CommandStage`): the controller's command to the servo (`send`: the command the servo
   applies now, or None to hold its reference), and what it counted (`counts`, into info.json);
+- **detector** (`DetectorStage`): what switches the controller to its contact phases (`detect`):
+  MuJoCo's contact, or the read force above a threshold (`contact_detection = "sensor"`);
 - **encoders** (`StateStage`): the measured state where the DS runs on it (`joints`, `velocity`).
 
 Each module of this package registers its stages with `@stage(slot)`: a factory `make(cfg, ctx)`
 that returns a stage where the config turns it on, or None. `trial_stages` imports every module here
 and gives each slot the stage of the one factory that offers one, or its default, the ideal cell's
-(`IdealSensor`, `ToolLoad`, `DirectLink`, none). A new fault is a module here and its config model
+(`IdealSensor`, `ToolLoad`, `SimulatorContact`, `DirectLink`, none). A new fault is a module here and its config model
 (sim/config/parts.py `FaultsConfig`); no list names it.
 """
 
 from __future__ import annotations
 
+from iiwa_wipe.sim.stages.detection import SensorContact, SimulatorContact
 from iiwa_wipe.sim.stages.encoders import measured_state
 from iiwa_wipe.sim.stages.link import DirectLink, FaultyLink
 from iiwa_wipe.sim.stages.load import ToolLoad
@@ -24,6 +27,7 @@ from iiwa_wipe.sim.stages.registry import (
     FACTORIES,
     SLOTS,
     CommandStage,
+    DetectorStage,
     ForceStage,
     LoadStage,
     StageContext,
@@ -36,7 +40,7 @@ from iiwa_wipe.sim.stages.registry import (
 from iiwa_wipe.sim.stages.sensor import IdealSensor, SampledSensor
 
 __all__ = [
-    "FACTORIES", "SLOTS", "CommandStage", "DirectLink", "FaultyLink", "ForceStage", "IdealSensor", "LoadStage",
-    "SampledSensor", "StageContext", "Stages", "StateStage", "ToolLoad", "discover", "measured_state", "stage",
-    "trial_stages",
+    "FACTORIES", "SLOTS", "CommandStage", "DetectorStage", "DirectLink", "FaultyLink", "ForceStage", "IdealSensor",
+    "LoadStage", "SampledSensor", "SensorContact", "SimulatorContact", "StageContext", "Stages", "StateStage",
+    "ToolLoad", "discover", "measured_state", "stage", "trial_stages",
 ]  # fmt: skip

@@ -38,6 +38,13 @@ class LoadStage(Protocol):
     def force(self, reading_n: float, tip_vel_mps: np.ndarray, axis: np.ndarray) -> float: ...
 
 
+class DetectorStage(Protocol):
+    """What switches the controller to its contact phases: `detect` from the force the controller reads
+    and the tick's physics-rate contact counts."""
+
+    def detect(self, force_n: float, contacts: np.ndarray) -> bool: ...
+
+
 class StateStage(Protocol):
     """The measured state the DS runs on (`modulation.state = "measured"`): the joints as the encoders
     give them, and the tip's velocity estimated from the encoder tip."""
@@ -46,7 +53,7 @@ class StateStage(Protocol):
     def velocity(self, x_tip: np.ndarray) -> np.ndarray: ...
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StageContext:
     """What a stage factory knows of the trial beyond its config."""
 
@@ -59,7 +66,7 @@ class StageContext:
 
 
 # The slots, in the order the loop meets them; a slot marked optional may stay empty.
-SLOTS = {"sensor": False, "load": False, "link": False, "encoders": True}
+SLOTS = {"sensor": False, "load": False, "detector": False, "link": False, "encoders": True}
 
 
 @dataclass(frozen=True)
@@ -92,11 +99,12 @@ def stage(slot: str, *, default: bool = False):
     return register
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Stages:
     sensor: ForceStage
     link: CommandStage
     load: LoadStage | None = None  # None: the reading is the force (a test's stages)
+    detector: DetectorStage | None = None  # None: MuJoCo's contact (a test's stages)
     encoders: StateStage | None = None  # None: the DS runs on the commanded path
 
 

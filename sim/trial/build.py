@@ -1,7 +1,8 @@
 """Building a trial, once: its scene (built once per process and cached), its true and modelled
-surfaces, its seeded start state, its controller and IK, its stages (sim/stages/), the arm's limits
-along the normal at the start. `build_trial` is the one place; the loop, the env and the writers read
-the `Trial` it returns (the writers through the `TrialResult`, which carries its surfaces)."""
+surfaces, its seeded start state, its controller and IK, its stages (sim/stages/) and its bounce rules,
+the arm's limits along the normal at the start. `build_trial` is the one place; the loop, the env and
+the writers read the `Trial` it returns (the writers through the `TrialResult`, which carries its
+surfaces)."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from iiwa_wipe.robots import get_robot
 from iiwa_wipe.scenes.builder import Scene, build_scene
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.metrics import BounceRules
 from iiwa_wipe.sim.stages import StageContext, Stages, trial_stages
 from iiwa_wipe.sim.trial import parts
 from iiwa_wipe.sim.trial.geometry import _registered, _surface_frame, registration, trial_surfaces
@@ -55,7 +57,7 @@ def scene_for(cfg: TrialConfig) -> Scene:
     return scene
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Trial:
     """Everything a trial needs before its physics runs, drawn from its config and seed. One trial's:
     its controller and stages keep state as it runs."""
@@ -69,6 +71,7 @@ class Trial:
     x0: np.ndarray  # the start tip position
     stages: Stages | None = None  # between the physics and the controller (None: a setup's, no loop)
     max_ticks: int = 0  # the approach's timeout and the contact phases, in ticks
+    rules: BounceRules | None = None  # the bounce counts' thresholds (sim/metrics.py)
 
 
 TrialSetup = Trial  # the name before build_trial (experiments and tests use both)
@@ -126,10 +129,12 @@ def build_trial(cfg: TrialConfig, scene: Scene | None = None) -> Trial:
     stages. A plug-in controller is imported and built here, and nowhere before."""
     setup = setup_trial(cfg, scene)
     ticks = max_ticks(cfg)
-    m = setup.scene.model
-    context = StageContext(cfg.substeps, ticks, cfg.control_dt_s, setup.scene.robot.nq, setup.scene.tool.mass_kg,
-                           tuple(m.opt.gravity))  # fmt: skip
-    return replace(setup, stages=trial_stages(cfg, context), max_ticks=ticks)
+    scene = setup.scene
+    context = StageContext(
+        n_sub=cfg.substeps, max_ticks=ticks, dt_s=cfg.control_dt_s, n_joints=scene.robot.nq,
+        tool_mass_kg=scene.tool.mass_kg, gravity_mps2=tuple(scene.model.opt.gravity),
+    )  # fmt: skip
+    return replace(setup, stages=trial_stages(cfg, context), max_ticks=ticks, rules=parts.bounce_rules(cfg))
 
 
 def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> Trial:
@@ -144,7 +149,10 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> Trial:
         cfg.controller, ds, controller_surface, params, parts.contact_params(cfg), start.frame, parts.normal_axis(cfg),
         parts.plugin(cfg),
     )  # fmt: skip
-    return Trial(scene, true_surface, controller_surface, controller, start.ik, start.q0, start.x0)
+    return Trial(
+        scene=scene, true_surface=true_surface, controller_surface=controller_surface, controller=controller,
+        ik=start.ik, q0=start.q0, x0=start.x0,
+    )  # fmt: skip
 
 
 def start_axis_limits(scene: Scene, ik: DampedLeastSquaresIK, q: np.ndarray, normal: np.ndarray) -> AxisLimits:

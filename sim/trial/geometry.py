@@ -55,11 +55,14 @@ def trial_surfaces(cfg: TrialConfig):
     return true_surface, model.offset(-cfg.surface_error_m)
 
 
-def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None = None, surfaces=None) -> dict:
+def trial_metrics(
+    cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None = None, surfaces=None, rules=None
+) -> dict:
     """The trial's metrics from its config and physics record alone: what `wipe run` writes live and
     what `wipe replay` recomputes from an MCAP file. `rho_m`: the transition region's depth in force,
     where the caller has it (None: derived from the config, `trial_rho_m`); `surfaces`, the trial's
-    (true, controller's) surfaces where the caller has them (None: `trial_surfaces`)."""
+    (true, controller's) surfaces, and `rules`, its bounce rules, where the caller has them (the
+    loop, from its Trial; None: made from the config, as replay does)."""
     true_surface, controller_surface = surfaces or trial_surfaces(cfg)
     tool = get_tool(cfg.tool)
     metrics = compute_metrics(
@@ -67,7 +70,7 @@ def trial_metrics(cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None 
         true_surface,
         controller_surface,
         _rho_m(cfg) if rho_m is None else rho_m,
-        bounce_rules(cfg),
+        bounce_rules(cfg) if rules is None else rules,
         cfg.contact.settle_s,
         tool.mass_kg * cfg.faults.tool_mass_scale,  # the robot's load data
         tip_radius_m=tool.tip_radius_m,

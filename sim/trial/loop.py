@@ -29,6 +29,7 @@ from iiwa_wipe.scenes.builder import Scene
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import PhysicsRecord
 from iiwa_wipe.sim.sinks import live
+from iiwa_wipe.sim.stages import SimulatorContact
 from iiwa_wipe.sim.trial.build import Trial, build_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
 from iiwa_wipe.sim.trial.geometry import trial_metrics
@@ -145,7 +146,7 @@ def trial_ticks(
     # which the IK makes the commanded tip follow, and resets it to the commanded tip where the IK had
     # to scale or clip (the arm could not follow) or a driver set the command; "measured" runs the DS on
     # the encoder tip and its estimated velocity (the encoders stage, sim/stages/encoders.py).
-    by_sensor = cfg.contact_detection == "sensor"  # the phase switch on the wrist sensor's reading
+    detector = stages.detector or SimulatorContact()  # what switches the controller to its contact phases
     exact = cfg.modulation.integrator == "exact"
     measured = cfg.modulation.state == "measured"
     x_ds = v_ds = None  # the exact flow's own state, None: take the commanded tip
@@ -217,9 +218,7 @@ def trial_ticks(
         force_n = float(raw_n) if stages.load is None else stages.load.force(raw_n, sens[k, -1, tip_vel_cols], kin.axis)
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
-        if not contact_seen and (
-            force_n > cfg.contact_threshold_n if by_sensor else np.any(sens[k, :, contact_col] > 0)
-        ):
+        if not contact_seen and detector.detect(force_n, sens[k, :, contact_col]):
             contact_seen, contact_tick = True, k
             end_tick = k + 1 + int(round(cfg.after_contact_s / dt))
         if driven or watching:
@@ -262,7 +261,7 @@ def trial_ticks(
     control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
     mod = controller.modulator
     surfaces = (setup.true_surface, setup.controller_surface)  # set up once: the metrics and writers read them
-    metrics = trial_metrics(cfg, physics, mod.params.rho_m, surfaces)
+    metrics = trial_metrics(cfg, physics, mod.params.rho_m, surfaces, setup.rules)
     limits = start_axis_limits(scene, ik, q0, controller.frame[:, 2])
     info = {
         **approach_diagnostics(control, scene.qd_max_radps, contact_tick),
