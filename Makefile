@@ -25,8 +25,9 @@ trial: $(STAMP)
 	$(BIN)/wipe run --scene plane --tool metal --controller modulated --seed 0 --out logs/trial-plane-metal-seed0
 
 # pytest exits 5 when it collects no tests: report it instead of failing on make's own exit code.
+# The suite on up to 4 worker processes (pytest-xdist; one a core, 2 on a 2-core machine).
 test: $(STAMP)
-	@$(BIN)/python -m pytest; rc=$$?; \
+	@$(BIN)/python -m pytest -n auto --maxprocesses 4; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; exit $$rc
 
 lint: $(STAMP)
