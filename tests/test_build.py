@@ -35,6 +35,8 @@ def test_build_trial_makes_every_part_and_its_stages():
     assert isinstance(trial.stages.sensor, IdealSensor) and isinstance(trial.stages.link, DirectLink)
     assert isinstance(trial.stages.load, ToolLoad)
     assert setup_trial(cfg).stages is None  # the parts alone, for what runs no loop
+    with pytest.raises(ValueError, match="from build_trial"):
+        run_trial(cfg, trial=setup_trial(cfg))
     np.testing.assert_array_equal(trial.q0, setup_trial(cfg).q0)  # the same start, drawn from the seed
 
 

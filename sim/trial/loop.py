@@ -97,6 +97,8 @@ def trial_ticks(
     and attribute lookups that bench/loop.py counts against the loop's overhead. Its parts are set off by
     comments: the set-up, the tick (state, law, IK, record, link, physics, sensor, contact), the records."""
     setup = trial or build_trial(cfg, scene)  # built once: the loop reads it, and rebuilds nothing
+    if setup.stages is None:
+        raise ValueError("the loop runs a trial from build_trial: setup_trial's has no stages")
     scene, controller, ik, q0, x0 = setup.scene, setup.controller, setup.ik, setup.q0, setup.x0
     m = scene.model
     d = mujoco.MjData(m)
@@ -128,9 +130,9 @@ def trial_ticks(
     c_xr, c_vr, c_f, c_q1, c_tg = cols["x_ref"], cols["v_ref"], cols["f"], cols["q1"], cols["target"]
     contact_col = scene.sensor_slices["tool_contact"].start
     # The wrist sensor's axial force (its z axis is the tool axis), read through the stages between the
-    # physics and the controller (sim/stages/): the sensor, the tool's load data, the link that carries
-    # the commands to the servo, and the encoders where the DS runs on the measured state; the config
-    # picks each.
+    # physics and the controller (sim/stages/): the sensor, the tool's load data, the contact detector,
+    # the link that carries the commands to the servo, and the encoders where the DS runs on the
+    # measured state; the config picks each.
     wrist_z = scene.sensor_slices["wrist_force"].start + 2
     stages = setup.stages
     tip_vel_cols = scene.sensor_slices["tip_linvel"]
