@@ -200,7 +200,7 @@ class TransitionController:
         """The baseline's normal law with the DS's tangential motion: q1 . x_ddot = -p_ddot - kappa, so
         that Gamma_ddot = -p_ddot on a curved surface too."""
         if self.axis.modulated_approach and self.phase == APPROACH:  # the law takes over at contact
-            return ControlOutput(self.modulator(x, v, f), f, self.phase, 0.0, self.axis.mode)
+            return ControlOutput(self.modulator(x, v, f), f, self.phase, 0.0, self.mode)
         gamma, q1, dq1 = self.surface.normal_frame(x)
         vn = float(q1 @ v)
         p_ddot = self.axis.accel(-gamma, -vn, force_n)
@@ -211,7 +211,7 @@ class TransitionController:
             kappa = 0.0 if dq1 is None else float(v @ dq1 @ v)
             n_accel = -p_ddot - kappa
             s = ModulationState(modulated_acceleration(q1, f, n_accel, 1.0), gamma, vn, region, 1.0, 0.0, n_accel, q1)
-        return ControlOutput(s, f, self.phase, 0.0, self.axis.mode)
+        return ControlOutput(s, f, self.phase, 0.0, self.mode)
 
     def _plugin(self, x: np.ndarray, v: np.ndarray, contact: bool, t_s: float, force_n: float, dt_s: float):
         f = self.ds(x - self._offset, v)
@@ -225,7 +225,7 @@ class TransitionController:
         if accel.shape != (x.size,) or not np.all(np.isfinite(accel)):
             raise ValueError(f"controller {self.kind!r} returned {accel!r}, not a finite acceleration of size {x.size}")
         s = ModulationState(accel, gamma, vn, region_of(gamma, self.modulation.rho_m), 0.0, 0.0, float(q1 @ accel), q1)
-        return ControlOutput(s, f, self.phase, 0.0, int(getattr(self.plugin, "mode", 0)))
+        return ControlOutput(s, f, self.phase, 0.0, self.mode)
 
     def _plain(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         gamma, q1, _ = self.surface.normal_frame(x)

@@ -266,7 +266,8 @@ def metric(
 class TrialSignals:
     """What every metric reads, computed once a trial from its physics record: the contact flag, the
     true normal force and the tip's clearance at every physics step, the separations, the first contact;
-    the three bounce counts, each computed when first read. See compute_metrics for the arguments."""
+    the three bounce counts and the gap rule's stability, each computed when first read. See
+    compute_metrics for the arguments."""
 
     rec: PhysicsRecord
     true_surface: Surface
@@ -295,6 +296,17 @@ class TrialSignals:
     def impacts(self) -> int:
         r = self.rules
         return count_impacts(self.contact, self.gap, self.dt, r.debounce_s, r.separation_gap_m)
+
+    @cached_property
+    def stable(self) -> bool:
+        """The gap rule's stability: one impact, and contact kept to the end (a trailing separation that
+        is no loss of contact)."""
+        if self.first_contact is None:
+            return False
+        trailing = [sp for sp in self.seps if sp[0] + sp[1] == self.n]
+        r = self.rules
+        kept = not trailing or not is_loss_of_contact(*trailing[0][1:], self.dt, r.debounce_s, r.separation_gap_m)
+        return bool(self.impacts == 1 and kept)
 
     @cached_property
     def strict(self) -> tuple[int, bool]:
@@ -367,12 +379,7 @@ def _impacts(s: TrialSignals) -> int:
 
 @_builtin(meaning="one impact by the gap rule and contact kept to the end", unknown_when_partial=True)
 def stable(s: TrialSignals) -> bool:
-    if s.first_contact is None:
-        return False
-    trailing = [sp for sp in s.seps if sp[0] + sp[1] == s.n]
-    r = s.rules
-    kept = not trailing or not is_loss_of_contact(*trailing[0][1:], s.dt, r.debounce_s, r.separation_gap_m)
-    return bool(s.impacts == 1 and kept)
+    return s.stable
 
 
 @_builtin(meaning="contact onsets at physics rate (the strict count)")
@@ -437,4 +444,4 @@ def impacts_gap(s: TrialSignals) -> int:
 
 @_builtin(meaning="= stable", unknown_when_partial=True)
 def stable_gap(s: TrialSignals) -> bool:
-    return stable(s)
+    return s.stable

@@ -15,7 +15,6 @@ from iiwa_wipe.sim.stages import (
     IdealSensor,
     SampledSensor,
     StageContext,
-    Stages,
     ToolLoad,
     stage,
     trial_stages,
@@ -110,9 +109,7 @@ def test_the_loop_runs_whatever_stages_it_is_given():
 
     cfg = TrialConfig.model_validate(SHORT)
     built = build_trial(cfg)
-    result = loop.run_trial(
-        cfg, trial=replace(built, stages=Stages(sensor=IdealSensor(20), link=Holding(), load=built.stages.load))
-    )
+    result = loop.run_trial(cfg, trial=replace(built, stages=replace(built.stages, link=Holding())))
     assert result.info["held_by_test"] and result.metrics["time_to_contact"] is None
     moved = np.abs(result.control.q_meas - result.control.q_meas[0]).max()
     assert moved < 1e-3  # the arm stayed where it started

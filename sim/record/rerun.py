@@ -320,17 +320,20 @@ class LiveRecording:
     def finish(self, result, scene) -> None:
         if self.error is not None:
             raise self.error
-        onsets = trial_impact_onsets(result.config, result.physics, result.surfaces)
-        surface = result.surfaces[0] if result.surfaces else None
         try:
-            log_trial(self.rec, result.config, scene, result.physics, result.control, onsets, surface)
+            log_trial(self.rec, result.config, scene, result.physics, result.control, **_from_result(result))
             self.rec.flush(timeout_sec=self.timeout_s)
             self.rec.disconnect()
         except Exception as exc:  # noqa: BLE001 - any viewer failure, named; the science is elsewhere
             raise RerunUnavailable(f"--rerun {self.target.kind}: {type(exc).__name__}: {exc}") from None
 
 
+def _from_result(result) -> dict:
+    """What a live trial's result gives `log_trial` beyond its records: the impact onsets and the true
+    surface, on the trial's own surfaces (a replay finds them from the config)."""
+    onsets = trial_impact_onsets(result.config, result.physics, result.surfaces)
+    return {"onsets": onsets, "surface": result.surfaces[0] if result.surfaces else None}
+
+
 def record_trial(target: RerunTarget, result, scene, name: str = "trial") -> None:
-    onsets = trial_impact_onsets(result.config, result.physics, result.surfaces)  # on the trial's own surfaces
-    surface = result.surfaces[0] if result.surfaces else None
-    record(target, name, result.config, scene, result.physics, result.control, onsets=onsets, surface=surface)
+    record(target, name, result.config, scene, result.physics, result.control, **_from_result(result))

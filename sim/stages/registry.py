@@ -4,6 +4,7 @@ docstring)."""
 
 from __future__ import annotations
 
+import functools
 import importlib
 import pkgutil
 from collections.abc import Callable
@@ -103,14 +104,15 @@ def stage(slot: str, *, default: bool = False):
 class Stages:
     sensor: ForceStage
     link: CommandStage
-    load: LoadStage | None = None  # None: the reading is the force (a test's stages)
-    detector: DetectorStage | None = None  # None: MuJoCo's contact (a test's stages)
+    load: LoadStage
+    detector: DetectorStage
     encoders: StateStage | None = None  # None: the DS runs on the commanded path
 
 
+@functools.cache
 def discover() -> None:
     """Import every module of this package, so that each registers its stages: a new stage is a module
-    here, and no list names it."""
+    here, and no list names it. Once a process: the package's modules do not change while it runs."""
     package = importlib.import_module(__package__)
     for info in pkgutil.iter_modules(package.__path__):
         importlib.import_module(f"{__package__}.{info.name}")

@@ -29,7 +29,6 @@ from iiwa_wipe.scenes.builder import Scene
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import PhysicsRecord
 from iiwa_wipe.sim.sinks import live
-from iiwa_wipe.sim.stages import SimulatorContact
 from iiwa_wipe.sim.trial.build import Trial, build_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
 from iiwa_wipe.sim.trial.geometry import trial_metrics
@@ -148,7 +147,7 @@ def trial_ticks(
     # which the IK makes the commanded tip follow, and resets it to the commanded tip where the IK had
     # to scale or clip (the arm could not follow) or a driver set the command; "measured" runs the DS on
     # the encoder tip and its estimated velocity (the encoders stage, sim/stages/encoders.py).
-    detector = stages.detector or SimulatorContact()  # what switches the controller to its contact phases
+    detector = stages.detector  # what switches the controller to its contact phases
     exact = cfg.modulation.integrator == "exact"
     measured = cfg.modulation.state == "measured"
     x_ds = v_ds = None  # the exact flow's own state, None: take the commanded tip
@@ -217,7 +216,7 @@ def trial_ticks(
         sens_t[k] = d.history[times_at[cursor]]
         q_cmd = q_cmd + qd * dt
         raw_n = stages.sensor.read(k, sens[k, :, wrist_z])
-        force_n = float(raw_n) if stages.load is None else stages.load.force(raw_n, sens[k, -1, tip_vel_cols], kin.axis)
+        force_n = stages.load.force(raw_n, sens[k, -1, tip_vel_cols], kin.axis)
         if not np.isfinite(d.qpos[qpos].sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
         if not contact_seen and detector.detect(force_n, sens[k, :, contact_col]):
