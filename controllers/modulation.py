@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
+from annotated_types import Ge, Gt, Le, Lt
 
 from iiwa_wipe.controllers.surfaces import Surface
 
@@ -30,7 +31,9 @@ FREE, TRANSITION, CONTACT = 0, 1, 2
 
 @dataclass(frozen=True)
 class ModulationParams:
-    """Parameters of the modulation, validated against the paper's static conditions.
+    """Parameters of the modulation, validated against the paper's static conditions. The ranges in
+    the annotations are what a config file may set (sim/config/ reads them); the checks below are the
+    paper's conditions, run for every instance.
 
     rho_m: thickness of the transition region (Gamma <= rho), > 0.
     sigma_m: decay length of the modulation beyond rho (eq. 3), > 0.
@@ -50,14 +53,14 @@ class ModulationParams:
       surface anywhere in the band is met at |v_n| <= |delta|; beyond -eta_bar, (6)-(8) again.
     """
 
-    rho_m: float = 0.05
-    sigma_m: float = 0.01
+    rho_m: Annotated[float, Gt(0), Le(0.5)] = 0.05
+    sigma_m: Annotated[float, Gt(0), Le(0.5)] = 0.01
     law: Law = "inelastic"
-    delta_mps: float = -0.01
-    nu_mps: float | None = None
-    omega_per_s: float | None = None
+    delta_mps: Annotated[float, Lt(0), Ge(-1.0)] = -0.01
+    nu_mps: Annotated[float | None, Gt(0)] = None
+    omega_per_s: Annotated[float | None, Gt(0)] = None
     omega_rule: OmegaRule = "proposition1"
-    eta_bar_m: float = 0.0
+    eta_bar_m: Annotated[float, Ge(0)] = 0.0
     omega_min_per_s: float = 1.0
     beyond_surface: BeyondSurface = "hold"
 

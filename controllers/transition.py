@@ -32,9 +32,10 @@ that one can stand, or be wrapped, wherever a plug-in does.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
+from annotated_types import Ge, Gt, Le, Lt
 
 from iiwa_wipe.controllers.baselines.axis import BASELINE_AXES
 from iiwa_wipe.controllers.flow import MODULATED_LAW, NOMINAL_LAW, PRESS_LAW, PlaneFrame, TickLaw
@@ -62,16 +63,17 @@ CONTROLLERS = ("modulated", "nominal", *BASELINES)
 class ContactParams:
     """After contact. press_depth_m: initial depth of the reference below the surface (m);
     press_omega_per_s: rate of the normal regulation (1/s); force_target_n: normal force to hold (N), None
-    for a fixed depth; force_gain_m_per_ns: k_f; depth_max_m: bound on d; settle_s: press before wiping."""
+    for a fixed depth; force_gain_m_per_ns: k_f; depth_max_m: bound on d; settle_s: press before wiping;
+    wipe: the wiping pattern and its duration. The ranges in the annotations are what a config file may
+    set (sim/config/ reads them)."""
 
-    press_depth_m: float = 0.003
-    press_omega_per_s: float = 15.0
-    force_target_n: float | None = 15.0
-    force_gain_m_per_ns: float = 2e-3
-    depth_max_m: float = 0.02
-    settle_s: float = 0.3
+    press_depth_m: Annotated[float, Ge(0), Lt(0.05)] = 0.003
+    press_omega_per_s: Annotated[float, Gt(0), Le(200)] = 15.0
+    force_target_n: Annotated[float | None, Gt(0), Le(200)] = 15.0
+    force_gain_m_per_ns: Annotated[float, Ge(0), Le(0.1)] = 2e-3
+    depth_max_m: Annotated[float, Gt(0), Lt(0.05)] = 0.02
+    settle_s: Annotated[float, Ge(0), Le(60)] = 0.3
     wipe: WipePattern = field(default_factory=WipePattern)
-    wipe_s: float = 2.0
 
     def __post_init__(self) -> None:
         if not (0 <= self.press_depth_m <= self.depth_max_m < 0.05):
@@ -84,8 +86,8 @@ class ContactParams:
             raise ValueError(f"force_target_n must be in (0, 200] N, got {self.force_target_n}")
         if not self.force_gain_m_per_ns >= 0:
             raise ValueError(f"force_gain_m_per_ns must be >= 0, got {self.force_gain_m_per_ns}")
-        if not (self.settle_s >= 0 and self.wipe_s >= 0):
-            raise ValueError(f"settle_s and wipe_s must be >= 0, got {self.settle_s}, {self.wipe_s}")
+        if not self.settle_s >= 0:
+            raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
 
 
 @dataclass
@@ -169,7 +171,7 @@ class TransitionController:
             self.phase, self.t_contact, self.depth_m = PRESS, t_s, c.press_depth_m
         if self.phase != APPROACH:
             since = t_s - self.t_contact
-            if self.phase == PRESS and since >= c.settle_s and c.wipe.kind != "none":
+            if self.phase == PRESS and since >= c.settle_s and c.wipe.pattern != "none":
                 self.phase = WIPE
             if self.phase == WIPE:
                 # f with the target moved by the offset is the DS at x - offset: no new DS per tick.

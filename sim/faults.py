@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+from annotated_types import Ge, Gt, Le, Lt
 
 SENSOR_STREAM = 0x5E75  # seed streams: default_rng([seed, stream, ...]), apart from the start state's default_rng(seed)
 LINK_STREAM = 0x11CC
@@ -27,12 +29,13 @@ class SensorFaults:
     """The wrist sensor's axial channel. noise_n: white noise on each sample (1 sigma, N); bias_n: a
     constant offset (N); drift_n_per_s: an offset growing from 0 at the trial's start (N/s); filter_hz:
     the corner of the sensor's own first-order low-pass (None: none); sampled: read the newest sample
-    instead of the mean over the control tick (on whenever any other field is set)."""
+    instead of the mean over the control tick (on whenever any other field is set). The ranges in the
+    annotations, here and in LinkFaults, are what a config file may set (sim/config/ reads them)."""
 
-    noise_n: float = 0.0
-    bias_n: float = 0.0
-    drift_n_per_s: float = 0.0
-    filter_hz: float | None = None
+    noise_n: Annotated[float, Ge(0), Le(20)] = 0.0
+    bias_n: Annotated[float, Ge(-50), Le(50)] = 0.0
+    drift_n_per_s: Annotated[float, Ge(-50), Le(50)] = 0.0
+    filter_hz: Annotated[float | None, Gt(0), Le(5000)] = None
     sampled: bool = False
 
     @property
@@ -77,10 +80,10 @@ class LinkFaults:
     this probability; drop_burst_at_contact: the commands sent at the first this many ticks from the
     first contact on are lost."""
 
-    delay_ticks: int = 0
-    jitter_ticks: int = 0
-    drop_rate: float = 0.0
-    drop_burst_at_contact: int = 0
+    delay_ticks: Annotated[int, Ge(0), Le(20)] = 0
+    jitter_ticks: Annotated[int, Ge(0), Le(10)] = 0
+    drop_rate: Annotated[float, Ge(0), Lt(1)] = 0.0
+    drop_burst_at_contact: Annotated[int, Ge(0), Le(200)] = 0
 
     @property
     def active(self) -> bool:

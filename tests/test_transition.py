@@ -33,7 +33,7 @@ def test_the_phases_follow_the_first_contact_and_the_settling_time():
 
 
 def test_no_wipe_pattern_keeps_the_press():
-    c = controller(wipe=WipePattern(kind="none"))
+    c = controller(wipe=WipePattern(pattern="none"))
     x, v = np.zeros(3), np.zeros(3)
     c.step(x, v, contact=True, t_s=0.0)
     assert c.step(x, v, contact=True, t_s=10.0).phase == PRESS

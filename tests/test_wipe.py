@@ -1,7 +1,5 @@
 """controllers/wipe.py: the wiping target's offset in the tangent plane."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -9,7 +7,7 @@ from iiwa_wipe.controllers.wipe import WipePattern
 
 
 def test_strokes_go_back_and_forth_along_their_direction_at_the_peak_speed():
-    w = WipePattern("strokes", amplitude_m=0.04, speed_mps=0.05, direction_rad=math.pi / 2)
+    w = WipePattern("strokes", amplitude_m=0.04, speed_mps=0.05, direction_deg=90.0)
     t = np.linspace(0.0, 10.0, 20001)
     offsets = np.array([w.offset(s) for s in t])
     assert np.allclose(offsets[:, 0], 0.0, atol=1e-15)  # along t2 only

@@ -30,6 +30,8 @@ controller's surface model (m, < 0 outside), p_dot = -v_n, F >= 0 when the surfa
 The admittance mass defaults to 6 kg: the arm's operational-space inertia along the surface normal at
 the start pose (Pinocchio, (J M^-1 J^T)^-1: 6.0 kg over the plate, 5.8 kg over the fender), so the
 commanded normal motion has the inertia the arm has. The other defaults are per kg of that mass.
+The ranges in the parameter classes' annotations are what a config file may set (sim/config/ reads
+them, with the defaults); each law's constructor checks what the law itself needs.
 
 Every class is pure math: `accel(p, p_dot, F)` gives p_ddot, or None where the DS's own normal
 acceleration applies (the switched law in free motion). A law with `modulated_approach` is not called
@@ -42,8 +44,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Annotated, Literal
 
 import numpy as np
+from annotated_types import Ge, Gt, Le, Lt
 
 from iiwa_wipe.controllers.baselines.carloni import CarloniDesign, Hysteresis, design, force_control, position_control
 from iiwa_wipe.controllers.baselines.heck import force_control as heck_force_control
@@ -64,13 +68,14 @@ class _Axis:
 
 @dataclass(frozen=True)
 class HysteresisParams:
-    mass_kg: float = 6.0
-    k_env_n_per_m: float = 5000.0
-    b_env_ns_per_m: float = 50.0
-    force_gain: float = 0.5
-    kp_n_per_m: float = 6000.0
-    kd_ns_per_m: float = 264.0
-    approach: str = "pd"  # "pd": the PD (6) from the start; "modulated": the modulated DS up to contact
+    mass_kg: Annotated[float, Gt(0), Le(100)] = 6.0
+    k_env_n_per_m: Annotated[float, Gt(0), Le(1e7)] = 5000.0
+    b_env_ns_per_m: Annotated[float, Gt(0), Le(1e5)] = 50.0
+    force_gain: Annotated[float, Gt(0), Le(100)] = 0.5
+    kp_n_per_m: Annotated[float, Gt(0), Le(1e6)] = 6000.0
+    kd_ns_per_m: Annotated[float, Gt(0), Le(1e5)] = 264.0
+    # "pd": the PD (6) from the start; "modulated": the modulated DS up to contact
+    approach: Literal["pd", "modulated"] = "pd"
 
 
 class HysteresisAxis(_Axis):
@@ -108,19 +113,21 @@ class HysteresisAxis(_Axis):
 
 @dataclass(frozen=True)
 class SwitchedParams:
-    mass_kg: float = 6.0
-    force_gain: float = 1.0  # k_f, Heck's example
-    b_f_ns_per_m: float = 5.0  # Heck's b_f = 5
-    contact_threshold_n: float = 1.0  # the sensor reads contact above this
-    profile: str = "ds"  # "ds": the nominal DS as (3a), F_d the target; "appendix_a": see the module
+    mass_kg: Annotated[float, Gt(0), Le(100)] = 6.0
+    force_gain: Annotated[float, Ge(0), Le(100)] = 1.0  # k_f, Heck's example
+    b_f_ns_per_m: Annotated[float, Ge(0), Le(1e7)] = 5.0  # Heck's b_f = 5
+    contact_threshold_n: Annotated[float, Gt(0), Le(50)] = 1.0  # the sensor reads contact above this
+    # "ds": the nominal DS as (3a), F_d the target; "appendix_a": see the module
+    profile: Literal["ds", "appendix_a"] = "ds"
     # Appendix A's reference and (3a)'s tracking (profile "appendix_a" only): the axis's design figures
     # (experiments/arm_design.py): k_p, k_d critically damped at the servoed arm's normal bandwidth
     # (32 1/s, m = 6 kg), k^_e, b^_e the joint servo's stiffness and damping seen along the normal.
-    kp_n_per_m: float = 6144.0
-    kd_ns_per_m: float = 384.0
-    k_e_hat_n_per_m: float = 6300.0
-    b_e_hat_ns_per_m: float = 310.0
-    gamma1_per_s: float = 15.0  # (A.1a)'s rate: the DS's press rate, so both build force alike
+    kp_n_per_m: Annotated[float, Gt(0), Le(1e6)] = 6144.0
+    kd_ns_per_m: Annotated[float, Gt(0), Le(1e5)] = 384.0
+    k_e_hat_n_per_m: Annotated[float, Gt(0), Le(1e9)] = 6300.0
+    b_e_hat_ns_per_m: Annotated[float, Gt(0), Le(1e6)] = 310.0
+    # (A.1a)'s rate: the DS's press rate, so both build force alike
+    gamma1_per_s: Annotated[float, Gt(0), Le(1000)] = 15.0
     dt_s: float = 0.005  # the control tick the reference filters and the implicit damping step at
 
 
@@ -180,19 +187,19 @@ class ReachParams:
     +-surface_uncertainty_m of the controller's surface; its effective stiffness (tool, contact and
     the arm's servo in series) within [k_bar_min, k_bar_max]."""
 
-    mass_kg: float = 6.0
-    k_bar_min: float = 2000.0
-    k_bar_max: float = 10000.0
-    surface_uncertainty_m: float = 0.001
-    k1: float = 1.1
-    k2: float = 0.06
-    f_sw_n: float = 1.5
-    mu_sw_mps: float = 0.01  # the impact-speed spec: |delta| of the modulated DS
-    mu1_mps: float = 0.35
-    rho0_m: float = -0.08
-    decel_zone_m: float = 0.03  # rho_1 - rho_3
-    rho2_margin_m: float = 0.01  # rho_2 beyond its lower bound (step 3)
-    rate_per_s: float = 20.0  # velocity-regulation rate of P^1, P^2, P^4, P^5
+    mass_kg: Annotated[float, Gt(0), Le(100)] = 6.0
+    k_bar_min: Annotated[float, Gt(0)] = 2000.0
+    k_bar_max: Annotated[float, Gt(0)] = 10000.0
+    surface_uncertainty_m: Annotated[float, Ge(0), Le(0.02)] = 0.001
+    k1: Annotated[float, Gt(0)] = 1.1
+    k2: Annotated[float, Gt(0)] = 0.06
+    f_sw_n: Annotated[float, Gt(0)] = 1.5
+    mu_sw_mps: Annotated[float, Gt(0), Le(1.0)] = 0.01  # the impact-speed spec: |delta| of the modulated DS
+    mu1_mps: Annotated[float, Gt(0), Le(2.0)] = 0.35
+    rho0_m: Annotated[float, Lt(0), Ge(-1.0)] = -0.08
+    decel_zone_m: Annotated[float, Gt(0), Le(0.5)] = 0.03  # rho_1 - rho_3
+    rho2_margin_m: Annotated[float, Gt(0), Le(0.1)] = 0.01  # rho_2 beyond its lower bound (step 3)
+    rate_per_s: Annotated[float, Gt(0), Le(200)] = 20.0  # velocity-regulation rate of P^1, P^2, P^4, P^5
 
 
 def reach_design(p: ReachParams, force_target_n: float) -> tuple[MartinoParams, np.ndarray, dict]:

@@ -1,10 +1,11 @@
 """Validated trial configuration (pydantic: unknown keys and out-of-range values are errors that name
 the field). Units are in the field names. Everything a trial does follows from this config and its seed.
 
-`trial` holds TrialConfig, `parts` its parts' models, `fields` the strict numbers and the base model;
+`trial` holds TrialConfig, `parts` its parts' models, `fields` the strict numbers, the base model and
+`params_model` (a part's fields from the parameter dataclass it builds);
 every name is here too. Importing it loads no simulator (tests/test_layers.py)."""
 
-from iiwa_wipe.sim.config.fields import Int, Num, Strict, Vec3, renamed
+from iiwa_wipe.sim.config.fields import Int, Num, Strict, Vec3, params_model
 from iiwa_wipe.sim.config.parts import (
     BaselinesConfig,
     ContactConfig,
@@ -26,5 +27,5 @@ __all__ = [
     "DEFAULT_AIM", "SURFACE_NAMES", "TOOL_NAMES", "BaselinesConfig", "ContactConfig", "FaultsConfig",
     "HysteresisConfig", "Int", "JointsConfig", "LinkFaultsConfig", "ModulationConfig", "Num", "ReachConfig",
     "SensorFaultsConfig", "SheetConfig", "StartRegion", "Strict", "SwitchedConfig", "TrialConfig", "Vec3",
-    "WipeConfig", "renamed",
+    "WipeConfig", "params_model",
 ]  # fmt: skip

@@ -1,10 +1,11 @@
 """The trial config's parts: the modulation, the start region, the wipe, the contact, the baselines, the
-faults, the sheet and the joints, each a closed model whose defaults come from the parameter dataclass
-it builds."""
+faults, the sheet and the joints, each a closed model. Where a part builds a parameter dataclass, its
+fields are that dataclass's (fields.params_model: the names, types, defaults and ranges declared once,
+there), and the model adds only what the config alone holds; a new parameter of ModulationParams, say,
+is a field of [modulation] with nothing written here."""
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 from pydantic import Field, model_validator
@@ -17,31 +18,19 @@ from iiwa_wipe.controllers.baselines.axis import (
 from iiwa_wipe.controllers.modulation import ModulationParams
 from iiwa_wipe.controllers.transition import ContactParams
 from iiwa_wipe.controllers.wipe import WipePattern
-from iiwa_wipe.sim.config.fields import Int, Num, Strict, renamed
+from iiwa_wipe.sim.config.fields import Num, Strict, params_model
+from iiwa_wipe.sim.faults import LinkFaults, SensorFaults
 
-_MOD = ModulationParams()
 
+class ModulationConfig(params_model(ModulationParams, omit=("omega_min_per_s",), renamed={"omega_per_s": "omega_hz"})):
+    """The paper's modulation parameters (ModulationParams' fields: see controllers/modulation.py for
+    their conditions), then how the loop runs the modulated DS."""
 
-class ModulationConfig(Strict):
-    """The paper's modulation parameters (see controllers/modulation.py for their conditions; the
-    defaults are ModulationParams')."""
-
-    rho_m: Num = Field(_MOD.rho_m, gt=0, le=0.5)
-    sigma_m: Num = Field(_MOD.sigma_m, gt=0, le=0.5)
-    law: Literal["elastic", "inelastic"] = _MOD.law
-    delta_mps: Num = Field(_MOD.delta_mps, lt=0, ge=-1.0)
-    nu_mps: Num | None = Field(_MOD.nu_mps, gt=0)
-    omega_per_s: Num | None = renamed("omega_per_s", "omega_hz", _MOD.omega_per_s, gt=0)
-    omega_rule: Literal["fixed", "proposition1"] = _MOD.omega_rule
-    eta_bar_m: Num = Field(_MOD.eta_bar_m, ge=0)
     # "kinematic": rho from the arm instead of rho_m (controllers/limits.py): deep enough that
     # Proposition 1's omega stays at or below omega_arm / bandwidth_ratio for the fastest normal entry
     # the joint-velocity limits allow, omega_arm the servoed arm's natural frequency along the normal.
     rho_rule: Literal["fixed", "kinematic"] = "fixed"
     bandwidth_ratio: Num = Field(2.0, ge=1.0, le=20.0)
-    # below the modelled surface before contact (controllers/modulation.py ModulationParams): "hold",
-    # the paper's laws, or "search": on at delta down to -eta_bar
-    beyond_surface: Literal["hold", "search"] = _MOD.beyond_surface
     # How the loop advances the DS state over a tick (controllers/flow.py): "exact", by the law's own
     # flow (the continuous-time design); "semi_implicit", one semi-implicit Euler step on the commanded
     # path (v += a dt, x += v dt), the loop before the exact flow, kept so that its effect can be shown.
@@ -51,24 +40,6 @@ class ModulationConfig(Strict):
     # low-pass at velocity_filter_hz (as the authors' CoDs takes the robot's measured state, Set_State).
     state: Literal["commanded", "measured"] = "commanded"
     velocity_filter_hz: Num | None = Field(50.0, gt=0, le=10000)
-
-    @model_validator(mode="after")
-    def _paper_conditions(self) -> ModulationConfig:
-        self.params()  # raises ValueError naming the parameter and the bound it breaks
-        return self
-
-    def params(self) -> ModulationParams:
-        return ModulationParams(
-            rho_m=self.rho_m,
-            sigma_m=self.sigma_m,
-            law=self.law,
-            delta_mps=self.delta_mps,
-            nu_mps=self.nu_mps,
-            omega_per_s=self.omega_per_s,
-            omega_rule=self.omega_rule,
-            eta_bar_m=self.eta_bar_m,
-            beyond_surface=self.beyond_surface,
-        )
 
 
 class StartRegion(Strict):
@@ -91,33 +62,15 @@ class StartRegion(Strict):
         return self
 
 
-_CONTACT, _WIPE = ContactParams(), WipePattern()
-
-
-class WipeConfig(Strict):
+class WipeConfig(params_model(WipePattern)):
     """After the press, the DS target slides along this pattern in the tangent plane (surface frame at
-    the aim point; direction_deg from t1). The defaults and checks are WipePattern's (and the
-    duration ContactParams.wipe_s)."""
-
-    pattern: Literal["none", "strokes", "circle"] = _WIPE.kind
-    amplitude_m: Num = Field(_WIPE.amplitude_m, gt=0, le=0.3)
-    speed_mps: Num = Field(_WIPE.speed_mps, gt=0, le=0.5)
-    direction_deg: Num = math.degrees(_WIPE.direction_rad)
-    duration_s: Num = Field(_CONTACT.wipe_s, ge=0, le=120)
-
-    @model_validator(mode="after")
-    def _checked(self) -> WipeConfig:
-        self.pattern_params()
-        return self
-
-    def pattern_params(self) -> WipePattern:
-        return WipePattern(self.pattern, self.amplitude_m, self.speed_mps, math.radians(self.direction_deg))
+    the aim point; direction_deg from t1) for duration_s: WipePattern's fields."""
 
 
-class ContactConfig(Strict):
+class ContactConfig(params_model(ContactParams, omit=("wipe",), renamed={"press_omega_per_s": "press_omega_hz"})):
     """After the first contact: press, then wipe, holding force_target_n with the wrist force sensor
-    (None: hold press_depth_m instead). See controllers/transition.py; the defaults and checks are
-    ContactParams'.
+    (None: hold press_depth_m instead): ContactParams' fields (controllers/transition.py). The wipe is
+    [wipe]'s: `params(wipe=...)`.
 
     restitution, timeconst_s: override the tool-surface material pair's coefficient of restitution
     and contact time constant (scenes/materials.py; None: the pair's own), for sensitivity studies;
@@ -126,29 +79,6 @@ class ContactConfig(Strict):
     restitution: Num | None = Field(None, gt=0, lt=1)
     timeconst_s: Num | None = Field(None, gt=0, le=0.01)
     friction: Num | None = Field(None, gt=0, le=2)  # the pair's sliding friction (None: the pair's own)
-    press_depth_m: Num = Field(_CONTACT.press_depth_m, ge=0, lt=0.05)
-    press_omega_per_s: Num = renamed("press_omega_per_s", "press_omega_hz", _CONTACT.press_omega_per_s, gt=0, le=200)
-    force_target_n: Num | None = Field(_CONTACT.force_target_n, gt=0, le=200)
-    force_gain_m_per_ns: Num = Field(_CONTACT.force_gain_m_per_ns, ge=0, le=0.1)
-    depth_max_m: Num = Field(_CONTACT.depth_max_m, gt=0, lt=0.05)
-    settle_s: Num = Field(_CONTACT.settle_s, ge=0, le=60)
-
-    @model_validator(mode="after")
-    def _checked(self) -> ContactConfig:
-        self.params()  # ContactParams' checks (press_depth_m <= depth_max_m, ...) name the field
-        return self
-
-    def params(self, wipe: WipePattern | None = None, wipe_s: float = _CONTACT.wipe_s) -> ContactParams:
-        return ContactParams(
-            press_depth_m=self.press_depth_m,
-            press_omega_per_s=self.press_omega_per_s,
-            force_target_n=self.force_target_n,
-            force_gain_m_per_ns=self.force_gain_m_per_ns,
-            depth_max_m=self.depth_max_m,
-            settle_s=self.settle_s,
-            wipe=wipe or _WIPE,
-            wipe_s=wipe_s,
-        )
 
 
 class BaselineConfig(Strict):
@@ -159,35 +89,18 @@ class BaselineConfig(Strict):
         """Raise ValueError where the law cannot run at a control tick of dt_s seconds."""
 
 
-class HysteresisConfig(BaselineConfig):
-    """Carloni et al. on the normal axis (controllers/baselines/axis.py): admittance mass, the design
-    estimate of the axis's stiffness and damping, k_f, and the position PD. The defaults of the three
-    baseline configs are their parameter classes' (one source); the bounds are the config's."""
-
-    mass_kg: Num = Field(HysteresisParams.mass_kg, gt=0, le=100)
-    k_env_n_per_m: Num = Field(HysteresisParams.k_env_n_per_m, gt=0, le=1e7)
-    b_env_ns_per_m: Num = Field(HysteresisParams.b_env_ns_per_m, gt=0, le=1e5)
-    force_gain: Num = Field(HysteresisParams.force_gain, gt=0, le=100)
-    kp_n_per_m: Num = Field(HysteresisParams.kp_n_per_m, gt=0, le=1e6)
-    kd_ns_per_m: Num = Field(HysteresisParams.kd_ns_per_m, gt=0, le=1e5)
-    approach: Literal["pd", "modulated"] = HysteresisParams.approach
+class HysteresisConfig(BaselineConfig, params_model(HysteresisParams)):
+    """Carloni et al. on the normal axis (controllers/baselines/axis.py HysteresisParams): admittance
+    mass, the design estimate of the axis's stiffness and damping, k_f, and the position PD."""
 
 
-class SwitchedConfig(BaselineConfig):
-    """Heck et al. on the normal axis: admittance mass, k_f, b_f and the contact threshold of the
-    wrist sensor; profile "appendix_a" (the modulated DS up to contact, then Appendix A's reference,
-    tracked by (3a) with kp, kd after a loss) uses the estimates k_e_hat, b_e_hat and the rate gamma1."""
-
-    mass_kg: Num = Field(SwitchedParams.mass_kg, gt=0, le=100)
-    force_gain: Num = Field(SwitchedParams.force_gain, ge=0, le=100)
-    b_f_ns_per_m: Num = Field(SwitchedParams.b_f_ns_per_m, ge=0, le=1e7)
-    contact_threshold_n: Num = Field(SwitchedParams.contact_threshold_n, gt=0, le=50)
-    profile: Literal["ds", "appendix_a"] = SwitchedParams.profile
-    kp_n_per_m: Num = Field(SwitchedParams.kp_n_per_m, gt=0, le=1e6)
-    kd_ns_per_m: Num = Field(SwitchedParams.kd_ns_per_m, gt=0, le=1e5)
-    k_e_hat_n_per_m: Num = Field(SwitchedParams.k_e_hat_n_per_m, gt=0, le=1e9)
-    b_e_hat_ns_per_m: Num = Field(SwitchedParams.b_e_hat_ns_per_m, gt=0, le=1e6)
-    gamma1_per_s: Num = renamed("gamma1_per_s", "gamma1_hz", SwitchedParams.gamma1_per_s, gt=0, le=1000)
+class SwitchedConfig(
+    BaselineConfig, params_model(SwitchedParams, omit=("dt_s",), renamed={"gamma1_per_s": "gamma1_hz"})
+):
+    """Heck et al. on the normal axis (SwitchedParams): admittance mass, k_f, b_f and the contact
+    threshold of the wrist sensor; profile "appendix_a" (the modulated DS up to contact, then Appendix
+    A's reference, tracked by (3a) with kp, kd after a loss) uses the estimates k_e_hat, b_e_hat and the
+    rate gamma1. The control tick dt_s is the trial's."""
 
     def check_tick(self, dt_s: float) -> None:
         if self.profile == "appendix_a" and self.gamma1_per_s * dt_s > 0.5:
@@ -197,22 +110,8 @@ class SwitchedConfig(BaselineConfig):
             )
 
 
-class ReachConfig(BaselineConfig):
+class ReachConfig(BaselineConfig, params_model(ReachParams, renamed={"rate_per_s": "rate_hz"})):
     """Martino and Broucke on the normal axis: Problem 3.1's data for the iiwa (see ReachParams)."""
-
-    mass_kg: Num = Field(ReachParams.mass_kg, gt=0, le=100)
-    k_bar_min: Num = Field(ReachParams.k_bar_min, gt=0)
-    k_bar_max: Num = Field(ReachParams.k_bar_max, gt=0)
-    surface_uncertainty_m: Num = Field(ReachParams.surface_uncertainty_m, ge=0, le=0.02)
-    k1: Num = Field(ReachParams.k1, gt=0)
-    k2: Num = Field(ReachParams.k2, gt=0)
-    f_sw_n: Num = Field(ReachParams.f_sw_n, gt=0)
-    mu_sw_mps: Num = Field(ReachParams.mu_sw_mps, gt=0, le=1.0)
-    mu1_mps: Num = Field(ReachParams.mu1_mps, gt=0, le=2.0)
-    rho0_m: Num = Field(ReachParams.rho0_m, lt=0, ge=-1.0)
-    decel_zone_m: Num = Field(ReachParams.decel_zone_m, gt=0, le=0.5)
-    rho2_margin_m: Num = Field(ReachParams.rho2_margin_m, gt=0, le=0.1)
-    rate_per_s: Num = renamed("rate_per_s", "rate_hz", ReachParams.rate_per_s, gt=0, le=200)
 
     @model_validator(mode="after")
     def _range(self) -> ReachConfig:
@@ -221,26 +120,16 @@ class ReachConfig(BaselineConfig):
         return self
 
 
-class SensorFaultsConfig(Strict):
-    """The wrist F/T sensor as the robot reads it (sim/faults.py WristSensor): white noise (1 sigma),
-    a bias, a drift from the trial's start, the sensor's own first-order filter, and `sampled`: the
-    controller reads the newest `sensor_rate_hz` sample instead of the mean over its tick (implied by
-    any other fault). The controller and the `sensor` bounce count read the same samples."""
-
-    noise_n: Num = Field(0.0, ge=0, le=20)
-    bias_n: Num = Field(0.0, ge=-50, le=50)
-    drift_n_per_s: Num = Field(0.0, ge=-50, le=50)
-    filter_hz: Num | None = Field(None, gt=0, le=5000)
-    sampled: bool = False
+class SensorFaultsConfig(params_model(SensorFaults)):
+    """The wrist F/T sensor as the robot reads it (sim/faults.py SensorFaults, WristSensor): white noise
+    (1 sigma), a bias, a drift from the trial's start, the sensor's own first-order filter, and
+    `sampled`: the controller reads the newest `sensor_rate_hz` sample instead of the mean over its tick
+    (implied by any other fault). The controller and the `sensor` bounce count read the same samples."""
 
 
-class LinkFaultsConfig(Strict):
-    """The position interface between the controller and the servo (sim/faults.py CommandLink)."""
-
-    delay_ticks: Int = Field(0, ge=0, le=20)
-    jitter_ticks: Int = Field(0, ge=0, le=10)
-    drop_rate: Num = Field(0.0, ge=0, lt=1)
-    drop_burst_at_contact: Int = Field(0, ge=0, le=200)
+class LinkFaultsConfig(params_model(LinkFaults)):
+    """The position interface between the controller and the servo (sim/faults.py LinkFaults,
+    CommandLink)."""
 
 
 class FaultsConfig(Strict):

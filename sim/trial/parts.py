@@ -101,7 +101,7 @@ def contact_pair(cfg: TrialConfig) -> ContactPair:
 
 def contact_params(cfg: TrialConfig) -> ContactParams:
     """The contact phases' parameters: the press, the force target and the wipe."""
-    return cfg.contact.params(cfg.wipe.pattern_params(), cfg.wipe.duration_s)
+    return cfg.contact.params(wipe=cfg.wipe.params())
 
 
 def normal_axis(cfg: TrialConfig):
