@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from iiwa_wipe.experiments.campaign import default_workers, load_campaign, plan, run_jobs
-from iiwa_wipe.experiments.summary import write_summary
+from iiwa_wipe.experiments.campaign.summary import write_summary
 
 TABLE1 = Path(__file__).resolve().parents[1] / "experiments" / "table1.toml"
 

@@ -15,8 +15,8 @@ import sys
 from pathlib import Path
 
 from iiwa_wipe.experiments.campaign import CampaignConfig, trial_dir
+from iiwa_wipe.experiments.campaign.summary import label_runs, summarize
 from iiwa_wipe.experiments.records import check_record
-from iiwa_wipe.experiments.summary import label_runs, summarize
 from iiwa_wipe.sim.replay import replay_file
 
 # keys of a stored record that a replay does not recompute (bookkeeping, not metrics)

@@ -213,7 +213,7 @@ class Metric:
     - `summary`: how a campaign's summary.json gathers it over a run's trials, None (not at all),
       "stats" (mean, sample std, min, max of the trials' values that are not None) or "count" (the
       trials where it is true); the built-in metrics' figures are the summary's own Table I block
-      (experiments/summary.py), so theirs is None;
+      (experiments/campaign/summary.py), so theirs is None;
     - `among`: which trials the summary reads, "ok" (every trial that ran) or "contact" (those that
       touched);
     - `unknown_when_partial`: a record cut short (a damaged MCAP file) cannot tell it, so replay

@@ -17,7 +17,7 @@ def stub_trials(monkeypatch):
     fork after the patch, so they run it too); campaigns must be run with `--no-mcap`."""
     from stubs import stub_trial
 
-    from iiwa_wipe.experiments import worker
+    from iiwa_wipe.experiments.campaign import worker
 
     monkeypatch.setattr(worker, "trial_runner", stub_trial)
     return stub_trial

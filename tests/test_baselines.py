@@ -17,7 +17,7 @@ from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
 from iiwa_wipe.controllers.surfaces import Plane
 from iiwa_wipe.controllers.transition import TransitionController
 from iiwa_wipe.experiments.campaign import load_campaign
-from iiwa_wipe.experiments.summary import _rank_key
+from iiwa_wipe.experiments.campaign.summary import _rank_key
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.build import scene_for

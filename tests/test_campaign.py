@@ -13,9 +13,9 @@ import pytest
 from typer.testing import CliRunner
 
 from iiwa_wipe.experiments.campaign import load_campaign, plan, run_jobs, trial_dir
+from iiwa_wipe.experiments.campaign.summary import _rank_key, summarize, write_summary
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
-from iiwa_wipe.experiments.summary import _rank_key, summarize, write_summary
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial import parts
 
@@ -466,7 +466,7 @@ def _exit_at_start(parent_pid: int) -> None:
 
 
 def test_workers_that_die_before_any_trial_stop_the_campaign_with_a_reason(tmp_path, monkeypatch):
-    import iiwa_wipe.experiments.executors as executors
+    import iiwa_wipe.experiments.campaign.executors as executors
 
     if executors._start_method().get_start_method() != "fork":
         pytest.skip("needs forked workers, which inherit the patched initializer")

@@ -90,7 +90,7 @@ def test_draws_give_each_trial_its_own_value_recorded_and_the_same_on_a_rerun(tm
 
 
 def test_a_fields_draws_do_not_move_with_another_fields():
-    from iiwa_wipe.experiments.draws import Draw, draw
+    from iiwa_wipe.experiments.campaign.draws import Draw, draw
 
     a = draw({"x": Draw(uniform=(0, 1)), "y": Draw(normal=(0, 1))}, 7)
     b = draw({"x": Draw(uniform=(0, 1)), "y": Draw(normal=(5, 2))}, 7)

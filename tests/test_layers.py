@@ -65,7 +65,7 @@ def test_the_controllers_import_no_simulator():
 @pytest.mark.timeout(120)
 def test_the_trial_config_and_the_controllers_load_no_simulator():
     code = (
-        "import sys, iiwa_wipe.sim.config, iiwa_wipe.controllers.transition, iiwa_wipe.experiments.summary;"
+        "import sys, iiwa_wipe.sim.config, iiwa_wipe.controllers.transition, iiwa_wipe.experiments.campaign.summary;"
         f"print(sorted(m for m in {SIMULATORS!r} if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=110, check=True)

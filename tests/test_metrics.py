@@ -169,8 +169,8 @@ def lift_metric():
 def test_a_new_metric_is_one_function(lift_metric, tmp_path):
     from types import SimpleNamespace
 
+    from iiwa_wipe.experiments.campaign.summary import summarize
     from iiwa_wipe.experiments.cli.tables import summary_lines
-    from iiwa_wipe.experiments.summary import summarize
     from iiwa_wipe.sim.config import TrialConfig
     from iiwa_wipe.sim.metrics import METRICS
     from iiwa_wipe.sim.replay import replay_file, unknown_when_partial

@@ -1,8 +1,8 @@
-"""experiments/summary.py: a campaign's records to its summary, counted as the README's tables count."""
+"""experiments/campaign/summary.py: a campaign's records to its summary, counted as the README's tables count."""
 
 import pytest
 
-from iiwa_wipe.experiments.summary import label_runs, summarize
+from iiwa_wipe.experiments.campaign.summary import label_runs, summarize
 
 
 def record(setup, trial, **kw):

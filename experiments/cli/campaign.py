@@ -110,7 +110,7 @@ def _run_campaign(
     """Plan, run (with a progress bar) and summarise a campaign, holding OUT's lock throughout; returns
     the summary. Exits 2 on bad input before any trial, 128 + N on signal N, 1 when the disk is full or
     trials are left without a result (the machine failed them: --resume runs them)."""
-    from iiwa_wipe.experiments.lock import campaign_lock
+    from iiwa_wipe.experiments.campaign.lock import campaign_lock
     from iiwa_wipe.sim.io import check_output_dir
 
     try:
@@ -143,8 +143,8 @@ def _run_locked(cfg, out, workers, trials, resume, executor, address, mcap, rrd,
         run_jobs,
         write_plan,
     )
-    from iiwa_wipe.experiments.summary import write_summary
-    from iiwa_wipe.experiments.worker import max_sim_s
+    from iiwa_wipe.experiments.campaign.summary import write_summary
+    from iiwa_wipe.experiments.campaign.worker import max_sim_s
     from iiwa_wipe.sim.io import check_output_dir, trial_output_bytes, write_json
 
     n_trials = trials or cfg.trials

@@ -81,7 +81,7 @@ def run(
         cfg = trial_config(base, str(config) if config else "command-line options")
         check_plugins([(cfg.controller, cfg.controller_params)])
         if out is not None:
-            from iiwa_wipe.experiments.worker import max_sim_s
+            from iiwa_wipe.experiments.campaign.worker import max_sim_s
             from iiwa_wipe.sim.io import check_output_dir, trial_output_bytes
 
             check_output_dir(

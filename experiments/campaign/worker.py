@@ -90,7 +90,7 @@ class Job:
     timeout_s: float = 0.0  # the trial's wall-clock limit (0: none)
     hard_kill: bool = False  # the worker may exit to end a trial stuck past its limit (pool, Ray)
     plugin_sha256: str | None = None  # the plug-in file's hash at planning (the run's identity)
-    drawn: tuple = ()  # the trial's drawn values, (path, value) (experiments/draws.py)
+    drawn: tuple = ()  # the trial's drawn values, (path, value) (experiments/campaign/draws.py)
 
     def config(self) -> dict:
         """The trial's TrialConfig as plain data (what config.json holds): the run's, its seed and draws."""

@@ -1,5 +1,5 @@
 """A campaign's plan: the trials it holds, their folders, campaign.json, and what `--resume` keeps (each
-kept trial's config and record checked against the plan; experiments/campaign.py has the file format)."""
+kept trial's config and record checked against the plan; experiments/campaign/spec.py has the file format)."""
 
 from __future__ import annotations
 
@@ -8,16 +8,16 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from iiwa_wipe.experiments.campaign import CampaignConfig, check_size
-from iiwa_wipe.experiments.configs import (
-    ConfigError,
-)
-from iiwa_wipe.experiments.draws import draw
-from iiwa_wipe.experiments.records import check_record
-from iiwa_wipe.experiments.worker import (
+from iiwa_wipe.experiments.campaign.draws import draw
+from iiwa_wipe.experiments.campaign.spec import CampaignConfig, check_size
+from iiwa_wipe.experiments.campaign.worker import (
     Job,
     default_timeout_s,
 )
+from iiwa_wipe.experiments.configs import (
+    ConfigError,
+)
+from iiwa_wipe.experiments.records import check_record
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import slug, write_json
 

@@ -10,13 +10,13 @@ holds several such tables, each its own product (a fault family swept around the
 and the runs are their union (a point two sweeps share runs once, whatever the order of its keys);
 `[sweep]` counts as one more. The seed is the plan's: a sweep over it is an error. Optional
 `[paper.NAME]` tables give the paper's values for the summary; `trial_timeout_s` limits each trial's
-wall time (default: experiments.worker.default_timeout_s).
+wall time (default: experiments.campaign.worker.default_timeout_s).
 
 Each trial writes, atomically, `OUT/trials/RUN/INDEX/{config.json, metrics.json, info.json,
 trial.mcap}`, RUN the run's name as a safe folder name (sim.io.slug); the run's full name and point
 are in summary.json and campaign.json. What counts as a trial's result, and what does not (a signal,
-a file that cannot be written, a dead worker), is experiments/worker.py's; the record and its check,
-experiments/records.py's; one campaign at a time per folder, experiments/lock.py's.
+a file that cannot be written, a dead worker), is experiments/campaign/worker.py's; the record and its check,
+experiments/records.py's; one campaign at a time per folder, experiments/campaign/lock.py's.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from iiwa_wipe.experiments.campaign.draws import Draw, draw
 from iiwa_wipe.experiments.configs import (
     MAX_TRIALS,
     ConfigError,
@@ -37,16 +38,6 @@ from iiwa_wipe.experiments.configs import (
     format_validation_error,
     load_mapping,
     resolve_campaign_plugin_paths,
-)
-from iiwa_wipe.experiments.draws import Draw, draw
-from iiwa_wipe.experiments.executors import DiskFull, Executor, Throughput, run_jobs, stop_on_signals
-from iiwa_wipe.experiments.records import read_record
-from iiwa_wipe.experiments.worker import (
-    PERF_KEY,
-    CampaignInterrupted,
-    Job,
-    peak_rss_mb,
-    run_job,
 )
 from iiwa_wipe.sim.config import Int, Num, TrialConfig
 from iiwa_wipe.sim.io import slug
@@ -98,7 +89,7 @@ class CampaignConfig(BaseModel):
     mcap: bool = True  # write each trial's trial.mcap (the CLI's --mcap/--no-mcap overrides it)
     # each trial's wall-clock limit (the CLI's --trial-timeout overrides it); None: default_timeout_s
     trial_timeout_s: Num | None = Field(None, gt=0, le=7 * 86400)
-    draws: dict[str, Draw] = {}  # per-trial draws (experiments/draws.py)
+    draws: dict[str, Draw] = {}  # per-trial draws (experiments/campaign/draws.py)
 
     @field_validator("draws")
     @classmethod
@@ -274,22 +265,3 @@ def load_campaign(path: str | Path) -> CampaignConfig:
         raise ConfigError(format_validation_error(err, str(path))) from None
     cfg.validate_setups()
     return cfg
-
-
-# The plan (experiments/plan.py), under the names the CLI, the tests and the reproductions take from
-# here; imported on first use (the plan imports this module's CampaignConfig).
-_PLAN = ("default_workers", "plan", "planned_trials", "trial_dir", "write_plan")
-
-
-def __getattr__(name: str):
-    if name in _PLAN:
-        from iiwa_wipe.experiments import plan as plan_module
-
-        return getattr(plan_module, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-__all__ = [  # the names other modules and the tests take from here
-    "PERF_KEY", "CampaignInterrupted", "DiskFull", "Executor", "Job", "Throughput", "peak_rss_mb", "read_record",
-    "run_job", "run_jobs", "stop_on_signals",
-]  # fmt: skip

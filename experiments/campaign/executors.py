@@ -27,9 +27,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
+from iiwa_wipe.experiments.campaign.worker import PERF_KEY, CampaignInterrupted, Job, peak_rss_mb, run_job
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.experiments.records import check_record, write_record
-from iiwa_wipe.experiments.worker import PERF_KEY, CampaignInterrupted, Job, peak_rss_mb, run_job
 
 Executor = Literal["process", "ray"]
 

@@ -6,7 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from iiwa_wipe.experiments.campaign import CampaignConfig, read_record
+from iiwa_wipe.experiments.campaign.planning import trial_dir, write_plan
+from iiwa_wipe.experiments.campaign.spec import CampaignConfig
+from iiwa_wipe.experiments.records import read_record
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import write_atomic, write_json
 from iiwa_wipe.sim.metrics import METRICS
@@ -284,8 +286,6 @@ def compare_figure(rank: dict, summary: dict, records: list[dict], path: Path) -
 def collect_records(cfg: CampaignConfig, out: Path, trials: int, runs: list[str] | None = None) -> list[dict]:
     """The finished trials' records of every run (or of `runs`), in run and trial order: those that
     verify and are results (an infrastructure failure is not one: the trial is still to run)."""
-    from iiwa_wipe.experiments.campaign import trial_dir
-
     records = []
     for setup in cfg.runs() if runs is None else runs:
         for i in range(trials):
@@ -329,7 +329,5 @@ def write_summary(cfg: CampaignConfig, out: Path, trials: int, partial: bool = F
         compare_figure(rank, summary, records, out / "compare.png")
         text += "\n" + "\n".join(ranking_markdown(rank, summary)) + "\nFigure: compare.png\n"
     write_atomic(out / "summary.md", text.encode())
-    from iiwa_wipe.experiments.campaign import write_plan
-
     write_plan(cfg, out, trials)
     return summary
