@@ -48,7 +48,7 @@ def test_the_loop_and_every_writer_read_the_trial_and_rebuild_nothing(surfaces_m
     scene = scene_for(cfg)
     trial = build_trial(cfg, scene)
     built = len(surfaces_made)
-    assert built > 0
+    assert built == 1  # the true surface, which the start, the model and the metrics share
     result = run_trial(cfg, trial=trial)  # the loop and the metrics
     write_trial_mcap(tmp_path / "trial.mcap", result, scene)
     record_trial(RerunTarget.parse(f"save={tmp_path / 'trial.rrd'}"), result, scene)

@@ -92,10 +92,11 @@ class _Start:
     scene: Scene
 
 
-def _start_state(cfg: TrialConfig, scene: Scene) -> _Start:
-    """The start state drawn from the trial's seed, and the DS target."""
+def _start_state(cfg: TrialConfig, scene: Scene, true_surface=None) -> _Start:
+    """The start state drawn from the trial's seed, and the DS target; `true_surface`, the trial's
+    where the caller has made it (None: made here)."""
     spec = cfg.surface_spec()
-    true_surface = spec.distance_function()
+    true_surface = spec.distance_function() if true_surface is None else true_surface
     aim = np.asarray(spec.position_m, dtype=float)
     frame = _surface_frame(true_surface, aim, spec.rotation)
     if _registered(cfg):  # the cell places the start, the DS's frame and its target by its model
@@ -142,7 +143,7 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> Trial:
     runs no loop (a plug-in controller is imported and built here too)."""
     scene = scene or scene_for(cfg)
     true_surface, controller_surface = trial_surfaces(cfg)
-    start = _start_state(cfg, scene)
+    start = _start_state(cfg, scene, true_surface)
     ds = paper_iiwa_ds(start.target, start.frame)
     params = _trial_params(cfg, start)
     controller = TransitionController(
