@@ -29,7 +29,7 @@ F_NORM2_GUARD = 1e-12
 FREE, TRANSITION, CONTACT = 0, 1, 2
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ModulationParams:
     """Parameters of the modulation, validated against the paper's static conditions. The ranges in
     the annotations are what a config file may set (sim/config/ reads them); the checks below are the

@@ -59,7 +59,7 @@ BASELINES = tuple(BASELINE_AXES)
 CONTROLLERS = ("modulated", "nominal", *BASELINES)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ContactParams:
     """After contact. press_depth_m: initial depth of the reference below the surface (m);
     press_omega_per_s: rate of the normal regulation (1/s); force_target_n: normal force to hold (N), None

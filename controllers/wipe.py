@@ -12,7 +12,7 @@ from annotated_types import Ge, Gt, Le
 PatternKind = Literal["none", "strokes", "circle"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class WipePattern:
     """Offset of the wiping target in the surface's tangent plane, in metres, t seconds into the wipe.
 

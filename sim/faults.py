@@ -24,7 +24,7 @@ LINK_STREAM = 0x11CC
 ENCODER_STREAM = 0xE7C0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SensorFaults:
     """The wrist sensor's axial channel. noise_n: white noise on each sample (1 sigma, N); bias_n: a
     constant offset (N); drift_n_per_s: an offset growing from 0 at the trial's start (N/s); filter_hz:

@@ -22,7 +22,7 @@ from iiwa_wipe.sim.config.fields import params_model
 from iiwa_wipe.sim.faults import LinkFaults, SensorFaults
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Toy:
     gain: Annotated[float, Gt(0), Le(10)] = 2.0
     ticks: Annotated[int, Ge(0)] = 3
@@ -59,7 +59,7 @@ def test_an_old_name_still_loads_and_the_omitted_field_comes_from_the_builder():
     cfg = ToyConfig.model_validate({"corner_hz": 4.0, "mode": "b"})
     assert cfg.corner_per_s == 4.0 and "corner_hz" not in cfg.model_dump()
     assert cfg.params().dt_s == 0.005  # the dataclass's default
-    assert cfg.params(dt_s=0.001) == Toy(2.0, 3, 4.0, "b", 0.001)
+    assert cfg.params(dt_s=0.001) == Toy(gain=2.0, ticks=3, corner_per_s=4.0, mode="b", dt_s=0.001)
 
 
 def test_the_dataclass_checks_run_when_the_config_is_read():

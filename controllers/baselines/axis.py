@@ -66,7 +66,7 @@ class _Axis:
         self.mode = mode
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class HysteresisParams:
     mass_kg: Annotated[float, Gt(0), Le(100)] = 6.0
     k_env_n_per_m: Annotated[float, Gt(0), Le(1e7)] = 5000.0
@@ -111,7 +111,7 @@ class HysteresisAxis(_Axis):
         return (u - force_n) / pr.mass_kg
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SwitchedParams:
     mass_kg: Annotated[float, Gt(0), Le(100)] = 6.0
     force_gain: Annotated[float, Ge(0), Le(100)] = 1.0  # k_f, Heck's example
@@ -181,7 +181,7 @@ class SwitchedAxis(_Axis):
         return (u - force_n) / m
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ReachParams:
     """Problem 3.1 for the iiwa's normal axis (SI). The environment lies within
     +-surface_uncertainty_m of the controller's surface; its effective stiffness (tool, contact and

@@ -25,7 +25,6 @@ from iiwa_wipe.sim.config.parts import (
     StartRegion,
     WipeConfig,
 )
-from iiwa_wipe.sim.faults import SensorFaults
 
 TOOL_NAMES, SURFACE_NAMES = tuple(TOOLS), tuple(SURFACES)
 DEFAULT_AIM = {name: kind.aim_m for name, kind in SURFACES.items()}  # each surface's, from its registry entry
@@ -129,7 +128,7 @@ class TrialConfig(Strict):
                 f"sensor period 1/{self.sensor_rate_hz} s must be a whole multiple of physics_dt_s="
                 f"{self.physics_dt_s} s (got {per_sample:.6g} steps)"
             )
-        if SensorFaults(**self.faults.sensor.model_dump()).active and self.substeps % round(per_sample):
+        if self.faults.sensor.params().active and self.substeps % round(per_sample):
             raise ValueError(
                 f"a faulted sensor is read sample by sample: the control period ({self.substeps} physics steps) "
                 f"must be a whole number of sensor periods ({round(per_sample)} steps)"

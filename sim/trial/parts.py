@@ -40,11 +40,11 @@ def bounce_rules(cfg: TrialConfig) -> BounceRules:
 
 
 def sensor_faults(cfg: TrialConfig) -> SensorFaults:
-    return SensorFaults(**cfg.faults.sensor.model_dump())
+    return cfg.faults.sensor.params()
 
 
 def link_faults(cfg: TrialConfig) -> LinkFaults:
-    return LinkFaults(**cfg.faults.link.model_dump())
+    return cfg.faults.link.params()
 
 
 def panel(cfg: TrialConfig):
@@ -109,11 +109,11 @@ def normal_axis(cfg: TrialConfig):
     if cfg.controller not in BASELINE_AXES:
         return None
     axis_class, params_class = BASELINE_AXES[cfg.controller]
-    fields = getattr(cfg.baselines, cfg.controller).model_dump()
-    if "dt_s" in params_class.__dataclass_fields__:  # a law that integrates over the control tick
-        fields["dt_s"] = cfg.control_dt_s
+    # a law that integrates over the control tick takes the trial's (its config omits dt_s)
+    tick = {"dt_s": cfg.control_dt_s} if "dt_s" in params_class.__dataclass_fields__ else {}
     force = cfg.contact.force_target_n
-    return axis_class(params_class(**fields), BASELINE_FORCE_FALLBACK_N if force is None else force)
+    params = getattr(cfg.baselines, cfg.controller).params(**tick)
+    return axis_class(params, BASELINE_FORCE_FALLBACK_N if force is None else force)
 
 
 def plugin(cfg: TrialConfig):
