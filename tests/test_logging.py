@@ -16,7 +16,7 @@ from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
 from iiwa_wipe.sim.record.mcap_write import contact_sample_indices, write_trial_mcap
 from iiwa_wipe.sim.record.rerun import RerunTarget, record, record_trial
 from iiwa_wipe.sim.record.schemas import BLOCK_TICKS
-from iiwa_wipe.sim.replay import control_record, replay_file
+from iiwa_wipe.sim.record.replay import control_record, replay_file
 from iiwa_wipe.sim.trial.build import setup_trial
 from iiwa_wipe.sim.trial.loop import run_trial
 
@@ -319,7 +319,7 @@ def test_files_written_by_older_versions_still_read_and_replay(tmp_path):
     packed message; the scene named "plane", the plate's old name), one of them without `mode` (as before
     the baselines): they decode, a missing control field as zeros, and replay to the metrics that code
     wrote beside them."""
-    from iiwa_wipe.sim.replay import replay_file
+    from iiwa_wipe.sim.record.replay import replay_file
 
     data = ROOT / "tests" / "data"
     old = read_trial_mcap(data / "trial_3851584.mcap")

@@ -1,4 +1,4 @@
-"""sim/sinks.py: a finished trial goes to each sink; the MCAP sink's file reads back as the trial, the
+"""sim/record/sinks.py: a finished trial goes to each sink; the MCAP sink's file reads back as the trial, the
 Rerun sink saves a recording or streams to a viewer as the trial runs, and a sink that fails stops the
 ones after it (the caller decides)."""
 
@@ -6,8 +6,8 @@ import pytest
 
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
-from iiwa_wipe.sim.replay import trial_record
-from iiwa_wipe.sim.sinks import McapSink, RerunSink, write_all
+from iiwa_wipe.sim.record.replay import trial_record
+from iiwa_wipe.sim.record.sinks import McapSink, RerunSink, write_all
 from iiwa_wipe.sim.trial.build import scene_for
 from iiwa_wipe.sim.trial.loop import run_trial
 

@@ -57,7 +57,7 @@ def replay(
 ) -> None:
     """Recompute a trial's metrics (or a campaign's summary) from MCAP files alone; replay into Rerun."""
     from iiwa_wipe.experiments.replay import replay_campaign
-    from iiwa_wipe.sim.replay import replay_file
+    from iiwa_wipe.sim.record.replay import replay_file
 
     try:
         target = _rerun_target(rerun)
@@ -95,7 +95,7 @@ def replay(
     if target is not None and damage is None:
         from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
         from iiwa_wipe.sim.record.rerun import RerunUnavailable, record
-        from iiwa_wipe.sim.replay import control_record
+        from iiwa_wipe.sim.record.replay import control_record
         from iiwa_wipe.sim.trial.build import scene_for
 
         trial = read_trial_mcap(path)

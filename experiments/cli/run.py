@@ -97,7 +97,7 @@ def run(
 
     if out is not None:  # the trial folder as a campaign's worker writes it (experiments/trial_folder.py)
         trial_folder.write_config(out, json.loads(cfg.model_dump_json()))
-    from iiwa_wipe.sim.sinks import RerunSink, write_all
+    from iiwa_wipe.sim.record.sinks import RerunSink, write_all
 
     # a viewer (spawn, connect) is streamed to as the trial runs; a saved .rrd is written at the end
     sinks = [] if rerun is None else [RerunSink(target, f"{cfg.scene}-{cfg.tool}-{cfg.controller}-{cfg.seed}")]

@@ -28,7 +28,7 @@ from iiwa_wipe.controllers.transition import APPROACH
 from iiwa_wipe.scenes.builder import Scene
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import PhysicsRecord
-from iiwa_wipe.sim.sinks import live
+from iiwa_wipe.sim.record.sinks import live
 from iiwa_wipe.sim.trial.build import Trial, build_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
 from iiwa_wipe.sim.trial.geometry import trial_metrics
@@ -73,7 +73,7 @@ class TickView:
 
 def run_trial(cfg: TrialConfig, scene: Scene | None = None, trial: Trial | None = None, sinks=()) -> TrialResult:
     """One trial, run to its end: `trial` as `build_trial(cfg, scene)` made it (None: built here).
-    `sinks` with live hooks see it tick by tick (sim/sinks.py); writing their results is the caller's."""
+    `sinks` with live hooks see it tick by tick (sim/record/sinks.py); writing their results is the caller's."""
     try:
         next(trial_ticks(cfg, scene, trial=trial, sinks=sinks))  # with no driver it runs to the end without yielding
     except StopIteration as stop:
@@ -152,7 +152,7 @@ def trial_ticks(
     measured = cfg.modulation.state == "measured"
     x_ds = v_ds = None  # the exact flow's own state, None: take the commanded tip
     encoders = stages.encoders
-    watching = live(sinks)  # the sinks that see the trial as it runs (sim/sinks.py)
+    watching = live(sinks)  # the sinks that see the trial as it runs (sim/record/sinks.py)
     for sink in watching:
         sink.start(setup, cfg)
     if driven:
