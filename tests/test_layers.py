@@ -95,6 +95,8 @@ SHIMS = {
     "iiwa_wipe.sim.mcap_log": "iiwa_wipe.sim.record",
     "iiwa_wipe.sim.rerun_log": "iiwa_wipe.sim.record.rerun",
     "iiwa_wipe.sim.loop": "iiwa_wipe.sim.trial",
+    "iiwa_wipe.sim.sinks": "iiwa_wipe.sim.record.sinks",
+    "iiwa_wipe.sim.replay": "iiwa_wipe.sim.record.replay",
     "iiwa_wipe.experiments.plan": "iiwa_wipe.experiments.campaign.planning",
     "iiwa_wipe.experiments.executors": "iiwa_wipe.experiments.campaign.executors",
     "iiwa_wipe.experiments.worker": "iiwa_wipe.experiments.campaign.worker",

@@ -14,9 +14,9 @@ from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
 from iiwa_wipe.sim.record.mcap_write import contact_sample_indices, write_trial_mcap
+from iiwa_wipe.sim.record.replay import control_record, replay_file
 from iiwa_wipe.sim.record.rerun import RerunTarget, record, record_trial
 from iiwa_wipe.sim.record.schemas import BLOCK_TICKS
-from iiwa_wipe.sim.record.replay import control_record, replay_file
 from iiwa_wipe.sim.trial.build import setup_trial
 from iiwa_wipe.sim.trial.loop import run_trial
 

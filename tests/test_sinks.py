@@ -61,8 +61,8 @@ def test_a_viewer_is_streamed_to_while_the_trial_runs(monkeypatch, tmp_path):
     import rerun as rr
     from rerun.chunk import RrdReader
 
-    from iiwa_wipe.sim import sinks as sinks_module
     from iiwa_wipe.sim.record import rerun as rerun_module
+    from iiwa_wipe.sim.record import sinks as sinks_module
     from iiwa_wipe.sim.record.rerun import RerunTarget
 
     streams, seen, received = [], [], []

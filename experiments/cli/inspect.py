@@ -94,8 +94,8 @@ def replay(
     typer.echo(json.dumps(metrics, indent=2))
     if target is not None and damage is None:
         from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
-        from iiwa_wipe.sim.record.rerun import RerunUnavailable, record
         from iiwa_wipe.sim.record.replay import control_record
+        from iiwa_wipe.sim.record.rerun import RerunUnavailable, record
         from iiwa_wipe.sim.trial.build import scene_for
 
         trial = read_trial_mcap(path)

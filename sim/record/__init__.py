@@ -1,5 +1,7 @@
 """The trial's records: the MCAP log (`mcap_write`, `mcap_read`, with its layouts in `schemas` and its
-packed messages in `protobuf`), the Rerun recording (`rerun`) and the body poses both use (`poses`).
+packed messages in `protobuf`), the Rerun recording (`rerun`) and the body poses both use (`poses`);
+the sinks that write them for a trial (`sinks`), and `wipe replay`'s metrics from an MCAP file alone
+(`replay`).
 
 The MCAP file, `trial.mcap`:
 
