@@ -26,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.util
+import inspect
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -138,7 +139,6 @@ def plugin_digest(name: str) -> str | None:
 def check_controller(name: str, params: dict | None = None) -> type:
     """Import the plug-in (running its code) and check that its constructor takes `params`; returns the
     class. A missing or refused argument is a one-line ValueError naming the constructor."""
-    import inspect
 
     cls = load_controller(name)
     params = dict(params or {})

@@ -36,6 +36,7 @@ import numpy as np
 
 from iiwa_wipe.controllers.baselines.axis import HysteresisAxis, HysteresisParams, ReachParams, reach_design
 from iiwa_wipe.controllers.baselines.heck import HeckGains, gauss_stable, lambda_closed_form, visible_eigenvector
+from iiwa_wipe.experiments.papers.carloni.plant import farthest_start, max_impact_velocity
 from iiwa_wipe.scenes.materials import calibrate_dampratio
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
@@ -70,6 +71,7 @@ def design_figures(figures: list[dict]) -> dict:
 
 def axis_figures(scene: str, tool: str) -> dict:
     """m_n, k_n, b_n, omega_arm at the start pose above the aim point, and the contact's k_c, b_c."""
+    # the trial builder (MuJoCo), only for the arm's figures
     from iiwa_wipe.sim.trial.build import setup_trial, start_axis_limits
 
     cfg = TrialConfig(
@@ -105,7 +107,6 @@ def axis_figures(scene: str, tool: str) -> dict:
 
 def carloni_on_axis(params: HysteresisParams, force_target_n: float = 15.0) -> dict:
     """Section V on the axis (per kg of the admittance mass, SI), its x_2^* and its basin from rest."""
-    from iiwa_wipe.experiments.papers.carloni.plant import farthest_start, max_impact_velocity
 
     axis = HysteresisAxis(params, force_target_n)  # the design the trials run
     d, m = axis.design, params.mass_kg

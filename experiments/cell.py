@@ -15,6 +15,7 @@ The campaigns (each resumable, each in a folder of its own under DIR):
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from pathlib import Path
@@ -22,6 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from iiwa_wipe.experiments.campaign import CampaignConfig, load_campaign, trial_dir
+from iiwa_wipe.experiments.records import read_record
+from iiwa_wipe.sim.io import write_atomic
 
 HERE = Path(__file__).resolve().parent
 COMPARE, CELL, CELL_FAULTS = HERE / "cell_compare.toml", HERE / "table1_cell.toml", HERE / "table1_cell_faults.toml"
@@ -122,7 +125,6 @@ def cell_rows(folders: dict[str, Path]) -> dict[str, dict[str, dict]]:
 
 def _samples(out: Path, run: str, trials: int) -> list[float]:
     """Every trial's pre-contact speed (m/s), for the figure."""
-    from iiwa_wipe.experiments.records import read_record
 
     speeds = []
     for i in range(trials):
@@ -169,14 +171,12 @@ def cell_markdown(rows: dict[str, dict[str, dict]], eta_bar_m: float | None = No
 
 def cell_figure(rows: dict[str, dict[str, dict]], path: Path) -> Path:
     """Each row's pre-contact speeds (points, log axis), both set-ups, against the paper's mean ± std."""
-    import io
 
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from iiwa_wipe.sim.io import write_atomic
 
     names = list(rows)
     fig, axes = plt.subplots(1, 2, figsize=(13, 0.42 * len(names) + 1.8), sharey=True)

@@ -4,6 +4,7 @@ per compliance model (sim/arm_drop.py)."""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 from iiwa_wipe.scenes.surfaces import SurfaceSpec
@@ -31,8 +32,8 @@ def drop_rows(speeds: list[float], gravity: bool, progress=None) -> list[dict]:
 def drop_plot(rows: list[dict], path: Path) -> Path:
     """e against impact speed (log axis), one line per tool and surface, the onset-phase range shaded,
     each rigid pair's target dashed with its +-0.1 band."""
-    import io
 
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")
@@ -71,6 +72,7 @@ def drop_plot(rows: list[dict], path: Path) -> Path:
 
 def arm_rows(speeds: list[float], progress=None) -> list[dict]:
     """The arm's drops: every tool on every surface, every compliance model, every speed."""
+    # the drop tests load MuJoCo: only for the arm's rows
     from iiwa_wipe.sim.arm_drop import MODELS, arm_drop, drop_config
 
     rows = []
@@ -87,8 +89,8 @@ def arm_rows(speeds: list[float], progress=None) -> list[dict]:
 def arm_plot(rows: list[dict], path: Path) -> Path:
     """The tool's effective restitution on the arm against the impact speed: a panel per tool and
     surface, a line per compliance model."""
-    import io
 
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")

@@ -14,6 +14,8 @@ import json
 import sys
 from pathlib import Path
 
+from tqdm import tqdm
+
 from iiwa_wipe.experiments.campaign import CampaignConfig, trial_dir
 from iiwa_wipe.experiments.campaign.summary import label_runs, summarize
 from iiwa_wipe.experiments.records import check_record
@@ -81,7 +83,6 @@ def replay_campaign(directory: str | Path, progress: bool = False) -> tuple[dict
     cfg, trials = load_plan(directory)
     runs = cfg.runs()
     records, problems = [], []
-    from tqdm import tqdm
 
     bar = tqdm(total=len(runs) * trials, desc="replay", unit="trial", file=sys.stderr, disable=not progress)
     for run in runs:

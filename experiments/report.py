@@ -2,21 +2,26 @@
 
 from __future__ import annotations
 
+import io
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
+from iiwa_wipe.experiments.campaign import CampaignConfig, Run, trial_dir
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.experiments.records import read_record
+from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import slug, write_atomic
+from iiwa_wipe.sim.metrics import contact_signals
+from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
 from iiwa_wipe.sim.trial.parts import contact_pair
 
 
 def _save(fig, path: Path) -> None:
     """A figure as a PNG, written atomically."""
-    import io
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
@@ -26,7 +31,6 @@ def _save(fig, path: Path) -> None:
 def _trials(directory: Path) -> dict[str, list[Path]]:
     """The finished trials' folders of each run, by the run's name: from campaign.json's plan where it
     is there (a run's folder is its name as a slug), else from the folders."""
-    from iiwa_wipe.experiments.campaign import trial_dir
 
     root = directory / "trials"
     if not root.is_dir():
@@ -55,8 +59,6 @@ def _traces(trials: list[Path], warnings: list[str] | None = None, tick=None):
     time, Gamma of the tip, its normal velocity and the normal contact force at every physics step,
     against the true surface (sim.metrics.contact_signals). A damaged file is drawn up to its damage,
     and named in `warnings`."""
-    from iiwa_wipe.sim.metrics import contact_signals
-    from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
 
     for trial in trials:
         if tick is not None:
@@ -89,6 +91,7 @@ def write_report(
     Long because normal_velocity.png and wipe_force.png are drawn in one pass over the trials' MCAP files (each
     read once, with the progress bar), then speeds.png; the figures' blocks share the set-ups and their
     axes."""
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")
@@ -113,7 +116,6 @@ def write_report(
             "directory with --mcap"
         )
     out = []
-    from tqdm import tqdm
 
     bar = tqdm(total=sum(map(len, setups.values())), desc="report", unit="trial", file=sys.stderr, disable=not progress)
 
@@ -206,7 +208,6 @@ def sweep_families(directory: Path) -> list[dict]:
     swept path (the first with more than one value), the fixed ones, and per set-up the values with each
     point's summary entry (points not in the summary are left out). A table with several multi-valued
     paths is drawn along the first, at the first value of each other."""
-    from iiwa_wipe.experiments.campaign import CampaignConfig, Run
 
     campaign, summary = directory / "campaign.json", directory / "summary.json"
     if not (campaign.is_file() and summary.is_file()):
@@ -260,8 +261,6 @@ def survived_range(path: str, rows: list[tuple], nominal=None) -> tuple | None:
         return None
     ok = {v: e["n"] > 0 and e["stable"] / e["n"] >= SURVIVE for v, e in rows}
     if nominal is None:
-        from iiwa_wipe.sim.config import TrialConfig
-
         nominal = nominal_at(TrialConfig(), path)
     if isinstance(nominal, (int, float)) and not isinstance(nominal, bool):
         start = min(values, key=lambda v: (abs(v - nominal), v))
@@ -313,6 +312,7 @@ def sweep_figures(directory: Path, families: list[dict], dest: Path | None = Non
     """One figure per sweep family: the stable share (gap rule, solid; strict, dotted), the pre-contact
     speed and the mean wipe force (a controller can be stable by not pressing) against the swept value,
     a line per set-up; the value axis is logarithmic where the values span two decades or more."""
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib.pyplot as plt
 
     out = []

@@ -4,6 +4,7 @@ sensitivity.json, sensitivity.md and sensitivity.png."""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -71,8 +72,8 @@ def sensitivity_markdown(rows: list[dict]) -> str:
 def sensitivity_figure(rows: list[dict], path: Path) -> Path:
     """The stable share against restitution: one row of panels per controller, one column per bounce
     definition; a line per set-up and time constant (points that could not run are left out)."""
-    import io
 
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")

@@ -40,6 +40,7 @@ def write_results(
     """trial.mcap, trial.rrd and info.json of a finished trial; returns (its record, the loop's seconds).
     `extra` goes into the record (`plugin_sha256`, `drawn`). A recording that cannot be saved does not
     fail the trial: info.json says why."""
+    # the sinks and the scene builder (MuJoCo) only when there are results to write
     from iiwa_wipe.sim.record.sinks import McapSink, RerunSink, write_all
     from iiwa_wipe.sim.trial.build import scene_for
 

@@ -120,6 +120,7 @@ def get_robot(name: str) -> RobotSpec:
 
 @functools.cache
 def _home_q(name: str) -> np.ndarray:
+    # MuJoCo where a model is loaded: the registry, which the config reads, loads no simulator
     import mujoco
 
     spec = get_robot(name)

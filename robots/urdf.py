@@ -7,6 +7,9 @@ paths, and a `<mujoco>` element keeps every link a MuJoCo body as Pinocchio keep
 `UrdfArm.mjcf_xml()` adds what a URDF does not hold: per joint the position servo `<joint>_pos` and
 the velocity actuator `<joint>_vel` (ctrlrange: the URDF's velocity limit), the armature, gravity
 compensation through the actuators, the flange site and the `home` keyframe.
+
+Lazy imports: MuJoCo and Pinocchio where a model is made, so that reading an arm's spec (the trial
+config does) loads neither.
 """
 
 from __future__ import annotations

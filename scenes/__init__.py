@@ -13,6 +13,7 @@ __all__ = ["mjcf"]
 def __getattr__(name: str):
     if name == "mjcf":
         os.environ.setdefault("MUJOCO_GL", "disable")
+        # dm_control on first use of scenes.mjcf: the registries here load no simulator
         from dm_control import mjcf
 
         return mjcf

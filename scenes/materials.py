@@ -25,6 +25,9 @@ discrete contact at the 4 kHz step, measured with `resting_contact_onsets`, not 
 both tools come to rest, and the arm's wipe has 4-5 contact onsets a trial instead of over 1000. d only
 sets how much of the other forces the contact passes while penetrating; the collision itself (e,
 duration) is calibrated for whatever d is.
+
+Lazy imports: MuJoCo only in the calibration, which the scene builder runs; the trial config reads the
+material table and loads no simulator.
 """
 
 from __future__ import annotations

@@ -30,6 +30,7 @@ def rpy_to_matrix(rpy_rad: np.ndarray) -> np.ndarray:
 
 def matrix_to_quat_wxyz(rot: np.ndarray) -> np.ndarray:
     """MuJoCo's wxyz quaternion of a rotation matrix (the one place that converts)."""
+    # MuJoCo only here: the config reads this registry and loads no simulator
     import mujoco
 
     q = np.zeros(4)

@@ -104,6 +104,7 @@ def get_tool(name: str) -> ToolSpec:
 
 
 def build_tool(spec: ToolSpec) -> mjcf.RootElement:
+    # the scene builder's mjcf (dm_control): the config reads this registry and loads no simulator
     from iiwa_wipe.scenes import mjcf
 
     root = mjcf.RootElement(model="tool")

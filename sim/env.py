@@ -47,10 +47,14 @@ from __future__ import annotations
 
 import dm_env
 import gymnasium as gym
+import mujoco
 import numpy as np
+from dm_env import specs
 from gymnasium import spaces
 
+import iiwa_wipe
 from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.io import _clean
 from iiwa_wipe.sim.trial.build import build_trial, scene_for
 from iiwa_wipe.sim.trial.loop import trial_ticks
 
@@ -225,14 +229,14 @@ class WipeEnv(gym.Env):
         """ "rgb_array": the `wipe` camera's frame (H, W, 3) uint8; "human": the viewer, synced."""
         if self.render_mode is None or self._view is None:
             return None
-        import mujoco
 
         if self.render_mode == "human":
             if self._viewer is None:
-                import mujoco.viewer
+                # the passive viewer needs a display: only for render_mode 'human'
+                from mujoco import viewer  # binds no local `mujoco`: the renderer below uses the module's
 
                 try:
-                    self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+                    self._viewer = viewer.launch_passive(self.model, self.data)
                 except Exception as exc:  # noqa: BLE001 - no display, no viewer: say so
                     raise RuntimeError(f"render_mode='human' needs a display for MuJoCo's viewer ({exc})") from None
             self._viewer.sync()
@@ -264,14 +268,12 @@ class WipeEnv(gym.Env):
 def json_metrics(metrics: dict) -> dict:
     """A trial's metrics as plain Python values (numbers, booleans, strings, None): what an episode's
     last info carries, small enough to pass between vector-env workers."""
-    from iiwa_wipe.sim.io import _clean
 
     return _clean(metrics)
 
 
 def register_envs() -> None:
     """Register the environments (importing iiwa_wipe does; kept for old imports)."""
-    import iiwa_wipe
 
     iiwa_wipe.register_envs()
 
@@ -302,25 +304,21 @@ class WipeDmEnv(dm_env.Environment):
         return dm_env.transition(reward, obs)
 
     def observation_spec(self):
-        from dm_env import specs
 
         return {k: specs.Array(s.shape, s.dtype, name=k) for k, s in self._env.observation_space.spaces.items()}
 
     def action_spec(self):
         """float32, as dm_control's suites are driven (a float64 action is taken too)."""
-        from dm_env import specs
 
         box = self._env.action_space
         return specs.BoundedArray(box.shape, np.float32, box.low.astype(np.float32), box.high.astype(np.float32),
                                   name="action")  # fmt: skip
 
     def reward_spec(self):
-        from dm_env import specs
 
         return specs.Array((), np.float64, name="reward")
 
     def discount_spec(self):
-        from dm_env import specs
 
         return specs.BoundedArray((), np.float64, 0.0, 1.0, name="discount")
 

@@ -25,6 +25,7 @@ def view_trial(cfg, speed: float = 1.0):
     if not speed > 0:
         raise ValueError(f"--speed must be > 0, got {speed}")
     _check_display()
+    # MuJoCo's viewer (a display) and the loop, only when a trial is viewed
     import mujoco.viewer
 
     from iiwa_wipe.sim.trial.build import scene_for

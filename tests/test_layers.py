@@ -72,6 +72,51 @@ def test_the_trial_config_and_the_controllers_load_no_simulator():
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
 
 
+HEAVY = ("mujoco", "dm_control", "pinocchio", "matplotlib", "rerun", "ray", "scipy")
+
+
+@pytest.mark.timeout(120)
+def test_the_cli_and_the_loop_load_what_they_run_when_they_run():
+    # the lazy imports' reasons (experiments/cli/app.py, sim/record/sinks.py) hold: importing the CLI
+    # loads nothing heavy, and the loop loads neither Rerun nor the MCAP writer before a sink asks
+    code = (
+        f"import sys, iiwa_wipe.experiments.cli; cli = sorted(m for m in {HEAVY!r} if m in sys.modules);"
+        "import iiwa_wipe.sim.trial.loop;"
+        "print(cli, sorted(m for m in ('rerun', 'mcap', 'iiwa_wipe.sim.record.mcap_write') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=110, check=True)
+    assert out.stdout.strip() == "[] []", out.stdout + out.stderr
+
+
+def unexplained_imports(path: Path) -> list[str]:
+    """Function-level imports whose function gives no reason: a comment on its first import's line or
+    the line above it, or a "Lazy imports:" paragraph in the module's docstring (STYLE.md: import inside
+    a function only for a heavy optional dependency, and say so)."""
+    source = path.read_text()
+    tree = ast.parse(source)
+    if "Lazy imports:" in (ast.get_docstring(tree) or ""):
+        return []
+    lines, found = source.splitlines(), []
+    for fn in ast.walk(tree):
+        if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        inner = {id(n) for g in ast.walk(fn) if g is not fn and isinstance(g, ast.FunctionDef) for n in ast.walk(g)}
+        own = sorted(
+            (n for n in ast.walk(fn) if isinstance(n, ast.Import | ast.ImportFrom) and id(n) not in inner),
+            key=lambda n: n.lineno,
+        )
+        if own:
+            first = own[0].lineno
+            if "#" not in lines[first - 1] and not lines[first - 2].strip().startswith("#"):
+                found.append(f"{path.relative_to(ROOT)}:{first} {fn.name}: {lines[first - 1].strip()}")
+    return found
+
+
+def test_every_function_level_import_says_why():
+    found = [line for layer in LAYERS for path in sources(layer) for line in unexplained_imports(path)]
+    assert not found, "\n".join(found)
+
+
 def test_the_checker_sees_a_function_level_import(tmp_path):
     # the checker itself: an upward import hidden in a function is found, a relative one resolved
     path = tmp_path / "controllers" / "probe.py"

@@ -14,6 +14,8 @@ or on Ray; and what stops them.
 
 from __future__ import annotations
 
+import ctypes
+import multiprocessing as mp
 import os
 import signal
 import sys
@@ -22,6 +24,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -194,8 +197,6 @@ def _die_with_parent(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
-        import ctypes
-
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
     except (OSError, AttributeError):
         pass
@@ -230,7 +231,6 @@ def _start_method():
     imports (spawn: 0.7-0.9 s a worker, re-importing MuJoCo, Pinocchio and SciPy), and it is safe on
     Linux from a process with no other thread (no lock another thread holds is copied). The CLI's
     progress bar runs without its monitor thread for that reason."""
-    import multiprocessing as mp
 
     if sys.platform == "linux" and threading.active_count() == 1:
         return mp.get_context("fork")
@@ -243,7 +243,6 @@ IN_FLIGHT_PER_WORKER = 2  # jobs handed to the pool ahead of the results: the pa
 def _hand_out(pool: ProcessPoolExecutor, queue: deque, pending: dict, limit: int) -> bool:
     """Submit queued jobs until `limit` are pending; False if the pool broke meanwhile (a worker died:
     submit refuses, and the job goes back to the queue)."""
-    from concurrent.futures.process import BrokenProcessPool
 
     while queue and len(pending) < limit:
         job = queue.popleft()
@@ -270,7 +269,6 @@ def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
 
     Long because the pool's hand-out, its results and its failures (a dead worker, a timeout, a signal) are
     one state machine over the in-flight set: split, the pieces would pass that state back and forth."""
-    from concurrent.futures.process import BrokenProcessPool
 
     tries: dict[tuple[str, int], int] = {}
     queue = deque(jobs)
@@ -340,6 +338,7 @@ def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
 
 def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dict]:
     try:
+        # Ray is an optional extra (iiwa-wipe[ray]): only for --executor ray
         import ray
     except ImportError:
         raise ConfigError("--executor ray needs the optional extra: pip install 'iiwa-wipe[ray]'") from None

@@ -8,6 +8,8 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+from iiwa_wipe.controllers.plugin import plugin_digest
+from iiwa_wipe.controllers.transition import CONTROLLERS
 from iiwa_wipe.experiments.campaign.draws import draw
 from iiwa_wipe.experiments.campaign.spec import CampaignConfig, check_size
 from iiwa_wipe.experiments.campaign.worker import (
@@ -52,8 +54,6 @@ def write_plan(cfg: CampaignConfig, out: Path, trials: int) -> None:
 
 def _plugin_identity(controller: str) -> str | None:
     """The SHA-256 of a plug-in controller's file (None for a built-in); ConfigError if it has none."""
-    from iiwa_wipe.controllers.plugin import plugin_digest
-    from iiwa_wipe.controllers.transition import CONTROLLERS
 
     if controller in CONTROLLERS:
         return None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -236,8 +237,8 @@ def ranking_markdown(rank: dict, summary: dict) -> list[str]:
 def compare_figure(rank: dict, summary: dict, records: list[dict], path: Path) -> Path:
     """Per set-up, in rank order: the stable share (bars), and every trial's impacts, pre-contact speed
     and peak force (points, log scale for the last two) with the mean (black tick)."""
-    import io
 
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")

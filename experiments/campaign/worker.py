@@ -24,7 +24,9 @@ import errno
 import io
 import json
 import os
+import platform
 import signal
+import sys
 import threading
 import time
 import traceback
@@ -106,8 +108,8 @@ class Job:
 
 def peak_rss_mb() -> float:
     """This process's peak resident memory so far (MB)."""
+    # POSIX only
     import resource
-    import sys
 
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak / (1024 * 1024 if sys.platform == "darwin" else 1024)  # bytes on macOS, kB elsewhere
@@ -115,8 +117,6 @@ def peak_rss_mb() -> float:
 
 def _node() -> str:
     """Which machine ran the trial: the Ray node (several can share a host), or the host name."""
-    import platform
-    import sys
 
     ray = sys.modules.get("ray")
     if ray is not None and ray.is_initialized():
@@ -161,6 +161,7 @@ def io_failure(job: Job, exc: OSError, what: str) -> dict:
 
 def run_real_trial(cfg: TrialConfig):
     """A job's trial: the MuJoCo trial of its config (sim/trial/), its scene cached per process."""
+    # MuJoCo in the worker only: the campaign's own process plans and summarises without it
     from iiwa_wipe.sim.trial.build import scene_for
     from iiwa_wipe.sim.trial.loop import run_trial
 

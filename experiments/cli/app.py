@@ -1,22 +1,27 @@
 """The `wipe` application: the Typer app, its shared options and choices (each from its registry),
-and the one way a command fails (`fail`: one line on stderr, exit 2)."""
+and the one way a command fails (`fail`: one line on stderr, exit 2).
+
+Lazy imports: here and in every command module, a command imports what it runs when it runs, so that
+`wipe --help`, and importing the CLI, load no simulator, plotting or Rerun (tests/test_layers.py)."""
 
 from __future__ import annotations
 
 import json
 from enum import StrEnum
+from importlib.metadata import version as package_version
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from iiwa_wipe.controllers.plugin import check_controller
 from iiwa_wipe.controllers.transition import CONTROLLERS
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
 from iiwa_wipe.robots import ROBOTS
 from iiwa_wipe.scenes.surfaces import ALIASES, SURFACES
 from iiwa_wipe.scenes.tools import TOOLS
-from iiwa_wipe.sim.io import OutputError
+from iiwa_wipe.sim.io import OutputError, check_output_dir
 
 app = typer.Typer(
     help="iiwa-wipe: a KUKA LBR iiwa makes contact with, and wipes, metal surfaces without bouncing "
@@ -29,9 +34,7 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
-        from importlib.metadata import version
-
-        typer.echo(f"iiwa-wipe {version('iiwa-wipe')}")
+        typer.echo(f"iiwa-wipe {package_version('iiwa-wipe')}")
         raise typer.Exit()
 
 
@@ -80,7 +83,6 @@ def _rerun_target(text: str | None):
 def check_output_file(path: Path) -> None:
     """An output file's path can take the file: not a folder, and its folder can be made and written
     (a probe file, since permission bits do not stop root); OutputError names the problem."""
-    from iiwa_wipe.sim.io import check_output_dir
 
     if path.is_dir():
         raise OutputError(f"{path} is a directory; give the path of the file to write")
@@ -99,7 +101,6 @@ def check_plugins(controllers) -> None:
     """Import every plug-in controller named, (name, params) pairs (this runs its code, as running the
     trials will), and check its constructor takes the params, so that a missing module, class, argument
     or an import error is one line before the first trial; ConfigError names it."""
-    from iiwa_wipe.controllers.plugin import check_controller
 
     for name, params in sorted({(c, json.dumps(p, sort_keys=True)) for c, p in controllers if c not in CONTROLLERS}):
         try:

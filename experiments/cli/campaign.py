@@ -1,5 +1,7 @@
 """`wipe campaign`: plan, run (with a progress bar, under the folder's lock) and summarise a campaign;
-`run_campaign` is what the reproductions that are campaigns call."""
+`run_campaign` is what the reproductions that are campaigns call.
+
+Lazy imports: see experiments/cli/app.py; a command imports what it runs when it runs."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""`wipe droptest`: the restitution of every tool on every surface, alone or carried by the arm."""
+"""`wipe droptest`: the restitution of every tool on every surface, alone or carried by the arm.
+
+Lazy imports: see experiments/cli/app.py; a command imports what it runs when it runs."""
 
 from __future__ import annotations
 
@@ -82,7 +84,6 @@ def droptest(
     from tqdm import tqdm
 
     if arm:
-        from iiwa_wipe.scenes.tools import TOOLS
         from iiwa_wipe.sim.arm_drop import MODELS
         from iiwa_wipe.sim.config import DEFAULT_AIM
 

@@ -1,5 +1,7 @@
 """`wipe report`, `wipe replay` and `wipe scene export`: what reads records or writes scenes, running no
-trial."""
+trial.
+
+Lazy imports: see experiments/cli/app.py; a command imports what it runs when it runs."""
 
 from __future__ import annotations
 
@@ -125,7 +127,7 @@ def scene_export_cmd(
     """Write the composed scene (arm, tool, surface, contact pairs, sensors, the `home` keyframe that holds
     the arm) as OUT/scene.xml, self-contained with its meshes beside it, which MuJoCo's `simulate` and
     `mujoco.MjModel.from_xml_path` open."""
-    from iiwa_wipe.sim.io import OutputError, check_output_dir, export_scene
+    from iiwa_wipe.sim.io import check_output_dir, export_scene
     from iiwa_wipe.sim.trial.build import scene_for
 
     cfg = trial_config({"robot": robot.value, "scene": scene.value, "tool": tool.value}, "command-line options")

@@ -1,5 +1,7 @@
 """`wipe reproduce ...`: the papers' own results (experiments/papers/) and the studies built on Table I
-(sensitivity, the cell)."""
+(sensitivity, the cell).
+
+Lazy imports: see experiments/cli/app.py; a command imports what it runs when it runs."""
 
 from __future__ import annotations
 

@@ -1,7 +1,11 @@
-"""`wipe run`: one trial, its summary, its folder, its Rerun recording."""
+"""`wipe run`: one trial, its summary, its folder, its Rerun recording.
+
+Lazy imports: see experiments/cli/app.py; a command imports what it runs when it runs."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 from pathlib import Path
 from typing import Annotated
@@ -89,8 +93,6 @@ def run(
             )
     except (ConfigError, ValueError) as exc:
         fail(str(exc))
-    import contextlib
-    import io
 
     from iiwa_wipe.experiments import trial_folder
     from iiwa_wipe.sim.trial.loop import run_trial

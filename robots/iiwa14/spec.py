@@ -10,6 +10,7 @@ MODEL = Path(__file__).resolve().parent / "iiwa14.xml"
 
 
 def _pinocchio():
+    # Pinocchio where the model is built: reading the spec loads no simulator
     import pinocchio as pin
 
     return pin.buildModelFromMJCF(str(MODEL))

@@ -13,6 +13,7 @@ from mcap.exceptions import EndOfFile, InvalidMagic
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from iiwa_wipe.robots import get_robot
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import PhysicsRecord
 from iiwa_wipe.sim.record.protobuf import decode_packed
@@ -51,6 +52,7 @@ def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such MCAP file: {path}")
+    # foxglove's generated protobuf classes, only when a file is read
     from foxglove_schemas_protobuf.JointStates_pb2 import JointStates as _JS
 
     schemas: dict[int, Schema] = {}
@@ -114,8 +116,6 @@ def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> 
             cat.get("surface_offset_m"),
         )
     if ticks:
-        from iiwa_wipe.robots import get_robot
-
         n_ticks = [len(t["t"]) for t in ticks]
         fields = control_fields(get_robot(trial.config.robot).nq if trial.config else 0)
         joint_wide = {k for k, w in CONTROL_FIELDS if w == JOINTS}

@@ -16,7 +16,9 @@ from mcap.writer import CompressionType, IndexType, Writer
 from mcap_protobuf.schema import register_schema
 
 from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.geometry import scene_primitives
 from iiwa_wipe.sim.io import atomic_open
+from iiwa_wipe.sim.metrics import normal_force, normal_velocity
 from iiwa_wipe.sim.record.poses import body_poses, body_tree, frame_id, relative_poses
 from iiwa_wipe.sim.record.protobuf import PackedBlocks, TickMessages
 from iiwa_wipe.sim.record.schemas import (
@@ -46,7 +48,6 @@ def _ns(t: float) -> int:
 
 
 def _scene_update(scene, cfg: TrialConfig) -> SceneUpdate:
-    from iiwa_wipe.sim.geometry import scene_primitives
 
     update = SceneUpdate()
     for item in scene_primitives(scene, cfg):
@@ -149,7 +150,6 @@ def _contact_messages(cfg, phys, surface) -> tuple[list[float], list[bytes]]:
     """The /contact messages' times and JSON payloads: the physics steps in and around contact
     (`contact_sample_indices`), each with the normal force, the contact force, the surface's normal and
     the contact point on it."""
-    from iiwa_wipe.sim.metrics import normal_force
 
     contact = phys.contact_count > 0
     idx = contact_sample_indices(contact, cfg.substeps, int(round(CONTACT_WINDOW_S / cfg.physics_dt_s)))
@@ -170,7 +170,6 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
     Long because the file is written in one pass, block by block of BLOCK_TICKS ticks in time order (a
     truncated file keeps every channel up to the damage), from arrays prepared once above the loop;
     the loop body is the one place that knows every channel's order within a block."""
-    from iiwa_wipe.sim.metrics import normal_velocity
 
     cfg, phys, ctrl = result.config, result.physics, result.control
     path = Path(path)

@@ -64,6 +64,7 @@ def relative_poses(pos: np.ndarray, quat: np.ndarray, parent_index: np.ndarray) 
 def body_poses(scene, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
     """World poses (positions (K, B, 3), wxyz quaternions (K, B, 4)) of the robot's and tool's bodies,
     and the tool tip's quaternion (K, 4), at each row of joint positions q (K, n joints)."""
+    # the scene builder (dm_control), only to name a scene's tool bodies
     from iiwa_wipe.scenes.builder import tool_prefix
 
     m = scene.model

@@ -19,16 +19,19 @@ Entities:
 from __future__ import annotations
 
 import os
+import socket
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import urlparse
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
 from iiwa_wipe.sim.geometry import robot_primitives, surface_mesh, wxyz_to_xyzw
-from iiwa_wipe.sim.metrics import PhysicsRecord, contact_signals
+from iiwa_wipe.sim.metrics import PhysicsRecord, contact_signals, normal_velocity
+from iiwa_wipe.sim.record.poses import body_poses
 from iiwa_wipe.sim.trial.geometry import trial_impact_onsets
 
 TIMELINE = "sim_time"
@@ -98,7 +101,6 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
     Long because Rerun's logging is a sequence of entity paths, each logged with its archetype (the arm's
     primitives, the surfaces, the bodies' transforms, the time series, the joints, the impacts); the blocks
     share the trial's arrays and the recording stream."""
-    from iiwa_wipe.sim.record.poses import body_poses
 
     # Static geometry: the arm's and tool's shapes in their body frames, the surface, the Γ = ρ shell.
     pre = scene.robot.prefix
@@ -218,7 +220,6 @@ def _grpc_address(url: str | None) -> tuple[str, int]:
     """host and port of a Rerun gRPC URL (rerun+http://HOST:PORT/proxy), Rerun's default when None."""
     if not url:
         return DEFAULT_GRPC
-    from urllib.parse import urlparse
 
     parsed = urlparse(url.replace("rerun+", "", 1))
     if not parsed.hostname or not parsed.port:
@@ -266,7 +267,6 @@ def record(
 
 def _reachable(target: RerunTarget, timeout_s: float) -> None:
     """Raise RerunUnavailable where a connect target has no viewer listening."""
-    import socket
 
     if target.kind != "connect":
         return
@@ -307,7 +307,6 @@ class LiveRecording:
     def tick(self, view) -> None:
         if self.rec is None:
             return
-        from iiwa_wipe.sim.metrics import normal_velocity
 
         tip, vel = view.sensordata[self.slices["tip_pos"]], view.sensordata[self.slices["tip_linvel"]]
         rec = self.rec

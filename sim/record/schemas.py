@@ -81,6 +81,7 @@ SCALAR_MESSAGES = {"iiwa_wipe.ControlTick"}  # one row a message: width-1 fields
 
 def packed_descriptor(name: str) -> bytes:
     """FileDescriptorSet of one PACKED message, so Foxglove and Rerun can decode the channel."""
+    # protobuf's descriptors, only when the packed schema is built
     from google.protobuf import descriptor_pb2
 
     package, message = name.split(".")

@@ -9,6 +9,9 @@ The sinks are off unless asked for (`wipe run --out/--rerun`, `wipe campaign`, w
 default and Rerun on `--rrd`), and cost nothing while off: the loop records its signals in memory
 either way, and makes a TickView only for a sink with live hooks (bench/log_overhead.py: what they
 cost on).
+
+Lazy imports: each sink imports its writer when it starts or writes, so that the loop, which imports
+this module, loads neither the MCAP writer nor Rerun for a trial without sinks.
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ import io
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from iiwa_wipe.controllers.baselines.carloni import CarloniDesign, design, kf_interval_q_positive
 from iiwa_wipe.experiments.papers.carloni.plant import farthest_start, max_impact_velocity, simulate
@@ -127,7 +128,6 @@ def table1_designs(kfs: dict[float, float] | None = None) -> list[tuple[float, f
 def table1_rows(kfs: dict[float, float] | None = None) -> list[dict]:
     """Table I's rows (table1_designs): "farthest" is a distance (mm); `printed` holds the paper's row
     (its x_1^0 < 0 as a distance too)."""
-    from tqdm import tqdm
 
     designs = table1_designs(kfs)
     rows = []
@@ -163,7 +163,6 @@ def table1_rows(kfs: dict[float, float] | None = None) -> list[dict]:
 def noise_study(d: CarloniDesign, trials: int = 20, seed: int = 0, t_end: float = 10.0) -> list[dict]:
     """Fig. 9: Gaussian noise on the measured f_c (held for 1 ms, a 1 kHz sensor; and for 10 ms), from
     (x_1, x_2) = (-1 mm, 0), `trials` noise seeds each: bounces and controller switches counted."""
-    from tqdm import tqdm
 
     rows = []
     bar = tqdm(total=2 * len(NOISE_SIGMAS), desc="Carloni Fig. 9 noise", unit="case", dynamic_ncols=True)
@@ -190,6 +189,7 @@ def noise_study(d: CarloniDesign, trials: int = 20, seed: int = 0, t_end: float 
 
 
 def _phase_axes(ax, d: CarloniDesign, xlim, ylim):
+    # scipy only for the figures' Lyapunov level sets
     from scipy.linalg import solve_continuous_lyapunov
 
     x1 = np.linspace(*xlim, 300)
@@ -220,6 +220,7 @@ def _phase_axes(ax, d: CarloniDesign, xlim, ylim):
 
 
 def _save(fig, path: Path) -> Path:
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
@@ -229,6 +230,7 @@ def _save(fig, path: Path) -> Path:
 
 
 def figures(d: CarloniDesign, out: Path, seed: int = 0, t_end: float = 10.0) -> list[Path]:
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")

@@ -33,6 +33,7 @@ def heck_numbers() -> dict:
 
 
 def _figure(series: dict, title: str, path: Path) -> Path:
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")

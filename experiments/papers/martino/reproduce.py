@@ -7,6 +7,7 @@ import io
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from iiwa_wipe.controllers.baselines.martino import (
     SIMPLICES,
@@ -71,6 +72,7 @@ def design_checks() -> dict:
 
 
 def _figure(trace: dict, path: Path, p: MartinoParams) -> Path:
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")
@@ -119,7 +121,6 @@ def _figure(trace: dict, path: Path, p: MartinoParams) -> Path:
 def reproduce_martino(out: Path, *, two_mass: bool = True, n_ke: int = 10, n_rho: int = 5) -> dict:
     """Writes martino.json and martino_fig8.png. `two_mass` also runs the nominal case on the full
     two-mass plant (about 80 s)."""
-    from tqdm import tqdm
 
     p = MartinoParams()
     bar = tqdm(total=3 + two_mass, desc="Martino: nominal, ranges, checks, two-mass", unit="stage", dynamic_ncols=True)

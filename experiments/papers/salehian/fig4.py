@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+import io
+import itertools
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from iiwa_wipe.experiments.papers.salehian.planar import PlanarTrial, fig4_sets, simulate, start_states
 from iiwa_wipe.sim.io import write_atomic, write_json
@@ -34,7 +38,6 @@ def _chunk(args: tuple[int, int, int, int, float]) -> list[tuple[int, tuple[Plan
 
 def _mapped(fn, jobs: list, workers: int, what: str) -> list:
     """fn over jobs, in order, on `workers` processes, with a progress bar (on stderr)."""
-    from tqdm import tqdm
 
     bar = tqdm(total=len(jobs), desc=what, unit="job", dynamic_ncols=True)
     try:
@@ -108,8 +111,8 @@ def summarize_fig4(results: dict[str, list[tuple[PlanarTrial, PlanarTrial]]]) ->
 
 
 def plot_fig4(results: dict[str, list[tuple[PlanarTrial, PlanarTrial]]], path: Path) -> Path:
-    import io
 
+    # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")
@@ -168,7 +171,6 @@ SWEEP = {"rho_m": (0.25, 0.5, 1.0), "sigma_m": (0.05, 0.2), "omega_per_s": (2.0,
 
 
 def _sweep_chunk(args: tuple[float, float, float, int, int]) -> dict:
-    import dataclasses
 
     rho, sigma, omega, n, seed = args
     base = fig4_sets()[1]  # the ellipse, Theorem 2
@@ -193,7 +195,6 @@ def _sweep_chunk(args: tuple[float, float, float, int, int]) -> dict:
 
 def sensitivity(trials: int = 30, seed: int = 0, workers: int = 1) -> list[dict]:
     """Theorem 2 on the ellipse over a grid of rho, sigma, omega (delta, nu as in Fig. 4)."""
-    import itertools
 
     jobs = [(r, s, w, trials, seed) for r, s, w in itertools.product(*SWEEP.values())]
     return _mapped(_sweep_chunk, jobs, workers, "Fig. 4 sensitivity grid")
