@@ -220,9 +220,20 @@ class TransitionController:
         gamma, q1, _ = self.surface.normal_frame(x)
         vn = float(q1 @ v)
         state = ControllerState(
-            t_s, dt_s, x.copy(), v.copy(), bool(contact), force_n, gamma, q1.copy(), vn, f.copy(),
-            self.target_m.copy(), self.phase, self.contact.force_target_n,
-        )  # fmt: skip
+            t_s=t_s,
+            dt_s=dt_s,
+            x_m=x.copy(),
+            v_mps=v.copy(),
+            contact=bool(contact),
+            force_n=force_n,
+            gamma_m=gamma,
+            normal=q1.copy(),
+            vn_mps=vn,
+            ds_accel=f.copy(),
+            target_m=self.target_m.copy(),
+            phase=self.phase,
+            force_target_n=self.contact.force_target_n,
+        )
         accel = np.asarray(self.plugin(state), dtype=float).reshape(-1)
         if accel.shape != (x.size,) or not np.all(np.isfinite(accel)):
             raise ValueError(f"controller {self.kind!r} returned {accel!r}, not a finite acceleration of size {x.size}")

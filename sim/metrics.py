@@ -49,7 +49,7 @@ import numpy as np
 from iiwa_wipe.controllers.surfaces import Surface
 
 
-@dataclass
+@dataclass(kw_only=True)
 class PhysicsRecord:
     """Signals at every physics step (N steps)."""
 

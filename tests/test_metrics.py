@@ -53,7 +53,15 @@ def _record(z, vz, contact, force=None, wrist_z=None):
     f = np.zeros((n, 3)) if force is None else np.column_stack([np.zeros(n), np.zeros(n), -force])
     wrist = np.zeros((n, 3))
     wrist[:, 2] = (np.zeros(n) if force is None else force) if wrist_z is None else wrist_z
-    return PhysicsRecord(np.arange(1, n + 1) * DT, pos, vel, contact.astype(float), f, wrist, np.zeros((n, 3)))
+    return PhysicsRecord(
+        time_s=np.arange(1, n + 1) * DT,
+        tip_pos_m=pos,
+        tip_vel_mps=vel,
+        contact_count=contact.astype(float),
+        contact_force_n=f,
+        wrist_force_n=wrist,
+        wrist_torque_nm=np.zeros((n, 3)),
+    )
 
 
 def test_metrics_of_a_known_approach():

@@ -31,6 +31,19 @@ def test_the_python_section_runs(monkeypatch, capsys):
 
     hover = namespace["Hover"]()
     v = np.array([0.0, 0.0, -0.1])
-    state = state_cls(0.0, 0.005, np.zeros(3), v, False, 0.0, 0.1, np.array([0, 0, 1.0]), -0.1, np.zeros(3),
-                      np.zeros(3), 0, 15.0)  # fmt: skip
+    state = state_cls(
+        t_s=0.0,
+        dt_s=0.005,
+        x_m=np.zeros(3),
+        v_mps=v,
+        contact=False,
+        force_n=0.0,
+        gamma_m=0.1,
+        normal=np.array([0, 0, 1.0]),
+        vn_mps=-0.1,
+        ds_accel=np.zeros(3),
+        target_m=np.zeros(3),
+        phase=0,
+        force_target_n=15.0,
+    )
     assert np.allclose(hover(state), -20.0 * v)

@@ -94,8 +94,21 @@ def test_every_built_in_controller_is_a_peer_of_a_plug_in():
         for t, contact in ((0.0, False), (0.005, True), (0.010, True)):  # the approach, then the press
             f = a.ds(x, v)
             gamma, q1, _ = a.surface.normal_frame(x)
-            state = ControllerState(t, 0.005, x, v, contact, 5.0, gamma, q1, float(q1 @ v), f, a.target_m, a.phase,
-                                    a.contact.force_target_n)  # fmt: skip
+            state = ControllerState(
+                t_s=t,
+                dt_s=0.005,
+                x_m=x,
+                v_mps=v,
+                contact=contact,
+                force_n=5.0,
+                gamma_m=gamma,
+                normal=q1,
+                vn_mps=float(q1 @ v),
+                ds_accel=f,
+                target_m=a.target_m,
+                phase=a.phase,
+                force_target_n=a.contact.force_target_n,
+            )
             np.testing.assert_array_equal(a(state), b.step(x, v, contact, t, 5.0, 0.005).state.accel)
         assert a.phase == b.phase == PRESS and a.mode == b.mode
     assert isinstance(controller("modulated").peer, DSPeer) and controller("nominal").peer.modulated is False

@@ -105,15 +105,15 @@ def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> 
     if samples:
         cat = {k: np.concatenate([s[k] for s in samples]) for k, _ in PHYSICS_FIELDS if all(k in s for s in samples)}
         trial.physics = PhysicsRecord(
-            cat["t"],
-            cat["tip_pos_m"],
-            cat["tip_vel_mps"],
-            cat["contact_count"],
-            cat["contact_force_n"],
-            cat["wrist_force_n"],
-            cat["wrist_torque_nm"],
-            cat.get("sensor_reading_n"),
-            cat.get("surface_offset_m"),
+            time_s=cat["t"],
+            tip_pos_m=cat["tip_pos_m"],
+            tip_vel_mps=cat["tip_vel_mps"],
+            contact_count=cat["contact_count"],
+            contact_force_n=cat["contact_force_n"],
+            wrist_force_n=cat["wrist_force_n"],
+            wrist_torque_nm=cat["wrist_torque_nm"],
+            sensor_reading_n=cat.get("sensor_reading_n"),
+            surface_offset_m=cat.get("surface_offset_m"),
         )
     if ticks:
         n_ticks = [len(t["t"]) for t in ticks]

@@ -278,4 +278,6 @@ def trial_ticks(
         "force_control_switches": None if controller.axis is None else controller.axis.switches,
         **stages.link.counts(),
     }
-    return TrialResult(cfg, metrics, physics, control, info, loop_s, surfaces=surfaces)
+    return TrialResult(
+        config=cfg, metrics=metrics, physics=physics, control=control, info=info, loop_s=loop_s, surfaces=surfaces
+    )

@@ -17,7 +17,7 @@ class TrialDiverged(RuntimeError):
     """The physics or the controller produced non-finite or unstable values."""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ControlRecord:
     """Signals at every control tick (K ticks)."""
 
@@ -47,7 +47,7 @@ class ControlRecord:
         return lambda_first_rows(self.f, self.q1, self.n_accel, self.weight)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class TrialResult:
     config: TrialConfig
     metrics: dict
