@@ -196,7 +196,7 @@ def modulated_acceleration(q1: np.ndarray, f: np.ndarray, n_accel: float, weight
     return f + (weight * (n_accel - q1 @ f)) * q1
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ModulationState:
     """What one evaluation of the modulation produced (for logging and tests)."""
 
@@ -253,4 +253,13 @@ class Modulator:
         weight = blend_weight(p, gamma)
         n_accel = normal_acceleration(p, gamma, vn, kappa, omega)
         accel = f if weight < 1e-12 else modulated_acceleration(q1, f, n_accel, weight)
-        return ModulationState(accel, gamma, vn, region_of(gamma, p.rho_m), weight, omega, n_accel, q1)
+        return ModulationState(
+            accel=accel,
+            gamma=gamma,
+            vn=vn,
+            region=region_of(gamma, p.rho_m),
+            weight=weight,
+            omega=omega,
+            n_accel=n_accel,
+            q1=q1,
+        )

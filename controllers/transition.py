@@ -90,7 +90,7 @@ class ContactParams:
             raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ControlOutput:
     state: ModulationState  # accel, Gamma, v_n, region, weight, omega, N, q1 at the DS state
     f: np.ndarray  # the nominal DS's acceleration
@@ -202,18 +202,16 @@ class TransitionController:
         """The baseline's normal law with the DS's tangential motion: q1 . x_ddot = -p_ddot - kappa, so
         that Gamma_ddot = -p_ddot on a curved surface too."""
         if self.axis.modulated_approach and self.phase == APPROACH:  # the law takes over at contact
-            return ControlOutput(self.modulator(x, v, f), f, self.phase, 0.0, self.mode)
+            return ControlOutput(state=self.modulator(x, v, f), f=f, phase=self.phase, depth_m=0.0, mode=self.mode)
         gamma, q1, dq1 = self.surface.normal_frame(x)
         vn = float(q1 @ v)
         p_ddot = self.axis.accel(-gamma, -vn, force_n)
-        region = region_of(gamma, self.modulation.rho_m)
         if p_ddot is None:  # the DS's own normal motion (the switched law in free motion)
-            s = ModulationState(f, gamma, vn, region, 0.0, 0.0, float(q1 @ f), q1)
+            s = self._unmodulated(f, gamma, vn, q1)
         else:
             kappa = 0.0 if dq1 is None else float(v @ dq1 @ v)
-            n_accel = -p_ddot - kappa
-            s = ModulationState(modulated_acceleration(q1, f, n_accel, 1.0), gamma, vn, region, 1.0, 0.0, n_accel, q1)
-        return ControlOutput(s, f, self.phase, 0.0, self.mode)
+            s = self._imposed(f, -p_ddot - kappa, gamma, vn, q1, omega=0.0)
+        return ControlOutput(state=s, f=f, phase=self.phase, depth_m=0.0, mode=self.mode)
 
     def _plugin(self, x: np.ndarray, v: np.ndarray, contact: bool, t_s: float, force_n: float, dt_s: float):
         f = self.ds(x - self._offset, v)
@@ -237,14 +235,42 @@ class TransitionController:
         accel = np.asarray(self.plugin(state), dtype=float).reshape(-1)
         if accel.shape != (x.size,) or not np.all(np.isfinite(accel)):
             raise ValueError(f"controller {self.kind!r} returned {accel!r}, not a finite acceleration of size {x.size}")
-        s = ModulationState(accel, gamma, vn, region_of(gamma, self.modulation.rho_m), 0.0, 0.0, float(q1 @ accel), q1)
-        return ControlOutput(s, f, self.phase, 0.0, self.mode)
+        s = self._unmodulated(accel, gamma, vn, q1)
+        return ControlOutput(state=s, f=f, phase=self.phase, depth_m=0.0, mode=self.mode)
+
+    def _unmodulated(self, accel: np.ndarray, gamma: float, vn: float, q1: np.ndarray) -> ModulationState:
+        """The state of an acceleration that no modulation shaped (weight 0): the nominal DS's, or a
+        plug-in's."""
+        return ModulationState(
+            accel=accel,
+            gamma=gamma,
+            vn=vn,
+            region=region_of(gamma, self.modulation.rho_m),
+            weight=0.0,
+            omega=0.0,
+            n_accel=float(q1 @ accel),
+            q1=q1,
+        )
+
+    def _imposed(
+        self, f: np.ndarray, n_accel: float, gamma: float, vn: float, q1: np.ndarray, omega: float
+    ) -> ModulationState:
+        """The state of f with its normal component replaced by n_accel (weight 1): the press, or a
+        baseline's normal law; omega, the normal regulation's rate where it has one (else 0)."""
+        return ModulationState(
+            accel=modulated_acceleration(q1, f, n_accel, 1.0),
+            gamma=gamma,
+            vn=vn,
+            region=region_of(gamma, self.modulation.rho_m),
+            weight=1.0,
+            omega=omega,
+            n_accel=n_accel,
+            q1=q1,
+        )
 
     def _plain(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         gamma, q1, _ = self.surface.normal_frame(x)
-        return ModulationState(
-            f, gamma, float(q1 @ v), region_of(gamma, self.modulation.rho_m), 0.0, 0.0, float(q1 @ f), q1
-        )
+        return self._unmodulated(f, gamma, float(q1 @ v), q1)
 
     def _press(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         gamma, q1, dq1 = self.surface.normal_frame(x)
@@ -252,16 +278,7 @@ class TransitionController:
         w = self.contact.press_omega_per_s
         kappa = 0.0 if dq1 is None else float(v @ dq1 @ v)
         n_accel = -kappa - 2.0 * w * vn - w * w * (gamma + self.depth_m)
-        return ModulationState(
-            modulated_acceleration(q1, f, n_accel, 1.0),
-            gamma,
-            vn,
-            region_of(gamma, self.modulation.rho_m),
-            1.0,
-            w,
-            n_accel,
-            q1,
-        )
+        return self._imposed(f, n_accel, gamma, vn, q1, omega=w)
 
 
 class DSPeer:
@@ -276,13 +293,13 @@ class DSPeer:
         if c.phase == APPROACH:
             f = c.ds(x, v)
             s = c.modulator(x, v, f) if self.modulated else c._plain(x, v, f)
-            return ControlOutput(s, f, APPROACH, 0.0)
+            return ControlOutput(state=s, f=f, phase=APPROACH, depth_m=0.0)
         cp = c.contact
         if cp.force_target_n is not None:
             d = c.depth_m + dt_s * cp.force_gain_m_per_ns * (cp.force_target_n - force_n)
             c.depth_m = min(max(d, -cp.depth_max_m), cp.depth_max_m)
         f = c.ds(x - c._offset, v)
-        return ControlOutput(c._press(x, v, f), f, c.phase, c.depth_m)
+        return ControlOutput(state=c._press(x, v, f), f=f, phase=c.phase, depth_m=c.depth_m)
 
     def tick_law(self, c: TransitionController) -> TickLaw:
         if c.phase == APPROACH:
