@@ -655,3 +655,35 @@ def test_scene_export_to_a_file_and_droptest_to_a_bad_path_fail_before_work(tmp_
     t0 = time.monotonic()
     r = runner.invoke(app, ["droptest", "--out", str(a_file / "below")])
     assert r.exit_code == 2 and str(a_file) in r.output and time.monotonic() - t0 < 5.0
+
+
+def test_a_workers_set_up_is_not_on_its_first_trials_clock(tmp_path, monkeypatch):
+    # the runner's prepare() (MuJoCo's import, for the real one) runs before the trial's time limit
+    # starts: a set-up slower than the limit does not time the trial out, a trial slower than it does
+    from stubs import stub_trial
+
+    from iiwa_wipe.experiments.campaign import worker
+
+    class SlowStart:
+        prepared = 0
+
+        def prepare(self):
+            time.sleep(1.5)
+            SlowStart.prepared += 1
+
+        def __call__(self, cfg, pause_s=0.0):
+            time.sleep(pause_s)
+            return stub_trial(cfg)
+
+    cfg = load_campaign(_tiny(tmp_path, trials=2))
+    (first, second), _ = plan(cfg, tmp_path / "out", trial_timeout_s=1.0, write_mcap=False)
+    monkeypatch.setattr(worker, "trial_runner", SlowStart())
+    assert worker.run_job(first)["status"] == "ok" and SlowStart.prepared == 1
+
+    class SlowTrial(SlowStart):
+        def __call__(self, cfg, pause_s=1.5):
+            return super().__call__(cfg, pause_s)
+
+    monkeypatch.setattr(worker, "trial_runner", SlowTrial())
+    record = worker.run_job(second)
+    assert record["status"] == "failed" and record["reason"].startswith("timeout after 1 s"), record

@@ -159,18 +159,30 @@ def io_failure(job: Job, exc: OSError, what: str) -> dict:
     return record
 
 
-def run_real_trial(cfg: TrialConfig):
+class RealTrial:
     """A job's trial: the MuJoCo trial of its config (sim/trial/), its scene cached per process."""
-    # MuJoCo in the worker only: the campaign's own process plans and summarises without it
-    from iiwa_wipe.sim.trial.build import scene_for
-    from iiwa_wipe.sim.trial.loop import run_trial
 
-    return run_trial(cfg, scene_for(cfg))
+    def prepare(self) -> None:
+        """Load the trial's machinery before the trial's clock starts (MuJoCo, dm_control and the loop:
+        0.6 s once a worker on this 2-core machine, alone, and three times that under load), so that a
+        worker's first trial is timed as its others are. A failure here is the worker's (an
+        infrastructure failure, executors.py), not the trial's."""
+        # MuJoCo in the worker only: the campaign's own process plans and summarises without it
+        import iiwa_wipe.sim.trial.loop  # noqa: F401
+
+    def __call__(self, cfg: TrialConfig):
+        # loaded by prepare(), before the clock; imported here for the names
+        from iiwa_wipe.sim.trial.build import scene_for
+        from iiwa_wipe.sim.trial.loop import run_trial
+
+        return run_trial(cfg, scene_for(cfg))
 
 
-# What a job runs to get a trial's result from its config. The campaign machinery's tests put a stub
-# here (tests/stubs.py, the `stub_trials` fixture), so that they pay for no physics; forked pool workers
-# inherit it.
+# What a job runs to get a trial's result from its config: called with the config, and with
+# `prepare()`, where it has one, before the trial's clock starts. The campaign machinery's tests put a
+# stub here (tests/stubs.py, the `stub_trials` fixture), so that they pay for no physics; forked pool
+# workers inherit it.
+run_real_trial = RealTrial()
 trial_runner = run_real_trial
 
 
@@ -180,6 +192,9 @@ def _run_job(job: Job) -> dict:
     earlier = check_record(out, job.setup, job.index)
     if earlier.final:  # an earlier try of this job in this run finished it (a retried Ray task, say)
         return earlier.record
+    prepare = getattr(trial_runner, "prepare", None)
+    if prepare is not None:
+        prepare()  # the worker's one-off set-up, off the trial's clock; its failure is the worker's
     config = job.config()
     cfg = TrialConfig.model_validate_json(json.dumps(config))  # as from a file: JSON, strict numbers
     try:
