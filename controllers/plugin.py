@@ -139,7 +139,6 @@ def plugin_digest(name: str) -> str | None:
 def check_controller(name: str, params: dict | None = None) -> type:
     """Import the plug-in (running its code) and check that its constructor takes `params`; returns the
     class. A missing or refused argument is a one-line ValueError naming the constructor."""
-
     cls = load_controller(name)
     params = dict(params or {})
     try:

@@ -107,7 +107,6 @@ def axis_figures(scene: str, tool: str) -> dict:
 
 def carloni_on_axis(params: HysteresisParams, force_target_n: float = 15.0) -> dict:
     """Section V on the axis (per kg of the admittance mass, SI), its x_2^* and its basin from rest."""
-
     axis = HysteresisAxis(params, force_target_n)  # the design the trials run
     d, m = axis.design, params.mass_kg
     return {

@@ -125,7 +125,6 @@ def cell_rows(folders: dict[str, Path]) -> dict[str, dict[str, dict]]:
 
 def _samples(out: Path, run: str, trials: int) -> list[float]:
     """Every trial's pre-contact speed (m/s), for the figure."""
-
     speeds = []
     for i in range(trials):
         r = read_record(trial_dir(out, run, i))
@@ -171,7 +170,6 @@ def cell_markdown(rows: dict[str, dict[str, dict]], eta_bar_m: float | None = No
 
 def cell_figure(rows: dict[str, dict[str, dict]], path: Path) -> Path:
     """Each row's pre-contact speeds (points, log axis), both set-ups, against the paper's mean ± std."""
-
     # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 

@@ -32,7 +32,6 @@ def drop_rows(speeds: list[float], gravity: bool, progress=None) -> list[dict]:
 def drop_plot(rows: list[dict], path: Path) -> Path:
     """e against impact speed (log axis), one line per tool and surface, the onset-phase range shaded,
     each rigid pair's target dashed with its +-0.1 band."""
-
     # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 
@@ -89,7 +88,6 @@ def arm_rows(speeds: list[float], progress=None) -> list[dict]:
 def arm_plot(rows: list[dict], path: Path) -> Path:
     """The tool's effective restitution on the arm against the impact speed: a panel per tool and
     surface, a line per compliance model."""
-
     # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 

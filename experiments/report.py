@@ -22,7 +22,6 @@ from iiwa_wipe.sim.trial.parts import contact_pair
 
 def _save(fig, path: Path) -> None:
     """A figure as a PNG, written atomically."""
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     write_atomic(path, buf.getvalue())
@@ -31,7 +30,6 @@ def _save(fig, path: Path) -> None:
 def _trials(directory: Path) -> dict[str, list[Path]]:
     """The finished trials' folders of each run, by the run's name: from campaign.json's plan where it
     is there (a run's folder is its name as a slug), else from the folders."""
-
     root = directory / "trials"
     if not root.is_dir():
         raise ConfigError(f"{directory} holds no campaign (no trials/ folder)")
@@ -59,7 +57,6 @@ def _traces(trials: list[Path], warnings: list[str] | None = None, tick=None):
     time, Gamma of the tip, its normal velocity and the normal contact force at every physics step,
     against the true surface (sim.metrics.contact_signals). A damaged file is drawn up to its damage,
     and named in `warnings`."""
-
     for trial in trials:
         if tick is not None:
             tick()
@@ -208,7 +205,6 @@ def sweep_families(directory: Path) -> list[dict]:
     swept path (the first with more than one value), the fixed ones, and per set-up the values with each
     point's summary entry (points not in the summary are left out). A table with several multi-valued
     paths is drawn along the first, at the first value of each other."""
-
     campaign, summary = directory / "campaign.json", directory / "summary.json"
     if not (campaign.is_file() and summary.is_file()):
         return []

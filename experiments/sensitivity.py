@@ -72,7 +72,6 @@ def sensitivity_markdown(rows: list[dict]) -> str:
 def sensitivity_figure(rows: list[dict], path: Path) -> Path:
     """The stable share against restitution: one row of panels per controller, one column per bounce
     definition; a line per set-up and time constant (points that could not run are left out)."""
-
     # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 

@@ -268,13 +268,11 @@ class WipeEnv(gym.Env):
 def json_metrics(metrics: dict) -> dict:
     """A trial's metrics as plain Python values (numbers, booleans, strings, None): what an episode's
     last info carries, small enough to pass between vector-env workers."""
-
     return _clean(metrics)
 
 
 def register_envs() -> None:
     """Register the environments (importing iiwa_wipe does; kept for old imports)."""
-
     iiwa_wipe.register_envs()
 
 
@@ -309,7 +307,6 @@ class WipeDmEnv(dm_env.Environment):
 
     def action_spec(self):
         """float32, as dm_control's suites are driven (a float64 action is taken too)."""
-
         box = self._env.action_space
         return specs.BoundedArray(box.shape, np.float32, box.low.astype(np.float32), box.high.astype(np.float32),
                                   name="action")  # fmt: skip

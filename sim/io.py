@@ -116,7 +116,6 @@ def check_output_dir(path: str | os.PathLike, needed_bytes: float = 0.0) -> Path
     """Make sure `path` can hold the results before the first trial runs: it is not a file, it can be
     created and written (a probe file, since permission bits do not stop root), and its file system has
     `needed_bytes` free. Raises OutputError naming the problem."""
-
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputError(f"--out {path} is a file, not a directory")

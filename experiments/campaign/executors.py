@@ -231,7 +231,6 @@ def _start_method():
     imports (spawn: 0.7-0.9 s a worker, re-importing MuJoCo, Pinocchio and SciPy), and it is safe on
     Linux from a process with no other thread (no lock another thread holds is copied). The CLI's
     progress bar runs without its monitor thread for that reason."""
-
     if sys.platform == "linux" and threading.active_count() == 1:
         return mp.get_context("fork")
     return mp.get_context("spawn")
@@ -243,7 +242,6 @@ IN_FLIGHT_PER_WORKER = 2  # jobs handed to the pool ahead of the results: the pa
 def _hand_out(pool: ProcessPoolExecutor, queue: deque, pending: dict, limit: int) -> bool:
     """Submit queued jobs until `limit` are pending; False if the pool broke meanwhile (a worker died:
     submit refuses, and the job goes back to the queue)."""
-
     while queue and len(pending) < limit:
         job = queue.popleft()
         try:
@@ -269,7 +267,6 @@ def _run_pool(jobs: list[Job], workers: int) -> Iterable[dict]:
 
     Long because the pool's hand-out, its results and its failures (a dead worker, a timeout, a signal) are
     one state machine over the in-flight set: split, the pieces would pass that state back and forth."""
-
     tries: dict[tuple[str, int], int] = {}
     queue = deque(jobs)
     barren = 0  # pool rounds in a row in which no trial even started

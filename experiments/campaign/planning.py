@@ -54,7 +54,6 @@ def write_plan(cfg: CampaignConfig, out: Path, trials: int) -> None:
 
 def _plugin_identity(controller: str) -> str | None:
     """The SHA-256 of a plug-in controller's file (None for a built-in); ConfigError if it has none."""
-
     if controller in CONTROLLERS:
         return None
     digest = plugin_digest(controller)

@@ -237,7 +237,6 @@ def ranking_markdown(rank: dict, summary: dict) -> list[str]:
 def compare_figure(rank: dict, summary: dict, records: list[dict], path: Path) -> Path:
     """Per set-up, in rank order: the stable share (bars), and every trial's impacts, pre-contact speed
     and peak force (points, log scale for the last two) with the mean (black tick)."""
-
     # matplotlib (heavy) only when a figure is drawn
     import matplotlib
 

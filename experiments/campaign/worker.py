@@ -117,7 +117,6 @@ def peak_rss_mb() -> float:
 
 def _node() -> str:
     """Which machine ran the trial: the Ray node (several can share a host), or the host name."""
-
     ray = sys.modules.get("ray")
     if ray is not None and ray.is_initialized():
         return "ray-" + ray.get_runtime_context().get_node_id()[:12]

@@ -83,7 +83,6 @@ def _rerun_target(text: str | None):
 def check_output_file(path: Path) -> None:
     """An output file's path can take the file: not a folder, and its folder can be made and written
     (a probe file, since permission bits do not stop root); OutputError names the problem."""
-
     if path.is_dir():
         raise OutputError(f"{path} is a directory; give the path of the file to write")
     check_output_dir(path.parent if str(path.parent) else Path("."))
@@ -101,7 +100,6 @@ def check_plugins(controllers) -> None:
     """Import every plug-in controller named, (name, params) pairs (this runs its code, as running the
     trials will), and check its constructor takes the params, so that a missing module, class, argument
     or an import error is one line before the first trial; ConfigError names it."""
-
     for name, params in sorted({(c, json.dumps(p, sort_keys=True)) for c, p in controllers if c not in CONTROLLERS}):
         try:
             check_controller(name, json.loads(params))

@@ -150,7 +150,6 @@ def _contact_messages(cfg, phys, surface) -> tuple[list[float], list[bytes]]:
     """The /contact messages' times and JSON payloads: the physics steps in and around contact
     (`contact_sample_indices`), each with the normal force, the contact force, the surface's normal and
     the contact point on it."""
-
     contact = phys.contact_count > 0
     idx = contact_sample_indices(contact, cfg.substeps, int(round(CONTACT_WINDOW_S / cfg.physics_dt_s)))
     normals = surface.gradient(phys.tip_pos_m[idx])
@@ -170,7 +169,6 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
     Long because the file is written in one pass, block by block of BLOCK_TICKS ticks in time order (a
     truncated file keeps every channel up to the damage), from arrays prepared once above the loop;
     the loop body is the one place that knows every channel's order within a block."""
-
     cfg, phys, ctrl = result.config, result.physics, result.control
     path = Path(path)
     with atomic_open(path) as fh:

@@ -101,7 +101,6 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
     Long because Rerun's logging is a sequence of entity paths, each logged with its archetype (the arm's
     primitives, the surfaces, the bodies' transforms, the time series, the joints, the impacts); the blocks
     share the trial's arrays and the recording stream."""
-
     # Static geometry: the arm's and tool's shapes in their body frames, the surface, the Γ = ρ shell.
     pre = scene.robot.prefix
     for p in robot_primitives(scene.model, pre, capsules=True):
@@ -267,7 +266,6 @@ def record(
 
 def _reachable(target: RerunTarget, timeout_s: float) -> None:
     """Raise RerunUnavailable where a connect target has no viewer listening."""
-
     if target.kind != "connect":
         return
     host, port = _grpc_address(target.arg)

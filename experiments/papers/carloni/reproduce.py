@@ -128,7 +128,6 @@ def table1_designs(kfs: dict[float, float] | None = None) -> list[tuple[float, f
 def table1_rows(kfs: dict[float, float] | None = None) -> list[dict]:
     """Table I's rows (table1_designs): "farthest" is a distance (mm); `printed` holds the paper's row
     (its x_1^0 < 0 as a distance too)."""
-
     designs = table1_designs(kfs)
     rows = []
     for kc, kf, d, picks in tqdm(designs, desc="Carloni Table I rows", unit="row", dynamic_ncols=True):
@@ -163,7 +162,6 @@ def table1_rows(kfs: dict[float, float] | None = None) -> list[dict]:
 def noise_study(d: CarloniDesign, trials: int = 20, seed: int = 0, t_end: float = 10.0) -> list[dict]:
     """Fig. 9: Gaussian noise on the measured f_c (held for 1 ms, a 1 kHz sensor; and for 10 ms), from
     (x_1, x_2) = (-1 mm, 0), `trials` noise seeds each: bounces and controller switches counted."""
-
     rows = []
     bar = tqdm(total=2 * len(NOISE_SIGMAS), desc="Carloni Fig. 9 noise", unit="case", dynamic_ncols=True)
     for period in (1e-3, 1e-2):

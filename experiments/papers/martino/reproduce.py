@@ -121,7 +121,6 @@ def _figure(trace: dict, path: Path, p: MartinoParams) -> Path:
 def reproduce_martino(out: Path, *, two_mass: bool = True, n_ke: int = 10, n_rho: int = 5) -> dict:
     """Writes martino.json and martino_fig8.png. `two_mass` also runs the nominal case on the full
     two-mass plant (about 80 s)."""
-
     p = MartinoParams()
     bar = tqdm(total=3 + two_mass, desc="Martino: nominal, ranges, checks, two-mass", unit="stage", dynamic_ncols=True)
     run = nominal(trace_every=20)

@@ -38,7 +38,6 @@ def _chunk(args: tuple[int, int, int, int, float]) -> list[tuple[int, tuple[Plan
 
 def _mapped(fn, jobs: list, workers: int, what: str) -> list:
     """fn over jobs, in order, on `workers` processes, with a progress bar (on stderr)."""
-
     bar = tqdm(total=len(jobs), desc=what, unit="job", dynamic_ncols=True)
     try:
         if workers > 1:
@@ -195,7 +194,6 @@ def _sweep_chunk(args: tuple[float, float, float, int, int]) -> dict:
 
 def sensitivity(trials: int = 30, seed: int = 0, workers: int = 1) -> list[dict]:
     """Theorem 2 on the ellipse over a grid of rho, sigma, omega (delta, nu as in Fig. 4)."""
-
     jobs = [(r, s, w, trials, seed) for r, s, w in itertools.product(*SWEEP.values())]
     return _mapped(_sweep_chunk, jobs, workers, "Fig. 4 sensitivity grid")
 
