@@ -39,7 +39,7 @@ from iiwa_wipe.controllers.surfaces import Plane
 NOMINAL_LAW, MODULATED_LAW, PRESS_LAW = "nominal", "modulated", "press"
 
 
-@dataclass
+@dataclass(kw_only=True)
 class TickLaw:
     """The law a tick integrates: its kind, the DS, where the DS pulls this tick (its target moved by
     the wiping offset; None: the DS's own target), the controller's surface model, the modulator (its

@@ -106,6 +106,7 @@ class TransitionController:
         ds: LinearDS,
         surface: Surface,
         modulation: ModulationParams,
+        *,
         contact: ContactParams | None = None,
         frame: np.ndarray | None = None,
         axis=None,
@@ -194,9 +195,24 @@ class TransitionController:
     def _law(self, kind: str) -> TickLaw:
         if kind == PRESS_LAW:
             w = self.contact.press_omega_per_s
-            return TickLaw(PRESS_LAW, self.ds, self.surface, self.modulator, w, self.depth_m, self._plane_frame(),
-                           self.target_m)  # fmt: skip
-        return TickLaw(kind, self.ds, self.surface, self.modulator, frame=self._plane_frame(), target_m=self.target_m)
+            return TickLaw(
+                kind=PRESS_LAW,
+                ds=self.ds,
+                surface=self.surface,
+                modulator=self.modulator,
+                press_rate_per_s=w,
+                press_depth_m=self.depth_m,
+                frame=self._plane_frame(),
+                target_m=self.target_m,
+            )
+        return TickLaw(
+            kind=kind,
+            ds=self.ds,
+            surface=self.surface,
+            modulator=self.modulator,
+            frame=self._plane_frame(),
+            target_m=self.target_m,
+        )
 
     def _baseline(self, x: np.ndarray, v: np.ndarray, f: np.ndarray, force_n: float) -> ControlOutput:
         """The baseline's normal law with the DS's tangential motion: q1 . x_ddot = -p_ddot - kappa, so

@@ -25,7 +25,7 @@ FRAME_WORLD = np.eye(3)  # the surface frame [t1, t2, n] is the world's
 def _law(eta_bar: float = 0.0, frame: bool = True) -> TickLaw:
     params = ModulationParams(rho_m=0.05, sigma_m=0.01, delta_mps=-0.01, eta_bar_m=eta_bar)
     ds = paper_iiwa_ds(np.array([0.0, 0.0, -0.003]), FRAME_WORLD)
-    law = TickLaw(MODULATED_LAW, ds, PLANE, Modulator(params, PLANE))
+    law = TickLaw(kind=MODULATED_LAW, ds=ds, surface=PLANE, modulator=Modulator(params, PLANE))
     if frame:
         law.frame = PlaneFrame(PLANE, ds)
     return law

@@ -16,7 +16,7 @@ TARGET = np.array([0.0, 0.0, -0.003])
 
 def controller(kind="modulated", **contact) -> TransitionController:
     ds = paper_iiwa_ds(TARGET, np.eye(3))
-    return TransitionController(kind, ds, SURFACE, ModulationParams(), ContactParams(**contact))
+    return TransitionController(kind, ds, SURFACE, ModulationParams(), contact=ContactParams(**contact))
 
 
 def test_the_phases_follow_the_first_contact_and_the_settling_time():

@@ -147,9 +147,15 @@ def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> Trial:
     ds = paper_iiwa_ds(start.target, start.frame)
     params = _trial_params(cfg, start)
     controller = TransitionController(
-        cfg.controller, ds, controller_surface, params, parts.contact_params(cfg), start.frame, parts.normal_axis(cfg),
-        parts.plugin(cfg),
-    )  # fmt: skip
+        cfg.controller,
+        ds,
+        controller_surface,
+        params,
+        contact=parts.contact_params(cfg),
+        frame=start.frame,
+        axis=parts.normal_axis(cfg),
+        plugin=parts.plugin(cfg),
+    )
     return Trial(
         scene=scene, true_surface=true_surface, controller_surface=controller_surface, controller=controller,
         ik=start.ik, q0=start.q0, x0=start.x0,

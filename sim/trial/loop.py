@@ -46,12 +46,23 @@ from iiwa_wipe.sim.trial.signals import (
 def _view(k, d, qpos, q_cmd, ik, qd, force_n, contact_seen, done, dt, contacts) -> TickView:
     kin = ik.kinematics(q_cmd)
     return TickView(
-        k, (k + 1) * dt, d.qpos[qpos].copy(), d.qvel[qpos].copy(), q_cmd.copy(), kin.position_m.copy(),
-        kin.jacobian[:3] @ qd, d.sensordata.copy(), force_n, contact_seen, done, contacts.copy(), d,
-    )  # fmt: skip
+        k=k,
+        t_s=(k + 1) * dt,
+        q=d.qpos[qpos].copy(),
+        qd=d.qvel[qpos].copy(),
+        q_cmd=q_cmd.copy(),
+        x_cmd=kin.position_m.copy(),
+        v_cmd=kin.jacobian[:3] @ qd,
+        sensordata=d.sensordata.copy(),
+        force_n=force_n,
+        contact_seen=contact_seen,
+        done=done,
+        contacts=contacts.copy(),
+        data=d,
+    )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TickView:
     """What an outside driver (sim/env.py) sees between two control ticks: the state after tick k (or
     before the first, k = -1). `done`: the trial ends after this tick (its TrialResult follows)."""
