@@ -37,7 +37,7 @@ SPEEDS_MPS = (0.002, 0.005, 0.01, 0.03, 0.1, 0.3)
 RAMP_S = 0.15  # the servo's time to reach the commanded speed before contact (its time constant ~30 ms)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ArmDropResult:
     tool: str
     surface: str
@@ -90,7 +90,17 @@ def arm_drop(cfg: TrialConfig, speed_mps: float, model: str, window_s: float = 0
     on = np.flatnonzero(contact)
     vn = normal_velocity(true_surface, p.tip_pos_m, p.tip_vel_mps)
     if on.size == 0:
-        return ArmDropResult(cfg.tool, cfg.scene, model, speed_mps, float("nan"), 0.0, 0.0, None, 0.0)
+        return ArmDropResult(
+            tool=cfg.tool,
+            surface=cfg.scene,
+            model=model,
+            speed_cmd_mps=speed_mps,
+            speed_in_mps=float("nan"),
+            speed_out_mps=0.0,
+            restitution=0.0,
+            contact_ms=None,
+            peak_force_n=0.0,
+        )
     i0 = int(on[0])
     dt = float(p.time_s[1] - p.time_s[0])
     window = slice(i0, min(contact.size, i0 + int(round(window_s / dt))))

@@ -134,7 +134,19 @@ def plan(
             directory = trial_dir(out, run, i)
             seed = base.seed + i
             drawn = draw(cfg.draws, seed)
-            job = Job(run, i, run_json, seed, str(directory), write_mcap, write_rrd, timeout, False, digest, drawn)
+            job = Job(
+                setup=run,
+                index=i,
+                run_json=run_json,
+                seed=seed,
+                out_dir=str(directory),
+                write_mcap=write_mcap,
+                write_rrd=write_rrd,
+                timeout_s=timeout,
+                hard_kill=False,
+                plugin_sha256=digest,
+                drawn=drawn,
+            )
             if drawn:  # the drawn config must be a config: checked now, for every trial, before any runs
                 this = cfg.trial_config(run, i).model_dump()
                 expected_i = {k: v for k, v in this.items() if k != "seed"}

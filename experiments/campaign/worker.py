@@ -80,7 +80,7 @@ def default_timeout_s(cfg: TrialConfig) -> float:
     return TIMEOUT_FLOOR_S + TIMEOUT_PER_SIM_S * max_sim_s(cfg)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Job:
     setup: str  # the run's name (a set-up, at a sweep point)
     index: int
