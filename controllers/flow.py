@@ -56,7 +56,7 @@ class TickLaw:
 
     def pulled_ds(self) -> LinearDS:
         """The DS with this tick's target."""
-        if self.target_m is None or self.target_m is self.ds.target_m:
+        if self.target_m is None:
             return self.ds
         return self.ds.with_target(self.target_m)
 

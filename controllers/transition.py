@@ -193,25 +193,18 @@ class TransitionController:
         return self.peer.tick_law(self)
 
     def _law(self, kind: str) -> TickLaw:
-        if kind == PRESS_LAW:
-            w = self.contact.press_omega_per_s
-            return TickLaw(
-                kind=PRESS_LAW,
-                ds=self.ds,
-                surface=self.surface,
-                modulator=self.modulator,
-                press_rate_per_s=w,
-                press_depth_m=self.depth_m,
-                frame=self._plane_frame(),
-                target_m=self.target_m,
-            )
+        """The tick's law of `kind`: the press's rate and depth where it is the press, and the moved target
+        only while wiping (before, the DS pulls to its own target, and no moved DS is made)."""
+        press = kind == PRESS_LAW
         return TickLaw(
             kind=kind,
             ds=self.ds,
             surface=self.surface,
             modulator=self.modulator,
+            press_rate_per_s=self.contact.press_omega_per_s if press else 0.0,
+            press_depth_m=self.depth_m if press else 0.0,
             frame=self._plane_frame(),
-            target_m=self.target_m,
+            target_m=self.target_m if self.phase == WIPE else None,
         )
 
     def _baseline(self, x: np.ndarray, v: np.ndarray, f: np.ndarray, force_n: float) -> ControlOutput:
