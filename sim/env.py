@@ -302,7 +302,6 @@ class WipeDmEnv(dm_env.Environment):
         return dm_env.transition(reward, obs)
 
     def observation_spec(self):
-
         return {k: specs.Array(s.shape, s.dtype, name=k) for k, s in self._env.observation_space.spaces.items()}
 
     def action_spec(self):
@@ -312,11 +311,9 @@ class WipeDmEnv(dm_env.Environment):
                                   name="action")  # fmt: skip
 
     def reward_spec(self):
-
         return specs.Array((), np.float64, name="reward")
 
     def discount_spec(self):
-
         return specs.BoundedArray((), np.float64, 0.0, 1.0, name="discount")
 
     def close(self) -> None:

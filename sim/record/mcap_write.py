@@ -48,7 +48,6 @@ def _ns(t: float) -> int:
 
 
 def _scene_update(scene, cfg: TrialConfig) -> SceneUpdate:
-
     update = SceneUpdate()
     for item in scene_primitives(scene, cfg):
         entity = update.entities.add()

@@ -170,7 +170,6 @@ SWEEP = {"rho_m": (0.25, 0.5, 1.0), "sigma_m": (0.05, 0.2), "omega_per_s": (2.0,
 
 
 def _sweep_chunk(args: tuple[float, float, float, int, int]) -> dict:
-
     rho, sigma, omega, n, seed = args
     base = fig4_sets()[1]  # the ellipse, Theorem 2
     params = dataclasses.replace(base.params, rho_m=rho, sigma_m=sigma, omega_per_s=omega)
