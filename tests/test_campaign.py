@@ -6,13 +6,15 @@ import signal
 import subprocess
 import sys
 import time
+import types
 from pathlib import Path
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from iiwa_wipe.experiments.campaign import load_campaign, plan, run_jobs, trial_dir
+from iiwa_wipe.experiments.campaign import CampaignInterrupted, load_campaign, plan, run_jobs, trial_dir
+from iiwa_wipe.experiments.campaign.executors import IN_FLIGHT_PER_WORKER
 from iiwa_wipe.experiments.campaign.summary import _rank_key, summarize, write_summary
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
@@ -244,6 +246,58 @@ def test_ray_executor_matches_the_process_pool(tmp_path):
             mb = json.loads((trial_dir(b, setup, i) / "metrics.json").read_text())
             assert ma == mb
     assert json.loads((a / "summary.json").read_text()) == json.loads((b / "summary.json").read_text())
+
+
+class _RayThatWrapsASignal(types.ModuleType):
+    """Ray 2.x as a signal finds it: the signal lands in `ray.wait` (or `ray.get`), whose Cython polls
+    Python's handlers (check_signals); the handler's exception comes back out as a SystemError ("returned
+    a result with an exception set") with it as the cause. Seen in CI on a SIGTERM test, exit 1 in
+    place of 143. Nothing runs: the task refs are placeholders."""
+
+    def __init__(self, where: str):
+        super().__init__("ray")
+        self.where, self.cancelled = where, []
+
+    def is_initialized(self):
+        return True  # a session the campaign did not start: its refs are cancelled, not shut down
+
+    def cluster_resources(self):
+        return {"CPU": 1}
+
+    def remote(self, **_options):
+        return lambda fn: types.SimpleNamespace(remote=lambda job: object())
+
+    def cancel(self, ref):
+        self.cancelled.append(ref)
+
+    def _signal_inside(self):
+        try:
+            signal.raise_signal(signal.SIGTERM)  # the campaign's handler runs here, and raises
+        except BaseException as exc:
+            raise SystemError("<cyfunction CoreWorker.wait> returned a result with an exception set") from exc
+        raise AssertionError("no handler ran")
+
+    def wait(self, refs, num_returns):
+        if self.where == "wait":
+            self._signal_inside()
+        return refs[:num_returns], refs[num_returns:]
+
+    def get(self, ref):
+        self._signal_inside()
+
+
+@pytest.mark.parametrize("where", ["wait", "get"])
+def test_a_signal_that_ray_wraps_still_stops_the_campaign(tmp_path, monkeypatch, where):
+    fake = _RayThatWrapsASignal(where)
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    jobs = plan(load_campaign(write(tmp_path)), tmp_path / "out")[0]
+    with pytest.raises(CampaignInterrupted) as stopped:
+        run_jobs(jobs, workers=2, executor="ray")
+    assert stopped.value.signum == signal.SIGTERM
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the campaign's handler is gone with it
+    # the tasks out (as many as the cluster's one CPU takes) are cancelled; the one got is no longer out
+    assert len(fake.cancelled) == IN_FLIGHT_PER_WORKER - (where == "get") and len(jobs) > IN_FLIGHT_PER_WORKER
+    assert not (tmp_path / "out" / "trials").exists()  # no trial recorded as failed: none was run
 
 
 @pytest.mark.slow

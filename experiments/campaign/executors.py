@@ -366,16 +366,23 @@ def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterable[dic
                 try:
                     yield ray.get(ref)
                 except Exception as exc:  # noqa: BLE001 - the task or its worker died
+                    if _STOP:  # not the task: a stop request that Ray's C code wrapped (below)
+                        raise CampaignInterrupted(_STOP[0]) from exc
                     record = _recorded(job)  # unless it wrote its own end first (a timeout's hard kill)
                     reason = f"ray task failed: {type(exc).__name__}: {exc}"
                     yield record if record is not None else _record_failure(job, reason, infrastructure=True)
-    except BaseException:
+    except BaseException as exc:
         # Stopped early. A session this function started is shut down below, and Ray kills the tasks
         # of a driver that leaves. No force-cancel: Ray 2.60 aborts the driver (a failed CHECK in
         # task_manager.cc, exit 1) when a force-cancelled task's reply is already on its way.
         if not started:
             for ref in pending:
                 ray.cancel(ref)
+        if _STOP and not isinstance(exc, CampaignInterrupted):
+            # a signal that lands inside ray.wait: Ray's Cython raises our handler's CampaignInterrupted
+            # from its check_signals, and its caller turns it into a SystemError ("returned a result
+            # with an exception set") whose cause is ours; the stop is still the stop
+            raise CampaignInterrupted(_STOP[0]) from exc
         raise
     finally:
         if started:
