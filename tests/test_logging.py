@@ -18,6 +18,7 @@ from iiwa_wipe.sim.record.replay import control_record, replay_file
 from iiwa_wipe.sim.record.rerun import RerunTarget, record, record_trial
 from iiwa_wipe.sim.record.schemas import BLOCK_TICKS
 from iiwa_wipe.sim.trial.build import setup_trial
+from iiwa_wipe.sim.trial.geometry import trial_impact_onsets
 from iiwa_wipe.sim.trial.loop import run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,6 +102,23 @@ def test_message_counts_match_duration_and_rates_and_times_are_monotonic(trials)
     np.testing.assert_array_equal(back.physics.contact_force_n, result.physics.contact_force_n)
     np.testing.assert_array_equal(back.control["q_cmd"], result.control.q_cmd)
     np.testing.assert_allclose(back.control["lambda_row"], result.control.lam_rows())
+
+
+def test_the_impact_markers_are_the_impacts_counted_on_a_compliant_sheet(tmp_path):
+    """The markers come from the signals that the metrics count: on a compliant sheet the gap rule
+    measures the gap to the sheet where it is at that step. Markers that measured it to the sheet at
+    rest (before) showed 3 of this trial's 4 impacts."""
+    cfg = TrialConfig(scene="fender", seed=1, sheet={"model": "panel"})
+    scene = setup_trial(cfg).scene
+    result = run_trial(cfg, scene)
+    assert result.physics.surface_offset_m is not None and result.metrics["impacts"] >= 2
+    path = write_trial_mcap(tmp_path / "trial.mcap", result, scene)
+    marked = [json.loads(data) for topic, _, _, data in _messages(path)[1] if topic == "/events/impact"]
+    assert len(marked) == result.metrics["impacts"] == len(result.impact_onsets)
+    times = [float(result.physics.time_s[i]) for i in result.impact_onsets]
+    assert [m["t"] for m in marked] == times
+    # a replay's markers (Rerun's, from the file alone) are the same steps
+    assert trial_impact_onsets(cfg, read_trial_mcap(path).physics) == result.impact_onsets
 
 
 def test_a_control_tick_is_a_plain_protobuf_message_of_scalars(trials):

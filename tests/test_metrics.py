@@ -1,4 +1,4 @@
-"""Impact counting (gap, strict, sensor) and the trial metrics on synthetic recordings with known answers."""
+"""The trial metrics on synthetic recordings with known answers (the bounce counts' blocks: test_bounces)."""
 
 from pathlib import Path
 
@@ -6,15 +6,8 @@ import numpy as np
 import pytest
 
 from iiwa_wipe.controllers.surfaces import Plane
-from iiwa_wipe.sim.metrics import (
-    BounceRules,
-    PhysicsRecord,
-    compute_metrics,
-    count_impacts,
-    sensor_bounces,
-    separations,
-    strict_bounces,
-)
+from iiwa_wipe.sim.bounces import BounceRules
+from iiwa_wipe.sim.metrics import PhysicsRecord, TrialSignals, compute_metrics
 
 DT = 0.00025
 PLANE = Plane([0, 0, 0], [0, 0, 1])
@@ -26,24 +19,24 @@ def contact_from(pattern):
     return np.concatenate([np.full(n, c, dtype=bool) for c, n in pattern])
 
 
-def test_short_or_shallow_separations_are_the_same_impact():
-    c = contact_from([(0, 100), (1, 40), (0, 4), (1, 40), (0, 40), (1, 100)])
-    gap = np.where(c, 0.0, 1e-4)  # 0.1 mm separations
-    # the 1 ms separation is below a 2 ms debounce; the 10 ms one is an impact
-    assert count_impacts(c, gap, DT, 0.002, 1e-5) == 2
-    assert count_impacts(c, gap, DT, 0.0005, 1e-5) == 3
-    shallow = np.where(c, 0.0, 2e-6)  # 2 um: below the separation gap, however long
-    assert count_impacts(c, shallow, DT, 0.002, 1e-5) == 1
-    assert count_impacts(c, shallow, DT, 0.002, 0.0) == 2
-    assert count_impacts(np.zeros(50, bool), np.ones(50), DT, 0.002, 1e-5) == 0
-
-
-def test_separations_include_the_trailing_one():
-    c = contact_from([(0, 10), (1, 5), (0, 3), (1, 5), (0, 7)])
-    gap = np.arange(c.size) * 1e-6
-    seps = separations(c, gap)
-    assert [(a, n) for a, n, _ in seps] == [(15, 3), (23, 7)]
-    assert seps[-1][2] == pytest.approx(29e-6)
+def test_on_a_compliant_sheet_the_gap_is_to_the_sheet_where_it_is():
+    """The sheet gives 0.1 mm under the press and springs back while the tip lifts 50 um: to the sheet
+    at rest the tip never left it (within the 10 um gap), to the sheet where it is the tip rose 50 um
+    off it for 5 ms, a loss of contact. The count and its onsets, the MCAP and Rerun markers, agree."""
+    c = contact_from([(0, 100), (1, 200), (0, 20), (1, 200)])
+    lifted = np.flatnonzero(~c)[100:]
+    offset = np.where(c, -1e-4, 0.0)
+    offset[lifted] = -1e-4 + 2e-5 * np.linspace(0, 1, lifted.size)  # springing back, still 80 um down
+    z = np.where(c, -1e-4, 0.0)
+    z[lifted] = -1e-4 + 5e-5 + offset[lifted] + 1e-4
+    z[:100] = 0.01  # the approach
+    rec = _record(z, np.zeros(c.size), c)
+    rigid = TrialSignals(rec=rec, true_surface=PLANE, controller_surface=PLANE, rho_m=None, rules=RULES)
+    rec.surface_offset_m = offset
+    sheet = TrialSignals(rec=rec, true_surface=PLANE, controller_surface=PLANE, rho_m=None, rules=RULES)
+    assert (rigid.impacts, rigid.impact_onsets) == (1, [100])
+    assert (sheet.impacts, sheet.impact_onsets) == (2, [100, 320])
+    assert compute_metrics(rec, PLANE, PLANE, 0.05, RULES)["impacts"] == 2
 
 
 def _record(z, vz, contact, force=None, wrist_z=None):
@@ -95,31 +88,6 @@ def test_a_bounce_and_a_lost_contact_are_not_stable():
     assert m2["impacts"] == 1 and not m2["stable"]
     m3 = compute_metrics(_record(np.full(100, 0.2), np.zeros(100), np.zeros(100, bool)), PLANE, PLANE, 0.05, RULES)
     assert m3["time_to_contact"] is None and m3["pre_contact_normal_velocity"] is None and not m3["stable"]
-
-
-def test_strict_counts_every_onset():
-    c = contact_from([(0, 100), (1, 40), (0, 1), (1, 40), (0, 4), (1, 100)])
-    assert strict_bounces(c) == (3, False)
-    assert strict_bounces(contact_from([(0, 10), (1, 50)])) == (1, True)
-    assert strict_bounces(contact_from([(0, 10), (1, 50), (0, 1)])) == (1, False)  # lifted at the last step
-    gap = np.where(c, 0.0, 2e-6)  # the gap rule forgives both shallow separations
-    assert count_impacts(c, gap, DT, 0.002, 1e-5) == 1
-
-
-def test_sensor_sees_losses_longer_than_its_sample_and_ignores_the_tare():
-    weight = -6.5  # the tool's weight as the raw sensor reads it: tared away
-    per = 4  # 1 kHz samples of 0.25 ms physics steps
-    pressed = contact_from([(0, 400), (1, 200), (0, 8), (1, 200)])  # a 2 ms loss: 2 whole samples at 0 N
-    wrist = np.where(pressed, 10.0, 0.0) + weight
-    first = int(np.flatnonzero(pressed)[0])
-    assert sensor_bounces(wrist, first, DT, 1000.0, 0.1875) == (2, False)
-    blink = contact_from([(0, 400), (1, 202), (0, 2), (1, 200)])  # 0.5 ms: inside one sample, whose mean stays 5 N
-    assert sensor_bounces(np.where(blink, 10.0, 0.0) + weight, first, DT, 1000.0, 0.1875) == (1, True)
-    faint = contact_from([(0, 400), (1, 400)])  # 0.1 N of contact: below three times the noise floor
-    assert sensor_bounces(np.where(faint, 0.1, 0.0) + weight, first, DT, 1000.0, 0.1875) == (0, False)
-    lifted = contact_from([(0, 400), (1, 400), (0, 4 * per)])
-    assert sensor_bounces(np.where(lifted, 10.0, 0.0) + weight, first, DT, 1000.0, 0.1875) == (1, False)
-    assert sensor_bounces(wrist, None, DT, 1000.0, 0.1875) == (0, False)
 
 
 def test_stable_strict_implies_stable_gap_on_random_recordings():

@@ -29,7 +29,7 @@ from iiwa_wipe.sim.record.schemas import (
     TICK_FIELDS,
     packed_descriptor,
 )
-from iiwa_wipe.sim.trial.geometry import trial_impact_onsets, trial_surfaces
+from iiwa_wipe.sim.trial.geometry import result_impact_onsets, trial_surfaces
 
 
 @functools.cache
@@ -247,7 +247,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
 
         surface = true_surface
         contact_times, contacts = _contact_messages(cfg, phys, surface)
-        onsets = trial_impact_onsets(cfg, phys, result.surfaces)
+        onsets = result_impact_onsets(result)
         next_contact = next_impact = 0
 
         # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps

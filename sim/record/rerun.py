@@ -32,7 +32,7 @@ import rerun.blueprint as rrb
 from iiwa_wipe.sim.geometry import robot_primitives, surface_mesh, wxyz_to_xyzw
 from iiwa_wipe.sim.metrics import PhysicsRecord, contact_signals, normal_velocity
 from iiwa_wipe.sim.record.poses import body_poses
-from iiwa_wipe.sim.trial.geometry import trial_impact_onsets
+from iiwa_wipe.sim.trial.geometry import result_impact_onsets, trial_impact_onsets
 
 TIMELINE = "sim_time"
 FORCE_ARROW_M_PER_N = 0.002
@@ -328,8 +328,7 @@ class LiveRecording:
 def _from_result(result) -> dict:
     """What a live trial's result gives `log_trial` beyond its records: the impact onsets and the true
     surface, on the trial's own surfaces (a replay finds them from the config)."""
-    onsets = trial_impact_onsets(result.config, result.physics, result.surfaces)
-    return {"onsets": onsets, "surface": result.surfaces[0] if result.surfaces else None}
+    return {"onsets": result_impact_onsets(result), "surface": result.surfaces[0] if result.surfaces else None}
 
 
 def record_trial(target: RerunTarget, result, scene, name: str = "trial") -> None:

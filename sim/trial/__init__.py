@@ -36,9 +36,12 @@ _WHERE = {
     "setup_trial": "build",
     "signal_widths": "signals",
     "start_axis_limits": "build",
+    "result_impact_onsets": "geometry",
     "trial_impact_onsets": "geometry",
     "trial_metrics": "geometry",
+    "trial_metrics_of": "geometry",
     "trial_rho_m": "build",
+    "trial_signals": "geometry",
     "trial_surfaces": "geometry",
     "trial_ticks": "loop",
 }

@@ -10,7 +10,7 @@ import numpy as np
 from iiwa_wipe.controllers.surfaces import rigidly_moved, tangent_plane_at
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.metrics import PhysicsRecord, compute_metrics, impact_onsets, tip_clearance
+from iiwa_wipe.sim.metrics import PhysicsRecord, TrialSignals, metrics_of
 from iiwa_wipe.sim.trial.parts import bounce_rules
 
 
@@ -55,36 +55,56 @@ def trial_surfaces(cfg: TrialConfig):
     return true_surface, model.offset(-cfg.surface_error_m)
 
 
-def trial_metrics(
+def trial_signals(
     cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None = None, surfaces=None, rules=None
-) -> dict:
-    """The trial's metrics from its config and physics record alone: what `wipe run` writes live and
-    what `wipe replay` recomputes from an MCAP file. `rho_m`: the transition region's depth in force,
-    where the caller has it (None: derived from the config, `trial_rho_m`); `surfaces`, the trial's
-    (true, controller's) surfaces, and `rules`, its bounce rules, where the caller has them (the
-    loop, from its Trial; None: made from the config, as replay does)."""
+) -> TrialSignals:
+    """What every metric reads, from the trial's config and physics record (sim/metrics.py TrialSignals).
+    `rho_m`: the transition region's depth in force (None: not known; enough for the impact onsets);
+    `surfaces`, the trial's (true, controller's) surfaces, and `rules`, its bounce rules, where the
+    caller has them (the loop, from its Trial; None: made from the config, as replay does)."""
     true_surface, controller_surface = surfaces or trial_surfaces(cfg)
     tool = get_tool(cfg.tool)
-    metrics = compute_metrics(
-        physics,
-        true_surface,
-        controller_surface,
-        _rho_m(cfg) if rho_m is None else rho_m,
-        bounce_rules(cfg) if rules is None else rules,
-        cfg.contact.settle_s,
-        tool.mass_kg * cfg.faults.tool_mass_scale,  # the robot's load data
+    return TrialSignals(
+        rec=physics,
+        true_surface=true_surface,
+        controller_surface=controller_surface,
+        rho_m=rho_m,
+        rules=bounce_rules(cfg) if rules is None else rules,
+        settle_s=cfg.contact.settle_s,
+        tool_mass_kg=tool.mass_kg * cfg.faults.tool_mass_scale,  # the robot's load data
         tip_radius_m=tool.tip_radius_m,
     )
+
+
+def trial_metrics_of(cfg: TrialConfig, signals: TrialSignals) -> dict:
+    """The trial's metrics record: every registered metric of its signals, and what the trial was."""
+    metrics = metrics_of(signals)
     metrics.update(controller=cfg.controller, scene=cfg.scene, tool=cfg.tool, seed=cfg.seed)
     return metrics
 
 
+def trial_metrics(
+    cfg: TrialConfig, physics: PhysicsRecord, rho_m: float | None = None, surfaces=None, rules=None
+) -> dict:
+    """The trial's metrics from its config and physics record alone: what `wipe run` writes live and
+    what `wipe replay` recomputes from an MCAP file. `rho_m` None: derived from the config
+    (`trial_rho_m`); the rest as `trial_signals`."""
+    rho_m = _rho_m(cfg) if rho_m is None else rho_m
+    return trial_metrics_of(cfg, trial_signals(cfg, physics, rho_m, surfaces, rules))
+
+
 def trial_impact_onsets(cfg: TrialConfig, physics: PhysicsRecord, surfaces=None) -> list[int]:
-    """The physics steps where the headline (gap-rule) impacts begin, as trial_metrics counts them:
-    for the impact markers of the MCAP and Rerun logs."""
-    true_surface, controller_surface = surfaces or trial_surfaces(cfg)
-    gap = tip_clearance(true_surface, controller_surface, physics.tip_pos_m, get_tool(cfg.tool).tip_radius_m)
-    return impact_onsets(physics.contact_count > 0, gap, cfg.physics_dt_s, cfg.debounce_s, cfg.separation_gap_m)
+    """The physics steps where the headline (gap-rule) impacts begin, from the signals that the metrics
+    count them from: for the impact markers of a replay's Rerun log."""
+    return trial_signals(cfg, physics, None, surfaces).impact_onsets
+
+
+def result_impact_onsets(result) -> list[int]:
+    """A trial result's impact onsets: those its metrics counted, or for a result made elsewhere
+    (without them), derived from its config and physics record."""
+    if result.impact_onsets is not None:
+        return result.impact_onsets
+    return trial_impact_onsets(result.config, result.physics, result.surfaces)
 
 
 def _rho_m(cfg: TrialConfig) -> float:

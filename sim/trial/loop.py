@@ -31,7 +31,7 @@ from iiwa_wipe.sim.metrics import PhysicsRecord
 from iiwa_wipe.sim.record.sinks import live
 from iiwa_wipe.sim.trial.build import Trial, build_trial, start_axis_limits
 from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
-from iiwa_wipe.sim.trial.geometry import trial_metrics
+from iiwa_wipe.sim.trial.geometry import trial_metrics_of, trial_signals
 from iiwa_wipe.sim.trial.signals import (
     SCALAR_SIGNALS,
     VEC_SIGNALS,
@@ -273,7 +273,8 @@ def trial_ticks(
     control = ControlRecord(time_s=np.arange(n_ticks) * dt, **columns)
     mod = controller.modulator
     surfaces = (setup.true_surface, setup.controller_surface)  # set up once: the metrics and writers read them
-    metrics = trial_metrics(cfg, physics, mod.params.rho_m, surfaces, setup.rules)
+    signals = trial_signals(cfg, physics, mod.params.rho_m, surfaces, setup.rules)
+    metrics = trial_metrics_of(cfg, signals)
     limits = start_axis_limits(scene, ik, q0, controller.frame[:, 2])
     info = {
         **approach_diagnostics(control, scene.qd_max_radps, contact_tick),
@@ -290,5 +291,6 @@ def trial_ticks(
         **stages.link.counts(),
     }
     return TrialResult(
-        config=cfg, metrics=metrics, physics=physics, control=control, info=info, loop_s=loop_s, surfaces=surfaces
-    )
+        config=cfg, metrics=metrics, physics=physics, control=control, info=info, loop_s=loop_s, surfaces=surfaces,
+        impact_onsets=signals.impact_onsets,
+    )  # fmt: skip

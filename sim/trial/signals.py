@@ -58,6 +58,9 @@ class TrialResult:
     # The (true, controller's) surfaces the trial was set up with, for the writers to read rather than
     # rebuild (None: a result made elsewhere; the writers then derive them from the config).
     surfaces: tuple | None = None
+    # The physics steps where the gap rule's impacts begin, from the signals its metrics were counted
+    # from, for the writers' impact markers (None: a result made elsewhere; derived from the config).
+    impact_onsets: list[int] | None = None
 
 
 JOINTS = "joints"  # a signal's width: the arm's joint count (`signal_widths`)
