@@ -16,7 +16,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class IKParams:
     # lambda in J^T (J J^T + lambda^2 I)^-1. Kept small: the loop's DS state is the commanded path, so
     # any bias of the IK acts on the DS. With lambda = 0.02 the damped null-space projection leaked the

@@ -22,7 +22,7 @@ def drop_rows(speeds: list[float], gravity: bool, progress=None) -> list[dict]:
     for tool in TOOLS.values():
         for kind, aim in DEFAULT_AIM.items():
             for speed in speeds:
-                r = drop_test(tool, SurfaceSpec(kind, aim), speed_mps=speed, gravity=gravity).row()
+                r = drop_test(tool, SurfaceSpec(kind=kind, position_m=aim), speed_mps=speed, gravity=gravity).row()
                 rows.append({k: r[k] for k in ROW_KEYS} | {k: v for k, v in r.items() if k not in ROW_KEYS})
                 if progress is not None:
                     progress()

@@ -56,7 +56,7 @@ class ElasticJoints:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RobotSpec:
     """An arm as the simulator needs it.
 

@@ -61,7 +61,7 @@ def _actuator(spec, joint: str, kind: str, gain: float, bias: list[float], **ext
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class UrdfArm:
     name: str  # the model name (every element of a composed scene is named `name/...`)
     urdf: Path

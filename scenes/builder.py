@@ -53,7 +53,7 @@ def tool_prefix(robot: RobotSpec) -> str:
 SENSORS = (("tip_pos", 3), ("tip_linvel", 3), ("tool_contact", 4), ("wrist_force", 3), ("wrist_torque", 3))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Scene:
     model: mujoco.MjModel
     xml: str

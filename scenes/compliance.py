@@ -42,7 +42,7 @@ PLATE_COEF_CLAMPED_SQUARE = 0.00560  # w = coef P L^2 / D at the centre (Timoshe
 PLATE_LAMBDA2_CLAMPED_SQUARE = 35.99  # omega_1 L^2 sqrt(rho t / D) (Leissa, NASA SP-160)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Panel:
     """A clamped square steel panel of side `span_m` and thickness `thickness_m`, loss factor `loss_factor`;
     `curvature_factor` multiplies the flat plate's stiffness (1: flat)."""
@@ -130,7 +130,7 @@ def panel_for(kind: str, radius_m: float, **given) -> Panel:
     stiffness (both computed here)."""
     figures = {**PANELS[kind], **{k: v for k, v in given.items() if v is not None}}
     if figures["curvature_factor"] is None:
-        flat = Panel(figures["thickness_m"], figures["span_m"], figures["loss_factor"])
+        flat = Panel(thickness_m=figures["thickness_m"], span_m=figures["span_m"], loss_factor=figures["loss_factor"])
         figures["curvature_factor"] = math.sqrt(flat.shell_bound_n_per_m(radius_m) / flat.stiffness_n_per_m)
     return Panel(**figures)
 

@@ -45,7 +45,7 @@ _CALIBRATION_SPEED_MPS = 0.1
 PHASES = (0.1, 0.3, 0.5, 0.7, 0.9)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ContactPair:
     """A tool material on a surface material.
 

@@ -38,7 +38,7 @@ def matrix_to_quat_wxyz(rot: np.ndarray) -> np.ndarray:
     return q
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SurfaceSpec:
     kind: str  # a SURFACES name: "plate" or "fender"
     position_m: tuple[float, float, float]

@@ -32,7 +32,7 @@ class WristSpec:
             raise ValueError(f"a wrist needs k_t > 0, b_t >= 0 and travel > 0, got {self}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ToolSpec:
     """Geometry in metres, masses in kg; the tip point is the lowest point of the tip sphere."""
 

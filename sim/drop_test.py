@@ -25,7 +25,7 @@ from iiwa_wipe.scenes.surfaces import SurfaceSpec, add_surface, matrix_to_quat_w
 from iiwa_wipe.scenes.tools import ToolSpec, build_tool
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class DropResult:
     tool: str
     surface: str

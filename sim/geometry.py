@@ -4,6 +4,7 @@ and transition shell as meshes (in the world frame). One source for the Rerun an
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 
 import mujoco
 import numpy as np
@@ -18,7 +19,7 @@ def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     return q[..., [1, 2, 3, 0]]
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Primitive:
     name: str
     frame: str  # body name, or "world"
@@ -54,30 +55,24 @@ def robot_primitives(model: mujoco.MjModel, prefix: str, capsules: bool = False)
         pos, quat, size = model.geom_pos[g].copy(), model.geom_quat[g].copy(), model.geom_size[g]
         rgba = tuple(float(c) for c in model.geom_rgba[g])
         kind = int(model.geom_type[g])
+        prim = partial(Primitive, name=gname, frame=bname, pos=pos, quat=quat, rgba=rgba)  # this geom's
+        tube, ball = np.array([2 * size[0], 2 * size[0], 2 * size[1]]), np.full(3, 2 * size[0])
         if kind == mujoco.mjtGeom.mjGEOM_MESH:
             v, t = mesh_geometry(model, g)
-            out.append(Primitive(gname, bname, "mesh", pos, quat, np.ones(3), rgba, vertices=v, triangles=t))
+            out.append(prim(kind="mesh", size=np.ones(3), vertices=v, triangles=t))
         elif kind == mujoco.mjtGeom.mjGEOM_BOX:
-            out.append(Primitive(gname, bname, "box", pos, quat, 2 * size.copy(), rgba))
+            out.append(prim(kind="box", size=2 * size.copy()))
         elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-            out.append(Primitive(gname, bname, "sphere", pos, quat, np.full(3, 2 * size[0]), rgba))
+            out.append(prim(kind="sphere", size=ball))
         elif capsules and kind == int(mujoco.mjtGeom.mjGEOM_CAPSULE):
-            out.append(
-                Primitive(gname, bname, "capsule", pos, quat, np.array([2 * size[0], 2 * size[0], 2 * size[1]]), rgba)
-            )
+            out.append(prim(kind="capsule", size=tube))
         elif kind in (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE)):
-            out.append(
-                Primitive(gname, bname, "cylinder", pos, quat, np.array([2 * size[0], 2 * size[0], 2 * size[1]]), rgba)
-            )
+            out.append(prim(kind="cylinder", size=tube))
             if kind == int(mujoco.mjtGeom.mjGEOM_CAPSULE):
                 axis = np.zeros(3)
                 mujoco.mju_rotVecQuat(axis, np.array([0.0, 0.0, size[1]]), quat)
                 for sign, end in ((1, "a"), (-1, "b")):
-                    out.append(
-                        Primitive(
-                            f"{gname}_{end}", bname, "sphere", pos + sign * axis, quat, np.full(3, 2 * size[0]), rgba
-                        )
-                    )
+                    out.append(prim(name=f"{gname}_{end}", kind="sphere", pos=pos + sign * axis, size=ball))
     return out
 
 
@@ -90,7 +85,13 @@ def surface_mesh(cfg: TrialConfig, offset_m: float = 0.0, n: int = 48) -> tuple[
 def scene_primitives(scene, cfg: TrialConfig) -> list[Primitive]:
     items = robot_primitives(scene.model, scene.robot.prefix)
     v, t = surface_mesh(cfg)
-    items.append(Primitive("surface", "world", "mesh", rgba=(0.62, 0.64, 0.68, 1.0), vertices=v, triangles=t))
+    items.append(
+        Primitive(name="surface", frame="world", kind="mesh", rgba=(0.62, 0.64, 0.68, 1.0), vertices=v, triangles=t)
+    )
     v, t = surface_mesh(cfg, cfg.modulation.rho_m)
-    items.append(Primitive("transition_boundary", "world", "mesh", rgba=(0.2, 0.6, 1.0, 0.15), vertices=v, triangles=t))
+    items.append(
+        Primitive(
+            name="transition_boundary", frame="world", kind="mesh", rgba=(0.2, 0.6, 1.0, 0.15), vertices=v, triangles=t
+        )
+    )
     return items

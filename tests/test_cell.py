@@ -156,7 +156,7 @@ def test_the_panel_is_the_handbook_plate_and_the_scene_carries_it():
     assert p.mass_kg == pytest.approx(p.stiffness_n_per_m / p.omega_per_s**2)
     assert 0.1 < p.mass_kg / (7850 * 0.001 * 0.16) < 0.2  # about a seventh of the plate's mass
     fender = panel_for("fender", 0.45)
-    flat = Panel(PANELS["fender"]["thickness_m"], 0.5, 0.01)
+    flat = Panel(thickness_m=PANELS["fender"]["thickness_m"], span_m=0.5, loss_factor=0.01)
     assert fender.stiffness_n_per_m == pytest.approx(math.sqrt(flat.stiffness_n_per_m * flat.shell_bound_n_per_m(0.45)))
     cfg = TrialConfig(scene="fender", tool="plastic", sheet={"model": "panel"}, **SHORT)
     m = scene_for(cfg).model

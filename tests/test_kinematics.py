@@ -102,7 +102,7 @@ def test_no_module_outside_robots_names_a_robot():
 @pytest.mark.parametrize("tool", [METAL_TOOL, PLASTIC_TOOL], ids=lambda t: t.name)
 def test_tool_tip_frame_matches_the_composed_scene(tool, name):
     robot = get_robot(name)
-    scene = build_scene(tool, SurfaceSpec("plane", (0.6, 0.0, 0.2)), robot=robot)
+    scene = build_scene(tool, SurfaceSpec(kind="plane", position_m=(0.6, 0.0, 0.2)), robot=robot)
     m, d = scene.model, mujoco.MjData(scene.model)
     pm, tip = build_pinocchio(tool, robot)
     pd = pm.createData()

@@ -44,7 +44,8 @@ def test_the_servo_takes_the_robots_gains():
     cfg = TrialConfig(robot="panda", faults={"servo_gain_scale": 0.5})
     assert parts.servo(cfg).kp_nm_per_rad[4] == 125.0
     with pytest.raises(ValueError, match="7 joints"):
-        build_scene(METAL_TOOL, SurfaceSpec("plane", (0.6, 0.0, 0.2)), ServoSpec((1.0,) * 6, (1.0,) * 6), robot=panda)
+        plane = SurfaceSpec(kind="plane", position_m=(0.6, 0.0, 0.2))
+        build_scene(METAL_TOOL, plane, ServoSpec((1.0,) * 6, (1.0,) * 6), robot=panda)
 
 
 def test_a_panda_scene_holds_the_arm_its_meshes_and_its_servo():

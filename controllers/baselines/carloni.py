@@ -128,7 +128,7 @@ def r_max(a: float, b: float, c: float, x1f: float) -> float:
     return x1f**2 * (a - c * c / b)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CarloniDesign:
     kc: float
     bc: float

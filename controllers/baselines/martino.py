@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class MartinoParams:
     """Section V's problem data (the manipulator of Fig. 1, x-dynamics only)."""
 

@@ -41,7 +41,7 @@ class DiskFull(Exception):
     """A trial's files did not fit (ENOSPC, EDQUOT): the campaign stops. The message is the trial's."""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Throughput:
     """Where a campaign's time and memory went, from the PERF_KEY of each record (timings vary from run
     to run: they go to perf.json and the closing line, never into a trial's files or the summary)."""
@@ -108,7 +108,7 @@ def run_jobs(
     the parent's memory does not grow with the campaign); returns where the time and memory went.
     Raises CampaignInterrupted on SIGINT or SIGTERM and DiskFull when a trial's files did not fit; the
     jobs not yet finished then simply have no record."""
-    stats = Throughput(workers, executor)
+    stats = Throughput(workers=workers, executor=executor)
     if not jobs:
         return stats
     if executor == "ray":

@@ -29,7 +29,7 @@ class McapDamaged(RuntimeError):
         self.trial = trial
 
 
-@dataclass
+@dataclass(kw_only=True)
 class McapTrial:
     path: Path
     meta: dict
@@ -60,7 +60,7 @@ def read_trial_mcap(path: str | os.PathLike, topics: set[str] | None = None) -> 
     meta: dict = {}
     samples: list[dict] = []
     ticks: list[dict] = []
-    trial = McapTrial(path, meta, None, None)
+    trial = McapTrial(path=path, meta=meta, config=None, physics=None)
     damage = None
     with open(path, "rb") as fh:
         data = fh.read()

@@ -82,7 +82,7 @@ def max_ticks(cfg: TrialConfig) -> int:
     return int(np.ceil((cfg.approach_timeout_s + cfg.after_contact_s) / cfg.control_dt_s)) + 1
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class _Start:
     frame: np.ndarray  # columns t1, t2, n at the aim point
     target: np.ndarray
@@ -112,7 +112,7 @@ def _start_state(cfg: TrialConfig, scene: Scene, true_surface=None) -> _Start:
     q0, err = ik.solve_pose(home, x0, -frame[:, 2])
     if err > 1e-4:
         raise ValueError(f"start tip position {x0.round(4).tolist()} is not reachable (IK error {err:.3g} m)")
-    return _Start(frame, target, ik, q0, x0, scene)
+    return _Start(frame=frame, target=target, ik=ik, q0=q0, x0=x0, scene=scene)
 
 
 def _trial_params(cfg: TrialConfig, start: _Start):

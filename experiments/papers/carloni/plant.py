@@ -27,7 +27,7 @@ from iiwa_wipe.controllers.baselines.carloni import (
 from iiwa_wipe.experiments.papers.integrate import rk4_step
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Outcome:
     onsets: np.ndarray  # contact onsets (first contact included)
     switches: np.ndarray  # changes of controller (q jumps, or crossings of x_1 = 0 for the disc. law)
@@ -131,7 +131,7 @@ def simulate(
     settled = touching & (np.abs(fc - d.fcd) <= tol * d.fcd)
     if law == "hybrid":
         settled &= q == 1
-    out = Outcome(onsets, switches, impact, settled, switch_state)
+    out = Outcome(onsets=onsets, switches=switches, impact_velocity=impact, settled=settled, switch_state=switch_state)
     if trace is not None:
         out.trace = {k: np.asarray(v) for k, v in trace.items()}
     return out

@@ -24,7 +24,7 @@ T_CONTACT, T_BREAK, T_END = 0.10, 0.25, 0.35
 APPROACH_MPS, START_M, F_MAX_N = 0.02, -0.002, 7.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class HeckPlant:
     m: float = 1.0
     b: float = 0.0

@@ -20,7 +20,7 @@ from iiwa_wipe.controllers.baselines.martino import MartinoParams, ReachControll
 from iiwa_wipe.experiments.papers.integrate import rk4_step
 
 
-@dataclass
+@dataclass(kw_only=True)
 class MartinoRun:
     switches: np.ndarray  # reach -> force transfers
     impact_velocity: np.ndarray  # xdot_2 at the first contact of m_2 (m/s); nan: none
@@ -116,7 +116,10 @@ def simulate(
         t_contact = np.where(first, (k + 1) * dt, t_contact)
         onsets += new
         touching = now
-    run = MartinoRun(switches, impact, impact_xi2, onsets, sensed(x1, v1, x2, v2)[0], t_contact, t_switch)
+    run = MartinoRun(
+        switches=switches, impact_velocity=impact, impact_xi2=impact_xi2, contact_onsets=onsets,
+        final_force=sensed(x1, v1, x2, v2)[0], t_contact=t_contact, t_first_switch=t_switch,
+    )  # fmt: skip
     if trace is not None:
         run.trace = {k: np.asarray(v) for k, v in trace.items()}
     return run

@@ -25,7 +25,7 @@ CONTACT_TOL_M = 1e-3
 SEPARATION_M = 1e-3
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlanarSet:
     name: str
     surface: object
@@ -53,14 +53,14 @@ def fig4_sets(omega_per_s: float = 10.0, rho_m: float = 0.5, sigma_m: float = 0.
     ellipse = Ellipse(np.zeros(2), (1.5, 0.8))
     oval = Oval(np.zeros(2), (1.2, 0.9), egg=0.25)
     return [
-        PlanarSet("circle", circle, inelastic, np.array([0.3, -0.2])),
-        PlanarSet("ellipse", ellipse, inelastic, np.array([0.5, -0.2])),
-        PlanarSet("oval", oval, inelastic, np.array([0.3, -0.2])),
-        PlanarSet("ellipse_elastic", ellipse, elastic, np.array([0.5, -0.2])),
+        PlanarSet(name="circle", surface=circle, params=inelastic, target_m=np.array([0.3, -0.2])),
+        PlanarSet(name="ellipse", surface=ellipse, params=inelastic, target_m=np.array([0.5, -0.2])),
+        PlanarSet(name="oval", surface=oval, params=inelastic, target_m=np.array([0.3, -0.2])),
+        PlanarSet(name="ellipse_elastic", surface=ellipse, params=elastic, target_m=np.array([0.5, -0.2])),
     ]
 
 
-@dataclass
+@dataclass(kw_only=True)
 class PlanarTrial:
     stable: bool
     contact: bool
