@@ -44,7 +44,8 @@ def is_loss_of_contact(steps: int, gap: float, dt_s: float, debounce_s: float, s
 def impact_onsets(
     contact: np.ndarray, gap_m: np.ndarray, dt_s: float, debounce_s: float, separation_gap_m: float
 ) -> list[int]:
-    """Physics-step indices of the contact onsets that count as impacts (see `count_impacts`)."""
+    """Physics-step indices of the contact onsets that the gap rule counts as impacts: the first contact,
+    and each contact after a loss of contact (`is_loss_of_contact`: long and high enough)."""
     starts, _ = contact_runs(contact)
     if starts.size == 0:
         return []
@@ -92,7 +93,7 @@ def sensor_samples(wrist_axial_n: np.ndarray, per_sample: int) -> np.ndarray:
 def sensor_bounces(
     wrist_axial_n: np.ndarray, first_contact: int | None, dt_s: float, rate_hz: float, threshold_n: float
 ) -> tuple[int, bool]:
-    """(impacts, stable) as the wrist sensor sees them (see the module docstring): `wrist_axial_n` is
+    """(impacts, stable) as the wrist sensor sees them (sim/metrics.py's docstring): `wrist_axial_n` is
     the sensor's force along the tool axis at every physics step (+ pushing the tool back),
     `first_contact` the physics step of the first contact (None: no contact)."""
     if first_contact is None:

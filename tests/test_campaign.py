@@ -291,10 +291,11 @@ def test_a_signal_that_ray_wraps_still_stops_the_campaign(tmp_path, monkeypatch,
     fake = _RayThatWrapsASignal(where)
     monkeypatch.setitem(sys.modules, "ray", fake)
     jobs = plan(load_campaign(write(tmp_path)), tmp_path / "out")[0]
+    before = signal.getsignal(signal.SIGTERM)
     with pytest.raises(CampaignInterrupted) as stopped:
         run_jobs(jobs, workers=2, executor="ray")
     assert stopped.value.signum == signal.SIGTERM
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the campaign's handler is gone with it
+    assert signal.getsignal(signal.SIGTERM) is before  # the campaign's handler is gone with it
     # the tasks out (as many as the cluster's one CPU takes) are cancelled; the one got is no longer out
     assert len(fake.cancelled) == IN_FLIGHT_PER_WORKER - (where == "get") and len(jobs) > IN_FLIGHT_PER_WORKER
     assert not (tmp_path / "out" / "trials").exists()  # no trial recorded as failed: none was run
