@@ -22,13 +22,13 @@ def contact_from(pattern):
 def test_on_a_compliant_sheet_the_gap_is_to_the_sheet_where_it_is():
     """The sheet gives 0.1 mm under the press and springs back while the tip lifts 50 um: to the sheet
     at rest the tip never left it (within the 10 um gap), to the sheet where it is the tip rose 50 um
-    off it for 5 ms, a loss of contact. The count and its onsets, the MCAP and Rerun markers, agree."""
+    off it for 5 ms, a loss of contact. The count and the onsets (the logs' markers) agree."""
     c = contact_from([(0, 100), (1, 200), (0, 20), (1, 200)])
     lifted = np.flatnonzero(~c)[100:]
     offset = np.where(c, -1e-4, 0.0)
     offset[lifted] = -1e-4 + 2e-5 * np.linspace(0, 1, lifted.size)  # springing back, still 80 um down
     z = np.where(c, -1e-4, 0.0)
-    z[lifted] = -1e-4 + 5e-5 + offset[lifted] + 1e-4
+    z[lifted] = offset[lifted] + 5e-5  # 50 um above the sheet where it is, 30-50 um below its rest
     z[:100] = 0.01  # the approach
     rec = _record(z, np.zeros(c.size), c)
     rigid = TrialSignals(rec=rec, true_surface=PLANE, controller_surface=PLANE, rho_m=None, rules=RULES)
