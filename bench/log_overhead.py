@@ -34,10 +34,10 @@ def main() -> None:
             run_trial(cfg, scene)
             times["off"].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            write_trial_mcap(Path(tmp) / "trial.mcap", run_trial(cfg, scene), scene)
+            write_trial_mcap(Path(tmp) / "trial.mcap", run_trial(cfg, scene))
             times["mcap"].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            record_trial(RerunTarget("save", str(Path(tmp) / "trial.rrd")), run_trial(cfg, scene), scene)
+            record_trial(RerunTarget("save", str(Path(tmp) / "trial.rrd")), run_trial(cfg, scene))
             times["rerun"].append(time.perf_counter() - t0)
     best = {k: min(v) for k, v in times.items()}
     for k, label in (("off", "logging off"), ("mcap", "MCAP on"), ("rerun", "Rerun save on")):

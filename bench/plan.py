@@ -44,7 +44,7 @@ PLAN_ONLY = textwrap.dedent(
     t0, c0 = time.perf_counter(), time.process_time()
     from iiwa_wipe.experiments.campaign import load_campaign, plan
     cfg = load_campaign(Path(sys.argv[1]))
-    the_plan = plan(cfg, Path(sys.argv[2]), int(sys.argv[3]), write_mcap=False)
+    the_plan = plan(cfg, Path(sys.argv[2]), int(sys.argv[3]), sinks=())
     print(json.dumps({"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
                       "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                       "to_run": the_plan.to_run}))

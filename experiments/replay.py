@@ -1,5 +1,5 @@
 """`wipe replay DIR`: a campaign's summary recomputed from its trials' MCAP files alone (one trial's
-metrics: sim/record/replay.py).
+metrics: sim/trial/replay.py).
 
 Every trial the campaign planned (campaign.json: its runs and trial count) is looked for, in its
 folder: a trial with a trial.mcap is recomputed from the recorded signals, and its metrics are compared
@@ -21,7 +21,7 @@ from iiwa_wipe.experiments.campaign import CampaignConfig, trial_dir
 from iiwa_wipe.experiments.campaign.summary import label_runs, summarize
 from iiwa_wipe.experiments.trial_folder import check_trial_folder
 from iiwa_wipe.sim.io import UnsafePath, check_real_dir, check_regular, read_regular
-from iiwa_wipe.sim.record.replay import replay_file
+from iiwa_wipe.sim.trial.replay import replay_file
 
 # keys of a stored record that a replay does not recompute (bookkeeping, not metrics)
 NOT_RECOMPUTED = ("setup", "trial", "status", "sha256", "plugin_sha256")

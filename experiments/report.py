@@ -18,7 +18,7 @@ from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import check_real_dir, check_regular, read_regular, slug, write_atomic
 from iiwa_wipe.sim.metrics import contact_signals
 from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
-from iiwa_wipe.sim.trial.parts import contact_pair
+from iiwa_wipe.sim.trial.build import contact_pair
 
 
 def _save(fig, path: Path) -> None:
@@ -113,7 +113,7 @@ def write_report(
     if not any(check_regular(t / "trial.mcap") for trials in setups.values() for t in trials):
         raise ConfigError(
             f"{directory}: no trial has a trial.mcap, so there are no traces to plot (the campaign ran with "
-            "--no-mcap, or its file says mcap = false); rerun it with --mcap, or --resume it into a new "
+            "--no-mcap, or its file says sinks = []); rerun it with --mcap, or --resume it into a new "
             "directory with --mcap"
         )
     out = []

@@ -1,10 +1,11 @@
 """A trial's folder, written one way by `wipe run --out` and by a campaign's worker.
 
-The files, in this order: config.json, trial.log (only if the trial printed), trial.mcap, trial.rrd,
-info.json, and metrics.json last, sealed (experiments/records.py), so a folder whose metrics.json
-verifies is complete. metrics.json has one shape: the metrics, `setup` (a campaign's run: the set-up and
-its sweep point), `trial`, `seed`, `status` and, where they apply, `point`, `plugin_sha256`, `drawn` and
-`mcap` (true: it wrote trial.mcap), then its own `sha256`. An OSError from any file carries
+The files, in this order: config.json, trial.log (only if the trial printed), each sink's file
+(sim/record/sinks.py SINKS: trial.mcap, trial.rrd), info.json, and metrics.json last, sealed
+(experiments/records.py), so a folder whose metrics.json verifies is complete. metrics.json has one
+shape: the metrics, `setup` (a campaign's run: the set-up and its sweep point), `trial`, `seed`,
+`status` and, where they apply, `point`, `plugin_sha256`, `drawn` and `mcap` (true: it wrote
+trial.mcap), then its own `sha256`. An OSError from any file carries
 `what`, the file it failed on. Nothing in a trial's folder is followed as a link (check_trial_folder,
 and sim/io.py's writers). This module is metrics.json's one writer: `write_metrics` for a trial that
 ran, `write_failure` for one that failed without writing its own (the worker's I/O failure, the
@@ -18,9 +19,12 @@ from pathlib import Path
 
 from iiwa_wipe.experiments.records import write_record
 from iiwa_wipe.sim.io import check_real_dir, check_regular, write_atomic, write_json
+from iiwa_wipe.sim.record.sinks import SINKS, check_sinks
 
-# The files a trial's folder holds, each written through `NAME.partial`.
-TRIAL_FILES = ("config.json", "trial.log", "trial.mcap", "trial.rrd", "info.json", "metrics.json")
+
+def trial_files() -> tuple[str, ...]:
+    """The files a trial's folder holds, each written through `NAME.partial`: the registered sinks' too."""
+    return ("config.json", "trial.log", *(kind.file for kind in SINKS.values()), "info.json", "metrics.json")
 
 
 def check_trial_folder(directory: Path, above: bool = True) -> bool:
@@ -33,7 +37,7 @@ def check_trial_folder(directory: Path, above: bool = True) -> bool:
             return False
     if not check_real_dir(directory):
         return False
-    for name in TRIAL_FILES:
+    for name in trial_files():
         check_regular(directory / name)
         check_regular(directory / f"{name}.partial")
     return True
@@ -59,31 +63,26 @@ def write_log(out: Path, text: str) -> None:
 
 
 def write_results(
-    out: Path, result, *, setup: str, trial: int, mcap: bool, rrd: bool, extra: dict | None = None
+    out: Path, result, *, setup: str, trial: int, sinks=("mcap",), extra: dict | None = None
 ) -> tuple[dict, float]:
-    """trial.mcap, trial.rrd and info.json of a finished trial; returns (its record, the loop's seconds).
-    `extra` goes into the record (`plugin_sha256`, `drawn`). A recording that cannot be saved does not
-    fail the trial: info.json says why."""
-    # the sinks and the scene builder (MuJoCo) only when there are results to write
-    from iiwa_wipe.sim.record.sinks import McapSink, RerunSink, write_all
-    from iiwa_wipe.sim.trial.build import scene_for
-
-    out, cfg = Path(out), result.config
-    if mcap:
-        sink = McapSink(out / "trial.mcap", {"setup": setup, "trial": trial})
-        _named("trial.mcap", lambda: write_all([sink], result, scene_for(cfg)))
-    info = dict(result.info)
-    if rrd:
-        from iiwa_wipe.sim.record.rerun import RerunTarget, RerunUnavailable
-
+    """The named sinks' files (sim/record/sinks.py SINKS) and info.json of a finished trial; returns
+    (its record, the loop's seconds). `extra` goes into the record (`plugin_sha256`, `drawn`). A sink
+    that is not `required` (a Rerun recording) does not fail the trial where it cannot be written:
+    info.json says why, as `<sink>_error`."""
+    out, info = Path(out), dict(result.info)
+    for name in check_sinks(sinks):
+        kind = SINKS[name]
+        sink = kind.make(out, f"{setup}-{trial}", {"setup": setup, "trial": trial})
+        if kind.required:
+            _named(kind.file, lambda sink=sink: sink.write(result))
+            continue
         try:
-            target = RerunTarget("save", str(out / "trial.rrd"))
-            write_all([RerunSink(target, f"{setup}-{trial}")], result, scene_for(cfg))
-        except RerunUnavailable as exc:
-            info["rrd_error"] = str(exc)
+            sink.write(result)
+        except Exception as exc:  # noqa: BLE001 - an optional recording's failure, named; the trial stands
+            info[f"{name}_error"] = f"{type(exc).__name__}: {exc}"
     _named("info.json", lambda: write_json(out / "info.json", info))
     record = {**result.metrics, "setup": setup, "trial": trial, "status": "ok", **(extra or {})}
-    if mcap:
+    if "mcap" in sinks:
         record["mcap"] = True  # it wrote trial.mcap: a resume that finds it gone runs the trial again
     return record, result.loop_s
 

@@ -7,6 +7,7 @@ themselves (sim/metrics.py) read them through its `TrialSignals`."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -161,8 +162,8 @@ def visible_bounces(
 
 @dataclass(frozen=True, kw_only=True)
 class BounceRules:
-    """The thresholds of the bounce counts; sim.trial.parts.bounce_rules builds them from the config's
-    fields of the same names (their one source of defaults). `measured_threshold_mps`: the measured
+    """The thresholds of the bounce counts; `bounce_rules` builds them from the config's fields of the
+    same names (their one source of defaults). `measured_threshold_mps`: the measured
     count's 3 sigma_v (None: not known, as for the impact markers alone, which need only the gap
     rule); `control_dt_s`: the interval the measured velocity is differenced over."""
 
@@ -174,3 +175,28 @@ class BounceRules:
     visible_gap_m: float
     visible_frame_s: float
     measured_threshold_mps: float | None = None
+
+
+def bounce_rules(cfg, normal_row: np.ndarray | None = None) -> BounceRules:
+    """The bounce counts' thresholds. The sensor's is three times its noise floor, with an injected noise
+    (faults.sensor.noise_n) added in quadrature: a robot sets its contact threshold from the noise it
+    sees. The measured count's is three times its velocity estimate's noise floor, sqrt(2) sigma_x / h,
+    with sigma_x^2 = sum_j J_nj^2 (Delta^2 / 12 + sigma_q^2) through `normal_row` (J_n, the normal row
+    of the tip Jacobian at the contact pose: sim/trial/build.py contact_normal_row; None: not known, the measured
+    count is then not computed)."""
+    noise = math.hypot(cfg.sensor_noise_n, cfg.faults.sensor.noise_n)
+    measured = None
+    if normal_row is not None:
+        per_joint = cfg.encoder_resolution_rad**2 / 12.0 + cfg.faults.encoder_noise_rad**2
+        sigma_x = math.sqrt(float(np.sum(np.square(normal_row))) * per_joint)
+        measured = 3.0 * math.sqrt(2.0) * sigma_x / cfg.control_dt_s
+    return BounceRules(
+        debounce_s=cfg.debounce_s,
+        separation_gap_m=cfg.separation_gap_m,
+        sensor_rate_hz=cfg.sensor_rate_hz,
+        sensor_threshold_n=3.0 * noise,
+        control_dt_s=cfg.control_dt_s,
+        visible_gap_m=cfg.visible_gap_m,
+        visible_frame_s=1.0 / cfg.visible_frame_rate_hz,
+        measured_threshold_mps=measured,
+    )

@@ -60,9 +60,9 @@ from gymnasium import spaces
 import iiwa_wipe
 from iiwa_wipe.sim.config import TrialConfig, merge_tables
 from iiwa_wipe.sim.io import _clean
+from iiwa_wipe.sim.result import TrialDiverged
 from iiwa_wipe.sim.trial.build import build_trial, scene_for
 from iiwa_wipe.sim.trial.loop import trial_ticks
-from iiwa_wipe.sim.trial.signals import TrialDiverged
 
 _RESETS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 

@@ -125,7 +125,7 @@ class Metric:
     - `among`: which trials the summary reads, "ok" (every trial that ran) or "contact" (those that
       touched);
     - `unknown_when_partial`: a record cut short (a damaged MCAP file) cannot tell it, so replay
-      reports it as None (sim/record/replay.py);
+      reports it as None (sim/trial/replay.py);
     - `builtin`: one of this module's (the CLI's trial table prints the others after its own lines)."""
 
     key: str

@@ -19,7 +19,7 @@ class PhysicsRecord:
     contact_force_n: np.ndarray  # (N, 3) net tool-surface contact force, world frame (MuJoCo sensor)
     wrist_force_n: np.ndarray  # (N, 3) wrist F/T force, sensor frame
     wrist_torque_nm: np.ndarray  # (N, 3)
-    # (N,) the faulted sensor's axial reading of each step's sample period (sim/faults.py), None: ideal
+    # (N,) the faulted sensor's axial reading of each step's sample period (sim/stages/sensor.py), None: ideal
     sensor_reading_n: np.ndarray | None = None
     # (N,) a compliant sheet's displacement along its outward normal (m), None: a rigid surface
     surface_offset_m: np.ndarray | None = None

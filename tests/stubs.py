@@ -10,7 +10,7 @@ from __future__ import annotations
 import random
 from types import SimpleNamespace
 
-from iiwa_wipe.sim.trial.parts import contact_pair
+from iiwa_wipe.sim.trial.build import contact_pair
 
 
 def stub_trial(cfg):

@@ -15,7 +15,7 @@ from iiwa_wipe.controllers.transition import TransitionController
 from iiwa_wipe.experiments.campaign import load_campaign
 from iiwa_wipe.experiments.studies.arm_design import arm_design, carloni_on_axis, round_up
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.trial import parts
+from iiwa_wipe.sim.trial import build
 
 DT = 0.005
 
@@ -170,4 +170,4 @@ def test_appendix_a_config_is_checked():
     with pytest.raises(ValueError, match="gamma1_per_s"):
         TrialConfig(controller="switched", baselines={"switched": {"profile": "appendix_a", "gamma1_per_s": 500.0}})
     cfg = TrialConfig(controller="switched", baselines={"switched": {"profile": "appendix_a"}})
-    assert parts.normal_axis(cfg).params.dt_s == cfg.control_dt_s
+    assert build.normal_axis(cfg).params.dt_s == cfg.control_dt_s

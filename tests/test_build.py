@@ -50,8 +50,8 @@ def test_the_loop_and_every_writer_read_the_trial_and_rebuild_nothing(surfaces_m
     built = len(surfaces_made)
     assert built == 1  # the true surface, which the start, the model and the metrics share
     result = run_trial(cfg, trial=trial)  # the loop and the metrics
-    write_trial_mcap(tmp_path / "trial.mcap", result, scene)
-    record_trial(RerunTarget.parse(f"save={tmp_path / 'trial.rrd'}"), result, scene)
+    write_trial_mcap(tmp_path / "trial.mcap", result)
+    record_trial(RerunTarget.parse(f"save={tmp_path / 'trial.rrd'}"), result)
     assert len(surfaces_made) == built and result.surfaces == (trial.true_surface, trial.controller_surface)
 
 

@@ -19,7 +19,7 @@ from iiwa_wipe.experiments.campaign.summary import _rank_key, summarize, write_s
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.trial import parts
+from iiwa_wipe.sim.trial import build
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -327,7 +327,7 @@ def test_a_campaign_runs_on_a_two_node_ray_cluster(tmp_path):
     assert "trials/s" in done.stderr
     cfg = load_campaign(write(tmp_path))
     local = tmp_path / "local"
-    run_jobs(list(plan(cfg, local, write_mcap=False).jobs()), workers=1)
+    run_jobs(list(plan(cfg, local, sinks=()).jobs()), workers=1)
     for setup in cfg.setups:
         for i in range(cfg.trials):
             ma = json.loads((trial_dir(local, setup, i) / "metrics.json").read_text())
@@ -549,19 +549,19 @@ def test_the_campaign_reports_its_throughput_and_memory_apart_from_the_results(t
 
 
 def test_a_process_keeps_a_bounded_number_of_scenes():
-    from iiwa_wipe.sim.trial import build as loop
+    from iiwa_wipe.sim.trial import build
 
-    cfgs = [TrialConfig(contact={"restitution": 0.3 + 0.02 * i}) for i in range(loop.SCENE_CACHE + 2)]
-    scenes = [loop.scene_for(c) for c in cfgs]
-    assert len(loop._SCENES) <= loop.SCENE_CACHE
-    assert loop.scene_for(cfgs[-1]) is scenes[-1]  # the recent ones are reused
-    assert loop.scene_for(cfgs[0]) is not scenes[0]  # the oldest was dropped and is built again
+    cfgs = [TrialConfig(contact={"restitution": 0.3 + 0.02 * i}) for i in range(build.SCENE_CACHE + 2)]
+    scenes = [build.scene_for(c) for c in cfgs]
+    assert len(build._SCENES) <= build.SCENE_CACHE
+    assert build.scene_for(cfgs[-1]) is scenes[-1]  # the recent ones are reused
+    assert build.scene_for(cfgs[0]) is not scenes[0]  # the oldest was dropped and is built again
 
 
 SWEEPS = """
 name = "fault axes"
 trials = 2
-mcap = false
+sinks = []
 [defaults.start]
 lateral_m = [0.01, 0.01]
 height_min_m = 0.08
@@ -589,9 +589,9 @@ def test_sweeps_are_a_union_of_products_and_each_gets_a_report_figure(tmp_path):
         "plate@surface_error_m=0.004,faults.eta_bar_known=true",
     ]
     tcfg = cfg.trial_config("plate@surface_error_m=0.004,faults.eta_bar_known=true", 1)
-    assert parts.modulation_params(tcfg).eta_bar_m == 0.004 and tcfg.seed == 1
+    assert build.modulation_params(tcfg).eta_bar_m == 0.004 and tcfg.seed == 1
     out = tmp_path / "out"
-    result = run(write(tmp_path, SWEEPS), out)  # the file's `mcap = false` holds without --no-mcap
+    result = run(write(tmp_path, SWEEPS), out)  # the file's `sinks = []` holds without --no-mcap
     assert result.exit_code == 0, result.output
     assert not list(out.rglob("trial.mcap"))
     summary = json.loads((out / "summary.json").read_text())

@@ -15,7 +15,7 @@ from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.scenes.compliance import PANELS, Panel, panel_for
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.trial import parts
+from iiwa_wipe.sim.trial import build
 from iiwa_wipe.sim.trial.build import scene_for, setup_trial
 from iiwa_wipe.sim.trial.geometry import trial_surfaces
 from iiwa_wipe.sim.trial.loop import run_trial
@@ -31,7 +31,7 @@ SHORT = {
 DRAWS = """
 name = "draws"
 trials = 3
-mcap = false
+sinks = []
 [defaults]
 approach_timeout_s = 3.0
 [defaults.start]
@@ -85,7 +85,7 @@ def test_draws_give_each_trial_its_own_value_recorded_and_the_same_on_a_rerun(tm
     spread = next(iter(summary.values()))["draws"]["surface_error_m"]
     assert spread["min"] < spread["mean"] < spread["max"]
     # a rerun draws the same: the plan's configs are the files'
-    again = plan(cfg, out, resume=True, write_mcap=False)
+    again = plan(cfg, out, resume=True, sinks=())
     assert again.to_run == 0 and again.kept == 6
 
 
@@ -197,7 +197,7 @@ def test_elastic_joints_put_the_servo_on_rotors_behind_springs():
     r = run_trial(cfg)
     assert r.metrics["time_to_contact"] is not None
     with pytest.raises(ValueError, match="no elastic-joint figures"):
-        parts.elastic_joints(TrialConfig(robot="panda", joints={"model": "elastic"}))
+        build.elastic_joints(TrialConfig(robot="panda", joints={"model": "elastic"}))
 
 
 def test_on_the_arm_the_material_alone_keeps_its_restitution():

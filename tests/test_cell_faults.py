@@ -6,9 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
+from iiwa_wipe.sim.bounces import bounce_rules
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.faults import CommandLink, LinkFaults, SensorFaults, WristSensor
-from iiwa_wipe.sim.trial import parts
+from iiwa_wipe.sim.stages.link import CommandLink, LinkFaults
+from iiwa_wipe.sim.stages.sensor import SensorFaults, WristSensor
+from iiwa_wipe.sim.trial import build
 from iiwa_wipe.sim.trial.build import scene_for
 from iiwa_wipe.sim.trial.geometry import trial_surfaces
 from iiwa_wipe.sim.trial.loop import run_trial
@@ -106,20 +108,21 @@ def test_eta_moves_the_contact_by_eta_in_the_controllers_frame():
         r = run_trial(cfg)
         first = int(np.flatnonzero(r.physics.contact_count > 0)[0])
         at_contact[eta] = float(trial_surfaces(cfg)[1].gamma(r.physics.tip_pos_m[first]))
-        assert parts.modulation_params(r.config).eta_bar_m == eta  # eta_bar = |eta|, known
+        assert build.modulation_params(r.config).eta_bar_m == eta  # eta_bar = |eta|, known
     assert at_contact[0.004] - at_contact[0.0] == pytest.approx(0.004, abs=5e-5)
 
 
 def test_faults_are_off_by_default_and_reproducible_when_on():
     clean = TrialConfig()
-    assert not parts.sensor_faults(clean).active and not parts.link_faults(clean).active and parts.servo(clean) is None
+    assert not clean.faults.sensor.params().active and not clean.faults.link.params().active
+    assert build.servo(clean) is None
     cfg = TrialConfig(seed=4, faults={"sensor": {"noise_n": 1.0}, "link": {"drop_rate": 0.02}})
     a, b = run_trial(cfg), run_trial(cfg)
     assert a.metrics == b.metrics and np.array_equal(a.physics.sensor_reading_n, b.physics.sensor_reading_n)
     assert a.info["commands_lost"] > 0 and run_trial(clean).physics.sensor_reading_n is None
     # the sensor count threshold follows the noise the robot sees: 3 sigma, in quadrature with the floor
-    assert parts.bounce_rules(cfg).sensor_threshold_n == pytest.approx(3 * math.hypot(clean.sensor_noise_n, 1.0))
-    assert parts.bounce_rules(clean).sensor_threshold_n == 3 * clean.sensor_noise_n
+    assert bounce_rules(cfg).sensor_threshold_n == pytest.approx(3 * math.hypot(clean.sensor_noise_n, 1.0))
+    assert bounce_rules(clean).sensor_threshold_n == 3 * clean.sensor_noise_n
 
 
 def test_model_error_faults_reach_the_scene_and_the_load_data():
@@ -129,8 +132,8 @@ def test_model_error_faults_reach_the_scene_and_the_load_data():
     kp = scene.model.actuator_gainprm[scene.pos_actuators, 0]
     np.testing.assert_allclose(kp, 0.5 * base.model.actuator_gainprm[base.pos_actuators, 0])
     assert (
-        parts.contact_pair(cfg).friction[0] == 0.1
-        and parts.contact_pair(cfg).friction[1:] == parts.contact_pair(TrialConfig()).friction[1:]
+        build.contact_pair(cfg).friction[0] == 0.1
+        and build.contact_pair(cfg).friction[1:] == build.contact_pair(TrialConfig()).friction[1:]
     )
     with pytest.raises(ValueError, match="whole number of sensor periods"):
         TrialConfig(sensor_rate_hz=1500.0, physics_dt_s=1 / 12000, faults={"sensor": {"noise_n": 1.0}})

@@ -19,7 +19,8 @@ from iiwa_wipe.controllers.transition import ContactParams
 from iiwa_wipe.controllers.wipe import WipePattern
 from iiwa_wipe.sim import config as C
 from iiwa_wipe.sim.config.fields import params_model
-from iiwa_wipe.sim.faults import LinkFaults, SensorFaults
+from iiwa_wipe.sim.stages.link import LinkFaults
+from iiwa_wipe.sim.stages.sensor import SensorFaults
 
 
 @dataclass(frozen=True, kw_only=True)

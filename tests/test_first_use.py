@@ -11,7 +11,7 @@ from iiwa_wipe.experiments.campaign import load_campaign
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError, packaged_campaigns
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.trial import parts
+from iiwa_wipe.sim.trial import build
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -60,7 +60,7 @@ def test_plugin_paths_resolve_against_the_campaign_files_folder_and_take_paramet
     cfg = load_campaign(folder / "c.toml")
     tcfg = cfg.trial_config("plate", 0)
     assert tcfg.controller == f"{folder / 'damped.py'}:Damped" and tcfg.controller_params == {"gain_per_s": 20.0}
-    assert parts.plugin(tcfg).gain == 20.0
+    assert build.plugin(tcfg).gain == 20.0
     r = runner.invoke(
         app, ["campaign", str(folder / "c.toml"), "--out", str(tmp_path / "o"), "--workers", "1", "--no-mcap"]
     )

@@ -42,7 +42,7 @@ def test_the_output_folder_is_checked_before_any_work(tmp_path):
 
 
 def test_the_size_estimate_grows_with_the_simulated_time_and_the_files():
-    base = trial_output_bytes(3.0, 200.0, 0.00025, mcap=False, rrd=False)
-    mcap = trial_output_bytes(3.0, 200.0, 0.00025, mcap=True, rrd=False)
-    assert base < mcap < trial_output_bytes(3.0, 200.0, 0.00025, mcap=True, rrd=True)
-    assert trial_output_bytes(6.0, 200.0, 0.00025, mcap=True, rrd=False) > 1.9 * (mcap - base)
+    base = trial_output_bytes(3.0, 200.0, 0.00025, ())
+    mcap = trial_output_bytes(3.0, 200.0, 0.00025, ("mcap",))
+    assert base < mcap < trial_output_bytes(3.0, 200.0, 0.00025, ("mcap", "rrd"))
+    assert trial_output_bytes(6.0, 200.0, 0.00025, ("mcap",)) > 1.9 * (mcap - base)

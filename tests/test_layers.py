@@ -197,5 +197,31 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
 def test_no_import_circle_inside_sim_function_level_imports_included():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]  # the finder finds one
     graph = _module_graph("sim")
-    assert "iiwa_wipe.sim.trial.build" in graph["iiwa_wipe.sim.record.replay"]  # it sees the imports
+    assert "iiwa_wipe.sim.trial.build" in graph["iiwa_wipe.sim.trial.replay"]  # it sees the imports
     assert _cycle(graph) is None, " -> ".join(_cycle(graph))
+
+
+# Inside sim/, what the trial is made of and what writes it sit below it: the stages, the config, the
+# records and their writers never import the trial, the env, the replay or the viewer.
+BELOW_TRIAL = (
+    "iiwa_wipe.sim.stages", "iiwa_wipe.sim.record", "iiwa_wipe.sim.config", "iiwa_wipe.sim.result",
+    "iiwa_wipe.sim.physics_record", "iiwa_wipe.sim.metrics", "iiwa_wipe.sim.bounces", "iiwa_wipe.sim.io",
+)  # fmt: skip
+ABOVE_THEM = ("iiwa_wipe.sim.trial", "iiwa_wipe.sim.env", "iiwa_wipe.sim.viewer")
+
+
+def test_inside_sim_the_stages_and_the_writers_sit_below_the_trial():
+    graph = _module_graph("sim")
+    assert "iiwa_wipe.sim.record.sinks" in graph["iiwa_wipe.sim.trial.loop"]  # the graph holds the edges down
+
+    def within(module: str, packages: tuple[str, ...]) -> bool:
+        return any(module == p or module.startswith(f"{p}.") for p in packages)
+
+    upward = [
+        f"{module} imports {other}"
+        for module, others in sorted(graph.items())
+        if within(module, BELOW_TRIAL)
+        for other in sorted(others)
+        if within(other, ABOVE_THEM)
+    ]
+    assert not upward, "\n".join(upward)

@@ -14,12 +14,12 @@ from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
 from iiwa_wipe.sim.record.mcap_write import _json_rows, contact_sample_indices, write_trial_mcap
 from iiwa_wipe.sim.record.protobuf import PackedBlocks, decode_packed, encode_packed
-from iiwa_wipe.sim.record.replay import control_record, replay_file
 from iiwa_wipe.sim.record.rerun import RerunTarget, record, record_trial
 from iiwa_wipe.sim.record.schemas import BLOCK_TICKS, PACKED
 from iiwa_wipe.sim.trial.build import setup_trial
 from iiwa_wipe.sim.trial.geometry import trial_impact_onsets
 from iiwa_wipe.sim.trial.loop import run_trial
+from iiwa_wipe.sim.trial.replay import control_record, replay_file
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -33,9 +33,7 @@ def trials(tmp_path_factory):
         cfg = TrialConfig(controller=controller, seed=0)
         scene = setup_trial(cfg).scene
         result = run_trial(cfg, scene)
-        path = write_trial_mcap(
-            tmp_path_factory.mktemp(name) / "trial.mcap", result, scene, {"setup": name, "trial": 0}
-        )
+        path = write_trial_mcap(tmp_path_factory.mktemp(name) / "trial.mcap", result, {"setup": name, "trial": 0})
         out[name] = (cfg, result, scene, path)
     assert out["nominal"][1].metrics["impacts"] >= 2  # the replay test covers a bounce
     return out
@@ -112,7 +110,7 @@ def test_the_impact_markers_are_the_impacts_counted_on_a_compliant_sheet(tmp_pat
     scene = setup_trial(cfg).scene
     result = run_trial(cfg, scene)
     assert result.physics.surface_offset_m is not None and result.metrics["impacts"] >= 2
-    path = write_trial_mcap(tmp_path / "trial.mcap", result, scene)
+    path = write_trial_mcap(tmp_path / "trial.mcap", result)
     marked = [json.loads(data) for topic, _, _, data in _messages(path)[1] if topic == "/events/impact"]
     assert len(marked) == result.metrics["impacts"] == len(result.impact_onsets)
     times = [float(result.physics.time_s[i]) for i in result.impact_onsets]
@@ -261,7 +259,7 @@ def test_a_crash_while_writing_leaves_no_file(trials, tmp_path, monkeypatch):
     monkeypatch.setattr(PackedBlocks, "message", failing)
     target = tmp_path / "trial.mcap"
     with pytest.raises(RuntimeError, match="simulated crash"):
-        write_trial_mcap(target, result, scene)
+        write_trial_mcap(target, result)
     assert not target.exists() and not (tmp_path / "trial.mcap.partial").exists()  # nothing torn, nothing left
 
 
@@ -302,7 +300,7 @@ def _rrd_entities(path):
 def test_rrd_holds_the_scene_the_plots_and_a_blueprint(trials, tmp_path):
     _, result, scene, _ = trials["modulated"]
     rrd = tmp_path / "trial.rrd"
-    record_trial(RerunTarget.parse(f"save={rrd}"), result, scene)
+    record_trial(RerunTarget.parse(f"save={rrd}"), result)
     assert not (tmp_path / "trial.rrd.partial").exists()
     entities, rows, times, reader = _rrd_entities(rrd)
     assert EXPECTED_ENTITIES <= entities and "/plots/state/mode" not in entities  # mode: baselines only
@@ -315,9 +313,11 @@ def test_rrd_holds_the_scene_the_plots_and_a_blueprint(trials, tmp_path):
 def test_replay_into_rerun_has_the_live_layout(trials, tmp_path):
     cfg, result, scene, path = trials["modulated"]
     live, replayed = tmp_path / "live.rrd", tmp_path / "replay.rrd"
-    record_trial(RerunTarget("save", str(live)), result, scene)
+    record_trial(RerunTarget("save", str(live)), result)
     trial = read_trial_mcap(path)
-    record(RerunTarget("save", str(replayed)), "replay", trial.config, scene, trial.physics, control_record(trial))
+    onsets = trial_impact_onsets(trial.config, trial.physics)
+    replay = (trial.config, scene, trial.physics, control_record(trial), onsets, result.surfaces[0])
+    record(RerunTarget("save", str(replayed)), "replay", *replay)
     a, b = _rrd_entities(live), _rrd_entities(replayed)
     assert a[0] == b[0] and a[1] == b[1] and a[2] == b[2]
     r = runner.invoke(app, ["replay", str(path), "--rerun", f"save={tmp_path / 'cli.rrd'}"])
@@ -337,7 +337,7 @@ def test_files_written_by_older_versions_still_read_and_replay(tmp_path):
     packed message; the scene named "plane", the plate's old name), one of them without `mode` (as before
     the baselines): they decode, a missing control field as zeros, and replay to the metrics that code
     wrote beside them."""
-    from iiwa_wipe.sim.record.replay import replay_file
+    from iiwa_wipe.sim.trial.replay import replay_file
 
     data = ROOT / "tests" / "data"
     old = read_trial_mcap(data / "trial_3851584.mcap")
@@ -355,7 +355,7 @@ def test_files_written_by_older_versions_still_read_and_replay(tmp_path):
     scene = setup_trial(cfg).scene
     result = run_trial(cfg, scene)
     rrd = tmp_path / "reach.rrd"
-    record_trial(RerunTarget.parse(f"save={rrd}"), result, scene)
+    record_trial(RerunTarget.parse(f"save={rrd}"), result)
     entities = _rrd_entities(rrd)[0]
     assert "/plots/state/mode" in entities  # a baseline's position/force mode is plotted
 
@@ -406,7 +406,7 @@ def test_two_recordings_of_one_trial_stay_two_and_capsules_are_capsules(trials, 
     assert len(ids) == 2 and all(i.startswith("trial-") for i in ids)
     _, result, scene, _ = trials["modulated"]
     rrd = tmp_path / "caps.rrd"
-    record_trial(RerunTarget.parse(f"save={rrd}"), result, scene)
+    record_trial(RerunTarget.parse(f"save={rrd}"), result)
     columns = set()
     for chunk in RrdReader(rrd).stream():
         if chunk.entity_path.startswith("/world/robot/link3/"):

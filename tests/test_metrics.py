@@ -170,7 +170,7 @@ def test_a_new_metric_is_one_function(lift_metric, tmp_path):
     from iiwa_wipe.experiments.cli.tables import summary_lines
     from iiwa_wipe.sim.config import TrialConfig
     from iiwa_wipe.sim.metrics import METRICS
-    from iiwa_wipe.sim.record.replay import replay_file, unknown_when_partial
+    from iiwa_wipe.sim.trial.replay import replay_file, unknown_when_partial
 
     # in every trial's metrics, after the built-ins
     c = contact_from([(0, 100), (1, 40), (0, 40), (1, 100)])

@@ -1,31 +1,31 @@
-"""sim/trial/parts.py: a config's values made into a trial's parts; the config itself holds values only."""
+"""sim/trial/build.py: a config's values made into a trial's parts; the config itself holds values only."""
 
 import pytest
 
 from iiwa_wipe.controllers.transition import ContactParams
 from iiwa_wipe.scenes.surfaces import SURFACES
+from iiwa_wipe.sim.bounces import bounce_rules
 from iiwa_wipe.sim.config import DEFAULT_AIM, TrialConfig
-from iiwa_wipe.sim.trial import parts
+from iiwa_wipe.sim.trial import build
 
 BUILDERS = (
-    "bounce_rules", "sensor_faults", "link_faults", "panel", "elastic_joints", "servo", "modulation_params",
-    "contact_pair", "contact_params", "normal_axis", "plugin",
+    "panel", "elastic_joints", "servo", "modulation_params", "contact_pair", "contact_params", "normal_axis", "plugin",
 )  # fmt: skip
 
 
 def test_the_config_builds_nothing():
-    # every part is made here, none by the config model (issue 22: config is data)
+    # every part is made in sim/trial/build.py, none by the config model (config is data)
     for name in BUILDERS:
-        assert callable(getattr(parts, name))
+        assert callable(getattr(build, name))
         assert not hasattr(TrialConfig, name), f"TrialConfig.{name} is back"
 
 
 def test_a_baseline_holds_the_contact_force_target_or_the_default_where_the_config_holds_a_depth():
-    held = parts.normal_axis(TrialConfig(controller="switched", contact={"force_target_n": 22.0}))
+    held = build.normal_axis(TrialConfig(controller="switched", contact={"force_target_n": 22.0}))
     assert held.force_target_n == 22.0
-    depth = parts.normal_axis(TrialConfig(controller="switched", contact={"force_target_n": None}))
-    assert depth.force_target_n == ContactParams().force_target_n == parts.BASELINE_FORCE_FALLBACK_N
-    assert parts.normal_axis(TrialConfig(controller="modulated")) is None
+    depth = build.normal_axis(TrialConfig(controller="switched", contact={"force_target_n": None}))
+    assert depth.force_target_n == ContactParams().force_target_n == build.BASELINE_FORCE_FALLBACK_N
+    assert build.normal_axis(TrialConfig(controller="modulated")) is None
 
 
 def test_a_baseline_table_checks_its_own_tick():
@@ -46,9 +46,9 @@ def test_each_surface_aims_where_its_registry_entry_says():
 
 def test_the_faults_and_the_rules_follow_the_config():
     clean = TrialConfig()
-    assert not parts.sensor_faults(clean).active and not parts.link_faults(clean).active
+    assert not clean.faults.sensor.params().active and not clean.faults.link.params().active
     noisy = TrialConfig(faults={"sensor": {"noise_n": 1.0}})
-    assert parts.sensor_faults(noisy).active
-    assert parts.bounce_rules(noisy).sensor_threshold_n > parts.bounce_rules(clean).sensor_threshold_n
+    assert noisy.faults.sensor.params().active
+    assert bounce_rules(noisy).sensor_threshold_n > bounce_rules(clean).sensor_threshold_n
     known = TrialConfig(surface_error_m=0.004, faults={"eta_bar_known": True})
-    assert parts.modulation_params(known).eta_bar_m == 0.004
+    assert build.modulation_params(known).eta_bar_m == 0.004

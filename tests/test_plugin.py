@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from iiwa_wipe.controllers.plugin import Controller, ControllerState, load_controller
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.trial import parts
+from iiwa_wipe.sim.trial import build
 from iiwa_wipe.sim.trial.loop import run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,7 +63,7 @@ def test_a_bad_plugin_name_is_refused_with_its_reason(monkeypatch, tmp_path):
     ):
         cfg = TrialConfig(controller=name)  # validating data imports nothing: only a name's form is checked
         with pytest.raises(ValueError, match=reason):
-            parts.plugin(cfg)  # setting a trial up imports it
+            build.plugin(cfg)  # setting a trial up imports it
     with pytest.raises(ValueError, match="module:Class"):
         TrialConfig(controller="not a name")
     r = runner.invoke(app, ["run", "--controller", "nosuch.module:X"])

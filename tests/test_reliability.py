@@ -878,7 +878,7 @@ def test_a_workers_set_up_is_not_on_its_first_trials_clock(tmp_path, monkeypatch
             return stub_trial(cfg)
 
     cfg = load_campaign(_tiny(tmp_path, trials=2))
-    jobs = list(plan(cfg, tmp_path / "out", trial_timeout_s=1.0, write_mcap=False).jobs())
+    jobs = list(plan(cfg, tmp_path / "out", trial_timeout_s=1.0, sinks=()).jobs())
     monkeypatch.setattr(worker, "trial_runner", SlowStart(0.0))
     assert [r["status"] for r in pool.WatchedPool(1, context=fork).run(jobs)] == ["ok", "ok"]
     for job in jobs:

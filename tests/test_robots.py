@@ -16,7 +16,7 @@ from iiwa_wipe.scenes.surfaces import SurfaceSpec
 from iiwa_wipe.scenes.tools import METAL_TOOL
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
-from iiwa_wipe.sim.trial import parts
+from iiwa_wipe.sim.trial import build
 from iiwa_wipe.sim.trial.build import scene_for
 from iiwa_wipe.sim.trial.loop import run_trial
 from iiwa_wipe.sim.viewer_meshes import robot_primitives
@@ -42,7 +42,7 @@ def test_the_servo_takes_the_robots_gains():
     assert ServoSpec.for_robot(panda).kp_nm_per_rad == (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
     assert ServoSpec.for_robot(panda, 2.0).kv_nms_per_rad[0] == 100.0
     cfg = TrialConfig(robot="panda", faults={"servo_gain_scale": 0.5})
-    assert parts.servo(cfg).kp_nm_per_rad[4] == 125.0
+    assert build.servo(cfg).kp_nm_per_rad[4] == 125.0
     with pytest.raises(ValueError, match="7 joints"):
         plane = SurfaceSpec(kind="plane", position_m=(0.6, 0.0, 0.2))
         build_scene(METAL_TOOL, plane, ServoSpec((1.0,) * 6, (1.0,) * 6), robot=panda)
@@ -61,16 +61,16 @@ def test_the_iiwas_two_kuka_interfaces_are_servo_models_beside_ours():
     inertia = np.diag(pin.crba(model, model.createData(), iiwa.home_q))
     assert inertia[0] > 2.0 and inertia[-1] < 0.1  # A1 carries the arm; A7 little more than its rotor
     fri = TrialConfig(servo={"model": "fri_impedance", "stiffness_nm_per_rad": 300.0, "damping_ratio": 0.7})
-    spec = parts.servo(fri)
+    spec = build.servo(fri)
     np.testing.assert_allclose(spec.kp_nm_per_rad, [300.0] * 7)
     np.testing.assert_allclose(spec.kv_nms_per_rad, 2 * 0.7 * np.sqrt(300.0 * inertia), rtol=1e-12)
     stiff = TrialConfig(servo={"model": "position_stiff", "bandwidth_hz": 20.0}, faults={"servo_gain_scale": 2.0})
     w = 2 * math.pi * 20.0
-    np.testing.assert_allclose(parts.servo(stiff).kp_nm_per_rad, 2.0 * inertia * w * w, rtol=1e-12)
-    np.testing.assert_allclose(parts.servo(stiff).kv_nms_per_rad, 2.0 * 2 * 0.7 * inertia * w, rtol=1e-12)
+    np.testing.assert_allclose(build.servo(stiff).kp_nm_per_rad, 2.0 * inertia * w * w, rtol=1e-12)
+    np.testing.assert_allclose(build.servo(stiff).kv_nms_per_rad, 2.0 * 2 * 0.7 * inertia * w, rtol=1e-12)
     scene = scene_for(fri)
     np.testing.assert_allclose(scene.model.actuator_gainprm[scene.pos_actuators, 0], [300.0] * 7)
-    assert parts.servo(TrialConfig()) is None  # ours, unscaled: the model's own
+    assert build.servo(TrialConfig()) is None  # ours, unscaled: the model's own
     assert iiwa.servo_names == ("ours", "fri_impedance", "position_stiff")
     with pytest.raises(ValueError, match="robot 'panda' has ours"):
         TrialConfig(robot="panda", servo={"model": "fri_impedance"})

@@ -6,10 +6,10 @@ import pytest
 
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
-from iiwa_wipe.sim.record.replay import trial_record
 from iiwa_wipe.sim.record.sinks import McapSink, RerunSink, write_all
 from iiwa_wipe.sim.trial.build import scene_for
 from iiwa_wipe.sim.trial.loop import run_trial
+from iiwa_wipe.sim.trial.replay import trial_record
 
 SHORT = {"start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.09},
          "wipe": {"duration_s": 0.2}, "contact": {"settle_s": 0.1}, "seed": 2}  # fmt: skip
@@ -23,7 +23,7 @@ def trial():
 
 def test_the_mcap_sink_writes_the_trial_and_its_metadata(tmp_path, trial):
     result, scene = trial
-    write_all([McapSink(tmp_path / "t.mcap", {"setup": "s", "trial": 7})], result, scene)
+    write_all([McapSink(tmp_path / "t.mcap", {"setup": "s", "trial": 7})], result)
     back = read_trial_mcap(tmp_path / "t.mcap")
     assert back.config == result.config and back.meta["setup"] == "s" and back.meta["trial"] == "7"
     record = trial_record(back)
@@ -35,7 +35,7 @@ def test_the_rerun_sink_saves_a_recording(tmp_path, trial):
 
     result, scene = trial
     path = tmp_path / "t.rrd"
-    write_all([RerunSink(RerunTarget("save", str(path)), "t")], result, scene)
+    write_all([RerunSink(RerunTarget("save", str(path)), "t")], result)
     assert path.stat().st_size > 10_000
 
 
@@ -44,15 +44,15 @@ def test_a_failing_sink_raises_and_the_later_ones_do_not_run(tmp_path, trial):
     seen = []
 
     class Broken:
-        def write(self, result, scene):
+        def write(self, result):
             raise OSError(28, "No space left on device")
 
     class Later:
-        def write(self, result, scene):
+        def write(self, result):
             seen.append(result)
 
     with pytest.raises(OSError):
-        write_all([Broken(), Later()], result, scene)
+        write_all([Broken(), Later()], result)
     assert seen == []
 
 
@@ -80,7 +80,7 @@ def test_a_viewer_is_streamed_to_while_the_trial_runs(monkeypatch, tmp_path):
     sink.tick = lambda view: (seen.append(len(streams)), real_tick(view))  # opened before the first tick
     result = run_trial(cfg, sinks=[sink])
     assert sink._live.ticks == result.control.time_s.size == len(seen) and set(seen) == {1}
-    sinks_module.write_all([sink], result, scene_for(cfg))
+    sinks_module.write_all([sink], result)
     path = tmp_path / "live.rrd"
     path.write_bytes(received[0])
     rows = {}
@@ -99,4 +99,4 @@ def test_an_unreachable_viewer_leaves_the_trial_and_fails_after_it():
     result = run_trial(cfg, sinks=[sink])  # the trial runs whole
     assert result.control.time_s.size > 10 and sink._live.error is not None
     with pytest.raises(RerunUnavailable, match="no Rerun viewer"):
-        sink.write(result, None)
+        sink.write(result)

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from iiwa_wipe.sim.config import TrialConfig
-from iiwa_wipe.sim.faults import CommandLink, LinkFaults, SensorFaults, WristSensor
 from iiwa_wipe.sim.stages import (
     FACTORIES,
     DirectLink,
@@ -19,6 +18,8 @@ from iiwa_wipe.sim.stages import (
     stage,
     trial_stages,
 )
+from iiwa_wipe.sim.stages.link import CommandLink, LinkFaults
+from iiwa_wipe.sim.stages.sensor import SensorFaults, WristSensor
 from iiwa_wipe.sim.trial.build import build_trial
 
 CTX = StageContext(n_sub=20, max_ticks=10, dt_s=0.005, n_joints=7, tool_mass_kg=0.5, gravity_mps2=(0, 0, -9.81))

@@ -19,7 +19,7 @@ from iiwa_wipe.experiments.campaign import trial_dir
 from iiwa_wipe.experiments.campaign.lock import LOCK_NAME
 from iiwa_wipe.experiments.campaign.planning import CAMPAIGN_FILES
 from iiwa_wipe.experiments.cli import app
-from iiwa_wipe.experiments.trial_folder import TRIAL_FILES
+from iiwa_wipe.experiments.trial_folder import trial_files
 
 runner = CliRunner()
 CANARY = b"canary: nothing may write here\n"
@@ -79,7 +79,7 @@ TOP = [*CAMPAIGN_FILES, *FIGURES]
 FILE_PATHS = (
     [name for top in TOP for name in (top, f"{top}.partial")]
     + [LOCK_NAME]
-    + [f"trials/{RUN}/0000/{name}" for file in TRIAL_FILES for name in (file, f"{file}.partial")]
+    + [f"trials/{RUN}/0000/{name}" for file in trial_files() for name in (file, f"{file}.partial")]
 )
 DIR_PATHS = ["trials", f"trials/{RUN}", f"trials/{RUN}/0000"]
 

@@ -20,6 +20,7 @@ from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.experiments.trial_folder import check_trial_folder, remove_torn
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import check_real_dir, check_regular, read_regular, slug, write_json
+from iiwa_wipe.sim.record.sinks import check_sinks
 from iiwa_wipe.sim.record.sizes import trial_output_bytes
 
 
@@ -163,8 +164,7 @@ class Plan:
     out: Path
     trials: int
     resume: bool
-    write_mcap: bool
-    write_rrd: bool
+    sinks: tuple[str, ...]  # what each trial writes besides its records (sim/record/sinks.py SINKS)
     trial_timeout_s: float | None
     notes: list[str]
     to_run: int = 0
@@ -205,8 +205,7 @@ class Plan:
             run_json=run_json,
             seed=seed,
             out_dir=str(trial_dir(self.out, run, i)),
-            write_mcap=self.write_mcap,
-            write_rrd=self.write_rrd,
+            sinks=self.sinks,
             timeout_s=timeout,
             plugin_sha256=digest,
             drawn=draw(self.cfg.draws, seed),
@@ -220,9 +219,7 @@ class Plan:
         n = self.trials
         for run in self.cfg.runs():
             base, run_json, digest, timeout = self._run(run)
-            per_trial = trial_output_bytes(
-                max_sim_s(base), base.control_rate_hz, base.physics_dt_s, self.write_mcap, self.write_rrd
-            )
+            per_trial = trial_output_bytes(max_sim_s(base), base.control_rate_hz, base.physics_dt_s, self.sinks)
             expected = base.model_dump() if self.resume else None  # a finished trial's config, seed aside
             run_dir = trial_dir(self.out, run, 0).parent
             run_there = check_real_dir(run_dir.parent) and check_real_dir(run_dir)
@@ -267,7 +264,11 @@ class Plan:
         if state.record is None or state.record.get("infrastructure") and state.problem is None:
             return False  # never finished, or the machine failed it: run it
         if state.problem is not None:
-            if self.write_mcap and state.record.get("status") == "ok" and not check_regular(directory / "trial.mcap"):
+            if (
+                "mcap" in self.sinks
+                and state.record.get("status") == "ok"
+                and not check_regular(directory / "trial.mcap")
+            ):
                 raise ConfigError(
                     f"{state.problem}, and its trial.mcap is gone too: the folder was changed by hand; delete "
                     f"{directory} to run that trial again"
@@ -306,8 +307,7 @@ def plan(
     trials: int | None = None,
     resume: bool = False,
     *,
-    write_mcap: bool = True,
-    write_rrd: bool = False,
+    sinks: tuple[str, ...] | None = None,
     trial_timeout_s: float | None = None,
     notes: list[str] | None = None,
 ) -> Plan:
@@ -316,7 +316,8 @@ def plan(
     config the campaign gives now, its plug-in file (if any) has the hash it ran with, and the trial.mcap
     it wrote is there; a record that does not verify is named in `notes` and run again (refused where
     its trial.mcap, which a sound trial of an MCAP campaign has, is gone too), a timeout under a shorter
-    limit than now is run again, and any other difference is a ConfigError. A resume into a folder
+    limit than now is run again, and any other difference is a ConfigError. `sinks` None: the campaign
+    file's (`sinks`, default ["mcap"]). A resume into a folder
     whose campaign.json holds another campaign is refused before anything else (check_same_campaign)."""
     n = cfg.trials if trials is None else trials
     try:
@@ -335,8 +336,7 @@ def plan(
         out=out,
         trials=n,
         resume=resume,
-        write_mcap=write_mcap,
-        write_rrd=write_rrd,
+        sinks=check_sinks(cfg.sinks if sinks is None else sinks),
         trial_timeout_s=trial_timeout_s,
         notes=[] if notes is None else notes,
     )

@@ -44,6 +44,7 @@ from iiwa_wipe.experiments.configs import (
 from iiwa_wipe.experiments.records import RecordState, check_record
 from iiwa_wipe.sim.config import Int, Num, TrialConfig, merge_paths, merge_tables
 from iiwa_wipe.sim.io import slug
+from iiwa_wipe.sim.record.sinks import check_sinks
 
 # The largest plan: its runs (set-ups x sweep points) and its trials (runs x trials a run), computed from
 # the tables before any point is expanded. Derived from a budget of 60 s of planning (the time from the
@@ -111,10 +112,17 @@ class CampaignConfig(BaseModel):
     sweeps: list[dict[str, list]] = []
     paper: dict[str, PaperValues] = {}
     ranking: bool = False  # summary.md also ranks the controllers (experiments/campaigns/compare.toml)
-    mcap: bool = True  # write each trial's trial.mcap (the CLI's --mcap/--no-mcap overrides it)
+    # what each trial writes besides its records (sim/record/sinks.py SINKS: "mcap", "rrd"); the CLI's
+    # --mcap/--no-mcap and --rrd add or remove one
+    sinks: list[str] = ["mcap"]
     # each trial's limit of CPU time (the CLI's --trial-timeout overrides it); None: default_timeout_s
     trial_timeout_s: TrialTimeoutS | None = None
     draws: dict[str, Draw] = {}  # per-trial draws (experiments/campaign/draws.py)
+
+    @field_validator("sinks")
+    @classmethod
+    def _sinks(cls, v: list[str]) -> list[str]:
+        return list(check_sinks(v))
 
     @field_validator("draws")
     @classmethod

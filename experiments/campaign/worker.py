@@ -80,8 +80,7 @@ class Job:
     run_json: str  # the run's TrialConfig as JSON, seed aside: one string shared by the run's jobs
     seed: int
     out_dir: str
-    write_mcap: bool = True
-    write_rrd: bool = False
+    sinks: tuple[str, ...] = ("mcap",)  # the trial's files besides its records (sim/record/sinks.py SINKS)
     timeout_s: float = 0.0  # the trial's limit of CPU time, enforced by its watcher (0: none)
     plugin_sha256: str | None = None  # the plug-in file's hash at planning (the run's identity)
     drawn: tuple = ()  # the trial's drawn values, (path, value) (experiments/campaign/draws.py)
@@ -228,9 +227,7 @@ def _run_job(job: Job) -> dict:
                 extra["drawn"] = dict(job.drawn)
             if job.point:
                 extra["point"] = dict(job.point)
-            record, loop_s = write_results(
-                out, result, setup=job.setup, trial=job.index, mcap=job.write_mcap, rrd=job.write_rrd, extra=extra
-            )
+            record, loop_s = write_results(out, result, setup=job.setup, trial=job.index, sinks=job.sinks, extra=extra)
         record = write_metrics(out, record)
     except OSError as exc:
         return io_failure(job, exc, getattr(exc, "what", "metrics.json"))

@@ -63,11 +63,13 @@ def campaign(
     mcap: Annotated[
         bool | None,
         typer.Option(
-            help="Write each trial's trial.mcap (for `wipe replay`, `wipe report`). "
-            "\\[default: the file's `mcap`, true]"
+            help="Write each trial's trial.mcap (for `wipe replay`, `wipe report`): adds or removes the "
+            '"mcap" sink. \\[default: the file\'s `sinks`, ["mcap"]]'
         ),
     ] = None,
-    rrd: Annotated[bool, typer.Option(help="Also save each trial's Rerun recording, trial.rrd.")] = False,
+    rrd: Annotated[
+        bool, typer.Option(help='Also save each trial\'s Rerun recording, trial.rrd (the "rrd" sink).')
+    ] = False,
     robot: Annotated[
         RobotName | None, typer.Option(help=ROBOT_HELP + " Every set-up runs on it (overrides the file).")
     ] = None,
@@ -104,9 +106,10 @@ def campaign(
             cfg = with_robot(cfg, robot.value)
     except ConfigError as exc:
         fail(str(exc))
-    mcap = cfg.mcap if mcap is None else mcap
-    options = CampaignOptions(workers=workers, trials=trials, resume=resume, executor=executor.value,
-                              address=address, mcap=mcap, rrd=rrd, trial_timeout=trial_timeout)  # fmt: skip
+    # --mcap/--no-mcap and --rrd add or remove a sink of the file's
+    sinks = [s for s in cfg.sinks if s != "mcap" or mcap is not False] + ["mcap"] * bool(mcap) + ["rrd"] * rrd
+    options = CampaignOptions(workers=workers, trials=trials, resume=resume, executor=executor.value, address=address,
+                              sinks=tuple(dict.fromkeys(sinks)), trial_timeout=trial_timeout)  # fmt: skip
     _run_campaign(cfg, out, options)
     typer.echo((out / "summary.md").read_text())
     typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")
@@ -116,16 +119,15 @@ def campaign(
 class CampaignOptions:
     """How a campaign runs, beside what it runs (its file) and where (`--out`): the command's options as
     one record. `workers` None: one a core; `trials` None: the file's; `executor` "process" or "ray"
-    (`address`: a Ray cluster's); `mcap`, `rrd`: the trial files written; `trial_timeout` None: each
-    trial's default limit of CPU time."""
+    (`address`: a Ray cluster's); `sinks`: what each trial writes besides its records (sim/record/sinks.py
+    SINKS; None: the campaign file's); `trial_timeout` None: each trial's default limit of CPU time."""
 
     workers: int | None = None
     trials: int | None = None
     resume: bool = False
     executor: str = "process"
     address: str | None = None
-    mcap: bool = True
-    rrd: bool = False
+    sinks: tuple[str, ...] | None = None
     trial_timeout: float | None = None
 
 
@@ -189,9 +191,8 @@ def _run_locked(cfg, out: Path, options: CampaignOptions) -> dict:
     with stop_on_signals():
         try:
             try:
-                the_plan = plan(cfg, out, options.trials, options.resume, write_mcap=options.mcap,
-                                write_rrd=options.rrd, trial_timeout_s=options.trial_timeout,
-                                notes=notes)  # fmt: skip
+                the_plan = plan(cfg, out, options.trials, options.resume, sinks=options.sinks,
+                                trial_timeout_s=options.trial_timeout, notes=notes)  # fmt: skip
                 check_plugins_apart((c, json.loads(p)) for c, p in the_plan.controllers)
                 check_output_dir(out, the_plan.needed_bytes)
                 write_campaign_json(cfg, out, the_plan.trials, the_plan.plugins)

@@ -91,7 +91,7 @@ def replay(
 ) -> None:
     """Recompute a trial's metrics (or a campaign's summary) from MCAP files alone; replay into Rerun."""
     from iiwa_wipe.experiments.replay import replay_campaign
-    from iiwa_wipe.sim.record.replay import replay_file
+    from iiwa_wipe.sim.trial.replay import replay_file
 
     try:
         target = _rerun_target(rerun)
@@ -141,15 +141,18 @@ def replay(
         typer.echo(f"warning: {path} was written before metadata seals: its config cannot be verified", err=True)
     if target is not None and damage is None:
         from iiwa_wipe.sim.record.mcap_read import read_trial_mcap
-        from iiwa_wipe.sim.record.replay import control_record
         from iiwa_wipe.sim.record.rerun import RerunUnavailable, record
         from iiwa_wipe.sim.trial.build import scene_for
+        from iiwa_wipe.sim.trial.geometry import trial_impact_onsets, trial_surfaces
+        from iiwa_wipe.sim.trial.replay import control_record
 
         trial = read_trial_mcap(path)
         if trial.control is None:
             fail(f"{path}: no /control/ticks messages, so there is nothing to draw the controller's signals from")
+        cfg, surfaces = trial.config, trial_surfaces(trial.config)  # the trial's, from its config
+        onsets = trial_impact_onsets(cfg, trial.physics, surfaces)
         try:
-            record(target, path.stem, trial.config, scene_for(trial.config), trial.physics, control_record(trial))
+            record(target, path.stem, cfg, scene_for(cfg), trial.physics, control_record(trial), onsets, surfaces[0])
         except RerunUnavailable as exc:
             typer.echo(f"warning: {exc}", err=True)
             raise typer.Exit(code=1) from None

@@ -144,7 +144,7 @@ def reproduce_sensitivity_cmd(
     from iiwa_wipe.sim.io import write_atomic, write_json
 
     cfg = load_campaign(CAMPAIGN)
-    summary = _run_campaign(cfg, out, CampaignOptions(workers=workers, trials=trials, resume=resume, mcap=False))
+    summary = _run_campaign(cfg, out, CampaignOptions(workers=workers, trials=trials, resume=resume, sinks=()))
     rows = sensitivity_rows(cfg, summary)
     write_json(out / "sensitivity.json", rows)
     sensitivity_figure(rows, out / "sensitivity.png")
@@ -182,9 +182,7 @@ def reproduce_cell_cmd(
 
     folders = {"compare": out / "compare", "cell_faults": out / "cell_faults", "cell": out / "cell"}
     compare = load_campaign(COMPARE)
-    _run_campaign(
-        compare, folders["compare"], CampaignOptions(workers=workers, trials=trials, resume=resume, mcap=False)
-    )
+    _run_campaign(compare, folders["compare"], CampaignOptions(workers=workers, trials=trials, resume=resume, sinks=()))
     n = trials or compare.trials
     leads = tip_leads(folders["compare"], compare, [r for r in compare.runs() if r.startswith("exact-")], n)
     eta_bar = tracking_eta_bar(leads)
@@ -192,13 +190,13 @@ def reproduce_cell_cmd(
     _run_campaign(
         etabar_campaign(eta_bar),
         folders["etabar"],
-        CampaignOptions(workers=workers, trials=trials, resume=resume, mcap=False),
+        CampaignOptions(workers=workers, trials=trials, resume=resume, sinks=()),
     )
     for key, path in (("cell_faults", CELL_FAULTS), ("cell", CELL)):
         _run_campaign(
             load_campaign(path),
             folders[key],
-            CampaignOptions(workers=workers, trials=trials, resume=resume, mcap=False),
+            CampaignOptions(workers=workers, trials=trials, resume=resume, sinks=()),
         )
     rows = cell_rows(folders)
     write_json(out / "cell.json", {"eta_bar_m": eta_bar, "rows": rows})
@@ -254,7 +252,7 @@ def reproduce_entries_cmd(
             report["files"][path.name] = rows
     if sweep:
         cfg = sweep_campaign(load_campaign(PAPER_IDEAL))
-        _run_campaign(cfg, out / "sweep", CampaignOptions(workers=workers, trials=None, resume=resume, mcap=False))
+        _run_campaign(cfg, out / "sweep", CampaignOptions(workers=workers, trials=None, resume=resume, sinks=()))
         report["sweep"] = sweep_rows(cfg, out / "sweep")
     _report(out, "entries", report, entries_markdown(report))
     wrong = [f"{name} {r['setup']}" for name, rows in report["files"].items() for r in rows if not r["matches"]]
@@ -284,7 +282,7 @@ def reproduce_servos_cmd(
                 runs[(cell, name)] = (servo_campaign(load_campaign(path), name, pool, out / "calibrations.json"), None)
     for (cell, name), (cfg, _) in runs.items():
         folder = out / f"{cell}-{name}"
-        _run_campaign(cfg, folder, CampaignOptions(workers=workers, trials=None, resume=resume, mcap=False))
+        _run_campaign(cfg, folder, CampaignOptions(workers=workers, trials=None, resume=resume, sinks=()))
         runs[(cell, name)] = (cfg, folder)
     rows = servo_rows(runs)
     _report(out, "servos", rows, servos_markdown(rows))

@@ -91,7 +91,7 @@ def run(
             from iiwa_wipe.sim.record.sizes import trial_output_bytes
 
             check_output_dir(
-                out, trial_output_bytes(max_sim_s(cfg), cfg.control_rate_hz, cfg.physics_dt_s, mcap, False)
+                out, trial_output_bytes(max_sim_s(cfg), cfg.control_rate_hz, cfg.physics_dt_s, ("mcap",) * mcap)
             )
     except (ConfigError, ValueError) as exc:
         fail(str(exc))
@@ -126,17 +126,15 @@ def run(
             typer.echo(printed.getvalue(), err=True, nl=False)
     for line in summary_lines(result):
         typer.echo(line)
-    from iiwa_wipe.sim.trial.build import scene_for
-
     if out is not None:  # the results first: a viewer that fails must not lose them
-        record, _ = trial_folder.write_results(out, result, setup=RUN_SETUP, trial=0, mcap=mcap, rrd=False)
+        record, _ = trial_folder.write_results(out, result, setup=RUN_SETUP, trial=0, sinks=("mcap",) * mcap)
         trial_folder.write_metrics(out, record)
         typer.echo(f"  wrote {out / 'metrics.json'}" + (f" and {out / 'trial.mcap'}" if mcap else ""))
     if rerun is not None:
         from iiwa_wipe.sim.record.rerun import RerunUnavailable
 
         try:
-            write_all(sinks, result, scene_for(cfg))
+            write_all(sinks, result)
         except RerunUnavailable as exc:
             typer.echo(f"warning: {exc}", err=True)
             raise typer.Exit(code=1) from None

@@ -41,7 +41,7 @@ from iiwa_wipe.scenes.materials import calibrate_dampratio
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import write_atomic, write_json
-from iiwa_wipe.sim.trial.parts import contact_pair
+from iiwa_wipe.sim.trial.build import contact_pair
 
 SETUPS = (("plate", "metal"), ("fender", "plastic"))
 START_HEIGHT_M = 0.085  # the middle of Table I's 8-9 cm

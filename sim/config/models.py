@@ -19,7 +19,8 @@ from iiwa_wipe.controllers.modulation import ModulationParams
 from iiwa_wipe.controllers.transition import ContactParams
 from iiwa_wipe.controllers.wipe import WipePattern
 from iiwa_wipe.sim.config.fields import Num, Strict, params_model
-from iiwa_wipe.sim.faults import LinkFaults, SensorFaults
+from iiwa_wipe.sim.stages.link import LinkFaults
+from iiwa_wipe.sim.stages.sensor import SensorFaults
 
 
 class ModulationConfig(params_model(ModulationParams, omit=("omega_min_per_s",), renamed={"omega_per_s": "omega_hz"})):
@@ -140,14 +141,14 @@ class ReachConfig(BaselineConfig, params_model(ReachParams, renamed={"rate_per_s
 
 
 class SensorFaultsConfig(params_model(SensorFaults)):
-    """The wrist F/T sensor as the robot reads it (sim/faults.py SensorFaults, WristSensor): white noise
+    """The wrist F/T sensor as the robot reads it (sim/stages/sensor.py SensorFaults, WristSensor): white noise
     (1 sigma), a bias, a drift from the trial's start, the sensor's own first-order filter, and
     `sampled`: the controller reads the newest `sensor_rate_hz` sample instead of the mean over its tick
     (implied by any other fault). The controller and the `sensor` bounce count read the same samples."""
 
 
 class LinkFaultsConfig(params_model(LinkFaults)):
-    """The position interface between the controller and the servo (sim/faults.py LinkFaults,
+    """The position interface between the controller and the servo (sim/stages/link.py LinkFaults,
     CommandLink)."""
 
 
@@ -167,7 +168,7 @@ class FaultsConfig(Strict):
     servo_gain_scale: Num = Field(1.0, gt=0, le=10)
     # white noise on the measured joint positions (1 sigma, rad a joint, at the control rate): what the
     # robot's measured state carries with modulation.state = "measured" or "reset_to_measured"
-    # (sim/faults.py Encoders), and what the measured bounce count's noise floor adds (sim/metrics.py)
+    # (sim/stages/encoders.py Encoders), and what the measured bounce count's noise floor adds (sim/metrics.py)
     encoder_noise_rad: Num = Field(0.0, ge=0, le=0.01)
 
 

@@ -17,7 +17,7 @@ Channels (log time = simulated time in ns; encoding, schema, rate: content):
   otherwise): contact count, normal force, force vector, surface normal, contact point;
 - /events/impact (json iiwa_wipe.Impact, one per impact): onset time and normal velocity;
 - /control/tick (protobuf iiwa_wipe.ControlTick, one message every control tick, scalars as plain
-  doubles: a plot of `/control/tick.vn_ref` is a 200 Hz series): the whole control record of sim/trial/signals.py
+  doubles: a plot of `/control/tick.vn_ref` is a 200 Hz series): the whole control record of sim/result.py
   (joints measured and commanded, DS state, Γ, v_n, N, region, phase, blend weight, ω, Λ's first row,
   press depth, wrist force), with δ and the tool's measured normal velocity (`delta_mps`, `vn_meas`)
   beside it; files written before it hold /control/ticks (4 ticks a packed message), still read;

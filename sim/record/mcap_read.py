@@ -21,7 +21,7 @@ from iiwa_wipe.sim.physics_record import PhysicsRecord
 from iiwa_wipe.sim.record.protobuf import decode_packed
 from iiwa_wipe.sim.record.schemas import CONTROL_FIELDS, PHYSICS_FIELDS, TICK_FIELDS, control_fields
 from iiwa_wipe.sim.record.seal import SEAL_KEY, seal_problem
-from iiwa_wipe.sim.trial.signals import JOINTS
+from iiwa_wipe.sim.result import JOINTS
 
 
 class McapDamaged(RuntimeError):

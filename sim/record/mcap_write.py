@@ -29,7 +29,6 @@ from iiwa_wipe.sim.record.schemas import (
     packed_descriptor,
 )
 from iiwa_wipe.sim.record.seal import sealed
-from iiwa_wipe.sim.trial.geometry import result_impact_onsets, trial_surfaces
 from iiwa_wipe.sim.viewer_meshes import scene_primitives
 
 
@@ -163,13 +162,13 @@ def _contact_messages(cfg, phys, surface) -> tuple[list[float], list[bytes]]:
     return phys.time_s[idx].tolist(), rows
 
 
-def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None = None) -> Path:
+def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None) -> Path:
     """Write the trial to `path` atomically (`path.partial` until it is finished).
 
     Long because the file is written in one pass, block by block of BLOCK_TICKS ticks in time order (a
     truncated file keeps every channel up to the damage), from arrays prepared once above the loop;
     the loop body is the one place that knows every channel's order within a block."""
-    cfg, phys, ctrl = result.config, result.physics, result.control
+    cfg, phys, ctrl, scene = result.config, result.physics, result.control, result.scene
     path = Path(path)
     with atomic_open(path) as fh:
         # 256 kB chunks: a truncated file loses only its last chunk (about 0.3 s of a trial).
@@ -228,7 +227,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
             ],
         )
         lam = ctrl.lam_rows()
-        true_surface, model_surface = result.surfaces or trial_surfaces(cfg)  # as the trial set them up
+        true_surface, model_surface = result.surfaces  # as the trial set them up
         last = phys.time_s.size - 1
         ends = np.minimum((np.arange(ctrl.time_s.size) + 1) * n_sub - 1, last)  # each tick's last step
         vn_meas = normal_velocity(model_surface, phys.tip_pos_m[ends], phys.tip_vel_mps[ends])
@@ -251,7 +250,7 @@ def write_trial_mcap(path: str | os.PathLike, result, scene, extra: dict | None 
 
         surface = true_surface
         contact_times, contacts = _contact_messages(cfg, phys, surface)
-        onsets = result_impact_onsets(result)
+        onsets = result.impact_onsets
         next_contact = next_impact = 0
 
         # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps

@@ -7,7 +7,7 @@ import functools
 
 import numpy as np
 
-from iiwa_wipe.sim.trial.signals import JOINTS
+from iiwa_wipe.sim.result import JOINTS
 
 
 @functools.cache

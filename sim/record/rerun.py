@@ -32,7 +32,6 @@ import rerun.blueprint as rrb
 from iiwa_wipe.sim.metrics import contact_signals, normal_velocity
 from iiwa_wipe.sim.physics_record import PhysicsRecord
 from iiwa_wipe.sim.record.poses import body_poses
-from iiwa_wipe.sim.trial.geometry import result_impact_onsets, trial_impact_onsets
 from iiwa_wipe.sim.viewer_meshes import robot_primitives, surface_mesh, wxyz_to_xyzw
 
 TIMELINE = "sim_time"
@@ -93,11 +92,11 @@ def _series(rec, path: str, t: np.ndarray, values: np.ndarray) -> None:
     rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=t)], columns=rr.Scalars.columns(scalars=values))
 
 
-def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, control, onsets=None, surface=None) -> None:
+def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, control, onsets, surface) -> None:
     """Log one trial's scene and signals. `control` is the loop's ControlRecord (or one read back from
     an MCAP file): the same function draws a live trial and a replay. `onsets`: the impacts' physics
-    steps, and `surface`: the true surface, where the caller has them (a live trial's result); None:
-    found from the config (a replay).
+    steps, and `surface`: the true surface (a live trial's result's; a replay's caller finds them from
+    the config: experiments/cli/inspect.py).
 
     Long because Rerun's logging is a sequence of entity paths, each logged with its archetype (the arm's
     primitives, the surfaces, the bodies' transforms, the time series, the joints, the impacts); the blocks
@@ -156,7 +155,6 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
     rec.log("world/ds_target", rr.Points3D.from_fields(radii=0.006, colors=[255, 200, 0]), static=True)
     rec.log("world/tip_path", rr.LineStrips3D([control.x_meas], colors=[[0, 200, 80]], radii=0.001), static=True)
 
-    surface = surface or cfg.surface_spec().distance_function()
     t = physics.time_s
     contact, gap, vn, force = contact_signals(surface, physics)
     _series(rec, "plots/normal_velocity/measured", t, vn)
@@ -192,7 +190,6 @@ def log_trial(rec: rr.RecordingStream, cfg, scene, physics: PhysicsRecord, contr
             origins=points, vectors=normals * (force[idx] * FORCE_ARROW_M_PER_N)[:, None]
         ).partition(np.ones(idx.size, dtype=int)),
     )
-    onsets = trial_impact_onsets(cfg, physics) if onsets is None else onsets
     for n, i in enumerate(onsets):
         rec.set_time(TIMELINE, duration=float(t[i]))
         rec.log(
@@ -234,9 +231,9 @@ def record(
     scene,
     physics: PhysicsRecord,
     control,
+    onsets: list[int],
+    surface,
     timeout_s: float = RERUN_TIMEOUT_S,
-    onsets=None,
-    surface=None,
 ) -> None:
     """Log a trial to `target`; a saved .rrd is written as FILE.partial and renamed when complete. A
     viewer that cannot be reached within `timeout_s` (connect), cannot be started (spawn) or a file that
@@ -315,11 +312,11 @@ class LiveRecording:
         rec.log("plots/force/read", rr.Scalars(float(view.force_n)))
         self.ticks += 1
 
-    def finish(self, result, scene) -> None:
+    def finish(self, result) -> None:
         if self.error is not None:
             raise self.error
         try:
-            log_trial(self.rec, result.config, scene, result.physics, result.control, **_from_result(result))
+            log_trial(self.rec, result.config, result.scene, result.physics, result.control, **_from_result(result))
             self.rec.flush(timeout_sec=self.timeout_s)
             self.rec.disconnect()
         except Exception as exc:  # noqa: BLE001 - any viewer failure, named; the science is elsewhere
@@ -328,9 +325,9 @@ class LiveRecording:
 
 def _from_result(result) -> dict:
     """What a live trial's result gives `log_trial` beyond its records: the impact onsets and the true
-    surface, on the trial's own surfaces (a replay finds them from the config)."""
-    return {"onsets": result_impact_onsets(result), "surface": result.surfaces[0] if result.surfaces else None}
+    surface, on the trial's own surfaces."""
+    return {"onsets": result.impact_onsets, "surface": result.surfaces[0]}
 
 
-def record_trial(target: RerunTarget, result, scene, name: str = "trial") -> None:
-    record(target, name, result.config, scene, result.physics, result.control, **_from_result(result))
+def record_trial(target: RerunTarget, result, name: str = "trial") -> None:
+    record(target, name, result.config, result.scene, result.physics, result.control, **_from_result(result))

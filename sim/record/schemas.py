@@ -3,7 +3,7 @@ packed protobuf messages (sim/record/__init__.py lists the channels)."""
 
 from __future__ import annotations
 
-from iiwa_wipe.sim.trial.signals import SCALAR_SIGNALS, VEC_SIGNALS, signal_widths
+from iiwa_wipe.sim.result import SCALAR_SIGNALS, VEC_SIGNALS, signal_widths
 
 CONTACT_WINDOW_S = 0.01  # /contact is at physics rate this long before and after every contact change
 BLOCK_TICKS = 4  # /tf, /joints/*, /tool/tip every 4th control tick (50 Hz); 4 ticks per packed message
@@ -51,10 +51,10 @@ PHYSICS_FIELDS = (
     ("contact_force_n", 3),
     ("wrist_force_n", 3),
     ("wrist_torque_nm", 3),
-    ("sensor_reading_n", 1),  # only where the trial had a faulted sensor (sim/faults.py): a field a file lacks
+    ("sensor_reading_n", 1),  # only where the trial had a faulted sensor (sim/stages/sensor.py): a field a file lacks
     ("surface_offset_m", 1),  # only where the surface was a compliant sheet (scenes/compliance.py)
 )
-# /control/ticks, iiwa_wipe.ControlTicks: every control tick (sim/trial/signals.py's ControlRecord + Lambda's row).
+# /control/ticks, iiwa_wipe.ControlTicks: every control tick (sim/result.py's ControlRecord + Lambda's row).
 # Field numbers are positions here: new fields go at the end, so files written before them still decode
 # (a field a file lacks reads back as zeros: `mode` before the baselines).
 APPENDED_CONTROL_FIELDS = (("mode", 1),)

@@ -1,12 +1,19 @@
 """The logging interface: a sink sees a trial as it runs and gets its result when it is finished.
 
-A sink has `write(result, scene)`, called once the trial is over (`write_all`), and may have the live
-hooks `start(trial, cfg)`, before the first tick, and `tick(view)`, after every control tick with the
-loop's `TickView` (`run_trial(cfg, sinks=[...])`). The MCAP file is written at the end, atomically; a
-Rerun viewer (spawn or connect) is streamed to live, every tick, then given the whole trial.
+A sink has `write(result)`, called once the trial is over (`write_all`; the result carries its scene),
+and may have the live hooks `start(trial, cfg)`, before the first tick, and `tick(view)`, after every
+control tick with the loop's `TickView` (`run_trial(cfg, sinks=[...])`). The MCAP file is written at the
+end, atomically; a Rerun viewer (spawn or connect) is streamed to live, every tick, then given the whole
+trial.
 
-The sinks are off unless asked for (`wipe run --out/--rerun`, `wipe campaign`, which writes MCAP by
-default and Rerun on `--rrd`), and cost nothing while off: the loop records its signals in memory
+The sinks a campaign or `wipe run --out` writes into a trial's folder are named (`sinks = ["mcap",
+"rrd"]` in a campaign file; `--no-mcap` and `--rrd` are shorthands) and registered in SINKS: each entry
+says its file, whether a failure to write it fails the trial (the MCAP file, which replay and the
+reports read) or is noted in info.json (a Rerun recording), its size against trial.mcap's for the
+free-space check (sim/record/sizes.py), and makes the sink for a folder. A new sink is its class and
+one `SINKS.register` call (docs/architecture.md).
+
+The sinks are off unless asked for, and cost nothing while off: the loop records its signals in memory
 either way, and makes a TickView only for a sink with live hooks (bench/log_overhead.py: what they
 cost on).
 
@@ -16,13 +23,16 @@ this module, loads neither the MCAP writer nor Rerun for a trial without sinks.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
+from iiwa_wipe.registry import Registry
+
 
 class TrialSink(Protocol):
-    def write(self, result, scene) -> None: ...
+    def write(self, result) -> None: ...
 
 
 class LiveSink(TrialSink, Protocol):
@@ -42,10 +52,10 @@ class McapSink:
     path: Path
     extra: dict | None = None
 
-    def write(self, result, scene) -> None:
+    def write(self, result) -> None:
         from iiwa_wipe.sim.record.mcap_write import write_trial_mcap
 
-        write_trial_mcap(self.path, result, scene, self.extra)
+        write_trial_mcap(self.path, result, self.extra)
 
 
 class RerunSink:
@@ -67,15 +77,50 @@ class RerunSink:
         if self._live is not None:
             self._live.tick(view)
 
-    def write(self, result, scene) -> None:
+    def write(self, result) -> None:
         if self._live is not None:
-            self._live.finish(result, scene)
+            self._live.finish(result)
             return
         from iiwa_wipe.sim.record.rerun import record_trial
 
-        record_trial(self.target, result, scene, self.name)
+        record_trial(self.target, result, self.name)
 
 
-def write_all(sinks: list[TrialSink], result, scene) -> None:
+def write_all(sinks: list[TrialSink], result) -> None:
     for sink in sinks:
-        sink.write(result, scene)
+        sink.write(result)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SinkKind:
+    """A sink a trial's folder can hold: `make(folder, label, meta)` -> the sink (`label` names the
+    trial in a viewer, `meta` goes into a file's own metadata: its set-up and trial number)."""
+
+    name: str
+    file: str  # the file it writes in the trial's folder
+    make: Callable[[Path, str, dict], TrialSink]
+    required: bool  # a failure to write it fails the trial (else info.json says `<name>_error`)
+    share_of_mcap: float  # its size against the trial's MCAP file (sim/record/sizes.py)
+
+
+SINKS: Registry[SinkKind] = Registry("sink", lambda name, make, **fields: SinkKind(name=name, make=make, **fields))
+
+
+@SINKS.register("mcap", file="trial.mcap", required=True, share_of_mcap=1.0)
+def mcap_file(folder: Path, label: str, meta: dict) -> McapSink:
+    return McapSink(Path(folder) / "trial.mcap", meta)
+
+
+@SINKS.register("rrd", file="trial.rrd", required=False, share_of_mcap=0.7)  # measured: sim/record/sizes.py
+def rrd_file(folder: Path, label: str, meta: dict) -> RerunSink:
+    from iiwa_wipe.sim.record.rerun import RerunTarget  # loads Rerun: only where a recording is saved
+
+    return RerunSink(RerunTarget("save", str(Path(folder) / "trial.rrd")), label)
+
+
+def check_sinks(names) -> tuple[str, ...]:
+    """The names, checked against SINKS (a ValueError names an unknown one), in order, each once."""
+    names = tuple(dict.fromkeys(names))
+    for name in names:
+        SINKS[name]  # raises for an unknown sink, naming the known ones
+    return names

@@ -1,28 +1,41 @@
-"""Building a trial, once: its scene (built once per process and cached), its true and modelled
-surfaces, its seeded start state, its controller and IK, its stages (sim/stages/) and its bounce rules,
-the arm's limits along the normal at the start. `build_trial` is the one place; the loop, the env and
-the writers read the `Trial` it returns (the writers through the `TrialResult`, which carries its
-surfaces)."""
+"""Building a trial, once: where a config's values become a trial's parts. `build_trial` makes each
+part once: the scene (built once per process and cached), the true and modelled surfaces, the seeded
+start state, the controller (its modulation and contact parameters, a baseline's normal-axis law or a
+plug-in) and the IK, the stages (sim/stages/), the bounce rules and the arm's limits along the normal
+at the start. The loop and the env read the `Trial` it returns, the writers the `TrialResult`, which
+carries its scene and surfaces; nothing downstream rebuilds a part from the config.
+
+The part functions below (`contact_pair`, `servo`, `panel`, ...) each read a validated `TrialConfig`
+and return a fresh object. A replay, which runs no trial, calls `trial_metrics` (its rho and bounce
+rules from the config and the seed's start pose, no controller: it never imports a plug-in).
+
+Lazy imports: the scene builder (MuJoCo) is imported when a scene is built, so that what reads a
+part's figures without building a trial (`wipe report`'s contact pair) loads no simulator.
+"""
 
 from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from iiwa_wipe.controllers.axis_bandwidth import AxisLimits, axis_limits, kinematic_rho_m
+from iiwa_wipe.controllers.baselines.axis import BASELINE_AXES
 from iiwa_wipe.controllers.ik import DampedLeastSquaresIK
+from iiwa_wipe.controllers.modulation import ModulationParams
 from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
-from iiwa_wipe.controllers.transition import TransitionController
-from iiwa_wipe.robots import get_robot
-from iiwa_wipe.scenes.builder import Scene, build_scene
+from iiwa_wipe.controllers.plugin import make_controller
+from iiwa_wipe.controllers.transition import CONTROLLERS, ContactParams, TransitionController
+from iiwa_wipe.robots import ServoParams, get_robot
+from iiwa_wipe.scenes.materials import ContactPair
+from iiwa_wipe.scenes.materials import contact_pair as material_pair
 from iiwa_wipe.scenes.tools import get_tool
-from iiwa_wipe.sim.bounces import BounceRules
+from iiwa_wipe.sim.bounces import BounceRules, bounce_rules
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.physics_record import PhysicsRecord
 from iiwa_wipe.sim.stages import StageContext, Stages, trial_stages
-from iiwa_wipe.sim.trial import parts
 from iiwa_wipe.sim.trial.geometry import (
     _registered,
     _surface_frame,
@@ -31,6 +44,93 @@ from iiwa_wipe.sim.trial.geometry import (
     trial_signals,
     trial_surfaces,
 )
+
+if TYPE_CHECKING:
+    from iiwa_wipe.scenes.builder import Scene
+
+# A baseline's normal law holds a force after contact. Where the config holds a press depth instead
+# (contact.force_target_n = None, which only the DS controllers can follow), the baseline holds the
+# contact phase's default force target, ContactParams'.
+BASELINE_FORCE_FALLBACK_N = ContactParams().force_target_n
+
+
+def panel(cfg: TrialConfig):
+    """The sheet's panel (scenes/compliance.py), None where the surface is rigid."""
+    if cfg.sheet.model == "rigid":
+        return None
+    from iiwa_wipe.scenes.compliance import panel_for  # the scene builder's module: loads MuJoCo
+
+    given = cfg.sheet.model_dump(exclude={"model"})
+    return panel_for(cfg.scene, cfg.surface_spec().radius_m, **given)
+
+
+def elastic_joints(cfg: TrialConfig):
+    """The arm's elastic joints, scaled (None: rigid); a ValueError where the arm has no figures."""
+    if cfg.joints.model == "rigid":
+        return None
+    figures = get_robot(cfg.robot).elastic_joints
+    if figures is None:
+        raise ValueError(f"robot {cfg.robot!r} gives no elastic-joint figures (robots/{cfg.robot}/spec.py)")
+    return figures.scaled(cfg.joints.stiffness_scale, cfg.joints.damping_scale)
+
+
+def servo(cfg: TrialConfig):
+    """The joint servo: the gains of `servo.model` (robots/<arm>/spec.py), times faults.servo_gain_scale
+    (None: the robot's own gains, unscaled)."""
+    scale = cfg.faults.servo_gain_scale
+    if scale == 1.0 and cfg.servo.model == "ours":
+        return None
+    from iiwa_wipe.scenes.builder import ServoSpec  # the scene builder: loads MuJoCo
+
+    figures = cfg.servo.model_dump(exclude={"model"})
+    kp, kv = get_robot(cfg.robot).servo_gains(cfg.servo.model, ServoParams(**figures))
+    return ServoSpec(tuple(k * scale for k in kp), tuple(k * scale for k in kv))
+
+
+def modulation_params(cfg: TrialConfig) -> ModulationParams:
+    """The modulation's parameters, with eta_bar = |surface_error_m| (in place of modulation.eta_bar_m)
+    where faults.eta_bar_known."""
+    params = cfg.modulation.params()
+    if cfg.faults.eta_bar_known:
+        params = replace(params, eta_bar_m=abs(cfg.surface_error_m))
+    return params
+
+
+def contact_pair(cfg: TrialConfig) -> ContactPair:
+    """The tool-surface material pair, with the config's overrides. Whether MuJoCo can realise it at this
+    physics step is checked when the scene is built (scenes/materials.py), so a sweep point it cannot
+    realise fails its trials with the reason instead of refusing the whole campaign."""
+    return material_pair(
+        get_tool(cfg.tool).material,
+        cfg.surface_spec().material,
+        cfg.contact.restitution,
+        cfg.contact.timeconst_s,
+        cfg.contact.friction,
+    )
+
+
+def contact_params(cfg: TrialConfig) -> ContactParams:
+    """The contact phases' parameters: the press, the force target and the wipe."""
+    return cfg.contact.params(wipe=cfg.wipe.params())
+
+
+def normal_axis(cfg: TrialConfig):
+    """The baseline's normal-axis controller (None for the DS controllers and plug-ins)."""
+    if cfg.controller not in BASELINE_AXES:
+        return None
+    axis_class, params_class = BASELINE_AXES[cfg.controller]
+    # a law that integrates over the control tick takes the trial's (its config omits dt_s)
+    tick = {"dt_s": cfg.control_dt_s} if "dt_s" in params_class.__dataclass_fields__ else {}
+    force = cfg.contact.force_target_n
+    params = getattr(cfg.baselines, cfg.controller).params(**tick)
+    return axis_class(params, BASELINE_FORCE_FALLBACK_N if force is None else force)
+
+
+def plugin(cfg: TrialConfig):
+    """A fresh instance of the plug-in controller (None for a built-in one): this imports and runs the
+    plug-in's code (a ValueError names the module or class that is missing)."""
+    return None if cfg.controller in CONTROLLERS else make_controller(cfg.controller, cfg.controller_params)
+
 
 _SCENES: OrderedDict = OrderedDict()
 SCENE_CACHE = 8  # scenes a process keeps (a sweep over contact figures builds one per point)
@@ -41,17 +141,18 @@ def scene_for(cfg: TrialConfig) -> Scene:
     servo) and reused, the SCENE_CACHE most recently used kept (a Scene is read-only: every trial makes
     its own MjData and Pinocchio data)."""
     spec = cfg.surface_spec()
-    pair = parts.contact_pair(cfg)
-    servo = parts.servo(cfg)
-    sheet, elastic = parts.panel(cfg), parts.elastic_joints(cfg)
-    key = (cfg.robot, cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair, servo, sheet, elastic)
+    pair, gains = contact_pair(cfg), servo(cfg)
+    sheet, elastic = panel(cfg), elastic_joints(cfg)
+    key = (cfg.robot, cfg.tool, spec, cfg.physics_dt_s, cfg.substeps, pair, gains, sheet, elastic)
     if key in _SCENES:
         _SCENES.move_to_end(key)
         return _SCENES[key]
+    from iiwa_wipe.scenes.builder import build_scene  # loads MuJoCo: only where a scene is built
+
     scene = build_scene(
         get_tool(cfg.tool),
         spec,
-        servo,
+        gains,
         physics_dt_s=cfg.physics_dt_s,
         history_samples=cfg.substeps,
         contact=pair,
@@ -77,6 +178,7 @@ class Trial:
     ik: DampedLeastSquaresIK
     q0: np.ndarray  # the start joint configuration (IK from the robot's home pose)
     x0: np.ndarray  # the start tip position
+    limits: AxisLimits  # what the servoed arm can follow along the normal at q0
     stages: Stages | None = None  # between the physics and the controller (None: a setup's, no loop)
     max_ticks: int = 0  # the approach's timeout and the contact phases, in ticks
     rules: BounceRules | None = None  # the bounce counts' thresholds (sim/bounces.py)
@@ -121,11 +223,11 @@ def _start_state(cfg: TrialConfig, scene: Scene, true_surface=None) -> _Start:
     return _Start(frame=frame, aim=aim, target=target, ik=ik, q0=q0, x0=x0, scene=scene)
 
 
-def _trial_params(cfg: TrialConfig, start: _Start):
-    """The modulation's parameters, with the kinematic rule's rho where it is asked for."""
-    params = parts.modulation_params(cfg)
+def _trial_params(cfg: TrialConfig, limits: AxisLimits) -> ModulationParams:
+    """The modulation's parameters, with the kinematic rule's rho (from the arm's limits at the start
+    pose) where it is asked for."""
+    params = modulation_params(cfg)
     if cfg.modulation.rho_rule == "kinematic":
-        limits = start_axis_limits(start.scene, start.ik, start.q0, start.frame[:, 2])
         rho = kinematic_rho_m(limits, params.delta_mps, params.eta_bar_m, cfg.modulation.bandwidth_ratio)
         params = replace(params, rho_m=rho)  # checks the paper's conditions again, for this rho
     return params
@@ -141,14 +243,14 @@ def build_trial(cfg: TrialConfig, scene: Scene | None = None) -> Trial:
         n_sub=cfg.substeps, max_ticks=ticks, dt_s=cfg.control_dt_s, n_joints=scene.robot.nq,
         tool_mass_kg=scene.tool.mass_kg, gravity_mps2=tuple(scene.model.opt.gravity),
     )  # fmt: skip
-    rules = parts.bounce_rules(cfg, contact_normal_row(start))
+    rules = bounce_rules(cfg, contact_normal_row(start))
     return replace(setup, stages=trial_stages(cfg, context), max_ticks=ticks, rules=rules)
 
 
 def contact_normal_row(start: _Start) -> np.ndarray:
     """J_n, the normal row of the tip's linear Jacobian at the contact pose (the tip on the aim point,
     the tool along the inward normal, solved from the start pose): what the measured count's noise floor
-    maps the joint resolution through (sim/trial/parts.py bounce_rules)."""
+    maps the joint resolution through (sim/bounces.py bounce_rules)."""
     normal = start.frame[:, 2]
     q, err = start.ik.solve_pose(start.q0, start.aim, -normal)
     if err > 1e-4:
@@ -160,7 +262,7 @@ def trial_bounce_rules(cfg: TrialConfig) -> BounceRules:
     """The trial's bounce rules from its config alone (what a replay recomputes its metrics with): the
     start state is drawn again from the seed, for the contact pose's Jacobian. It builds no controller,
     so a replay never imports a plug-in."""
-    return parts.bounce_rules(cfg, contact_normal_row(_start_state(cfg, scene_for(cfg))))
+    return bounce_rules(cfg, contact_normal_row(_start_state(cfg, scene_for(cfg))))
 
 
 def setup_trial(cfg: TrialConfig, scene: Scene | None = None) -> Trial:
@@ -174,20 +276,20 @@ def _setup(cfg: TrialConfig, scene: Scene | None = None) -> tuple[Trial, _Start]
     true_surface, controller_surface = trial_surfaces(cfg)
     start = _start_state(cfg, scene, true_surface)
     ds = paper_iiwa_ds(start.target, start.frame)
-    params = _trial_params(cfg, start)
+    limits = start_axis_limits(scene, start.ik, start.q0, start.frame[:, 2])
     controller = TransitionController(
         cfg.controller,
         ds,
         controller_surface,
-        params,
-        contact=parts.contact_params(cfg),
+        _trial_params(cfg, limits),
+        contact=contact_params(cfg),
         frame=start.frame,
-        axis=parts.normal_axis(cfg),
-        plugin=parts.plugin(cfg),
+        axis=normal_axis(cfg),
+        plugin=plugin(cfg),
     )
     trial = Trial(
         scene=scene, true_surface=true_surface, controller_surface=controller_surface, controller=controller,
-        ik=start.ik, q0=start.q0, x0=start.x0,
+        ik=start.ik, q0=start.q0, x0=start.x0, limits=limits,
     )  # fmt: skip
     return trial, start
 
@@ -205,7 +307,8 @@ def trial_rho_m(cfg: TrialConfig) -> float:
     builds no controller, so a replay never imports a plug-in."""
     if cfg.modulation.rho_rule == "fixed":
         return cfg.modulation.rho_m
-    return _trial_params(cfg, _start_state(cfg, scene_for(cfg))).rho_m
+    start = _start_state(cfg, scene_for(cfg))
+    return _trial_params(cfg, start_axis_limits(start.scene, start.ik, start.q0, start.frame[:, 2])).rho_m
 
 
 def trial_metrics(

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from iiwa_wipe.sim.trial.signals import (
+from iiwa_wipe.sim.result import (
     ControlRecord,
 )
 

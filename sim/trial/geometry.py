@@ -9,10 +9,10 @@ import numpy as np
 
 from iiwa_wipe.controllers.surfaces import rigid_transformed, tangent_plane_at
 from iiwa_wipe.scenes.tools import get_tool
+from iiwa_wipe.sim.bounces import bounce_rules
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.metrics import TrialSignals, metrics_of
 from iiwa_wipe.sim.physics_record import PhysicsRecord
-from iiwa_wipe.sim.trial.parts import bounce_rules
 
 
 def _surface_frame(surface, aim: np.ndarray, rot: np.ndarray) -> np.ndarray:

@@ -32,18 +32,37 @@ from iiwa_wipe.scenes.builder import Scene
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.physics_record import PhysicsRecord
 from iiwa_wipe.sim.record.sinks import live
-from iiwa_wipe.sim.trial.build import Trial, build_trial, start_axis_limits
-from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
-from iiwa_wipe.sim.trial.geometry import trial_metrics_of, trial_signals
-from iiwa_wipe.sim.trial.signals import (
+from iiwa_wipe.sim.result import (
     SCALAR_SIGNALS,
     VEC_SIGNALS,
     ControlRecord,
     TrialDiverged,
     TrialResult,
-    history_index,
     signal_widths,
 )
+from iiwa_wipe.sim.trial.build import Trial, build_trial
+from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
+from iiwa_wipe.sim.trial.geometry import trial_metrics_of, trial_signals
+
+
+def history_index(model: mujoco.MjModel, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where the last n samples of every sensor sit in mjData.history, oldest first, for each of the n
+    possible ring-buffer cursors: (values (n, n, nsensordata), times (n, n)) index arrays.
+
+    MuJoCo keeps, per sensor, [_, cursor, n times, n x dim values] with the cursor on the newest slot.
+    """
+    if model.nsensor == 0 or np.any(model.sensor_history[:, 0] != n):
+        raise ValueError(f"every sensor must keep a history of {n} samples (nsample={n})")
+    values = np.empty((n, n, model.nsensordata), dtype=np.intp)
+    times = np.empty((n, n), dtype=np.intp)
+    slots = np.arange(n)
+    for cursor in range(n):
+        order = (cursor + 1 + slots) % n
+        for s in range(model.nsensor):
+            h, adr, dim = model.sensor_historyadr[s], model.sensor_adr[s], model.sensor_dim[s]
+            values[cursor, :, adr : adr + dim] = h + 2 + n + order[:, None] * dim + np.arange(dim)[None, :]
+        times[cursor] = model.sensor_historyadr[0] + 2 + order
+    return values, times
 
 
 def _view(k, d, qpos, q_cmd, ik, qd, force_n, contact_seen, done, dt, contacts) -> TickView:
@@ -290,7 +309,7 @@ def trial_ticks(
     surfaces = (setup.true_surface, setup.controller_surface)  # set up once: the metrics and writers read them
     signals = trial_signals(cfg, physics, modulator.params.rho_m, surfaces, setup.rules)
     metrics = trial_metrics_of(cfg, signals)
-    limits = start_axis_limits(scene, ik, q0, controller.frame[:, 2])
+    limits = setup.limits  # the arm's limits along the normal at the start pose
     info = {
         **approach_diagnostics(control, scene.qd_max_radps, contact_tick),
         "rho_m": modulator.params.rho_m,
@@ -308,6 +327,6 @@ def trial_ticks(
         **stages.link.counts(),
     }
     return TrialResult(
-        config=cfg, metrics=metrics, physics=physics, control=control, info=info, loop_s=loop_s, surfaces=surfaces,
-        impact_onsets=signals.impact_onsets,
+        config=cfg, metrics=metrics, physics=physics, control=control, info=info, loop_s=loop_s, scene=scene,
+        surfaces=surfaces, impact_onsets=signals.impact_onsets,
     )  # fmt: skip

@@ -10,8 +10,8 @@ import numpy as np
 
 from iiwa_wipe.sim.metrics import METRICS
 from iiwa_wipe.sim.record.mcap_read import McapDamaged, McapTrial, read_trial_mcap
+from iiwa_wipe.sim.result import SCALAR_SIGNALS, VEC_SIGNALS, ControlRecord
 from iiwa_wipe.sim.trial.build import trial_metrics
-from iiwa_wipe.sim.trial.signals import SCALAR_SIGNALS, VEC_SIGNALS, ControlRecord
 
 
 def unknown_when_partial() -> list[str]:

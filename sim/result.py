@@ -1,16 +1,20 @@
-"""The trial's records: the control-rate record (ControlRecord), the result (TrialResult), the signal
-layout the MCAP file and replay share, and where MuJoCo's sensor history holds each physics step."""
+"""A trial's records: the control-rate record (ControlRecord), the result (TrialResult) and the signal
+layout that the loop, the MCAP file and replay share. Data only, below the trial and the writers: the
+loop (sim/trial/loop.py) fills them, the writers (sim/record/) read them."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from iiwa_wipe.controllers.modulation import lambda_first_rows
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.physics_record import PhysicsRecord
+
+if TYPE_CHECKING:  # the scene builder loads MuJoCo: what reads a record needs no simulator
+    from iiwa_wipe.scenes.builder import Scene
 
 
 class TrialDiverged(RuntimeError):
@@ -55,12 +59,11 @@ class TrialResult:
     control: ControlRecord
     info: dict = field(default_factory=dict)
     loop_s: float = 0.0  # wall time of the control loop alone (for throughput reports; never logged)
-    # The (true, controller's) surfaces the trial was set up with, for the writers to read rather than
-    # rebuild (None: a result made elsewhere; the writers then derive them from the config).
-    surfaces: tuple | None = None
-    # The physics steps where the gap rule's impacts begin, from the signals its metrics were counted
-    # from, for the writers' impact markers (None: a result made elsewhere; derived from the config).
-    impact_onsets: list[int] | None = None
+    scene: Scene  # the scene the trial ran in, for the writers (the MCAP's scene, the Rerun primitives)
+    surfaces: tuple  # the (true, controller's) surfaces the trial was set up with, for the writers
+    # the physics steps where the gap rule's impacts begin, from the signals its metrics were counted
+    # from, for the writers' impact markers
+    impact_onsets: list[int]
 
 
 JOINTS = "joints"  # a signal's width: the arm's joint count (`signal_widths`)
@@ -92,23 +95,3 @@ SCALAR_SIGNALS = (
 def signal_widths(fields: tuple, n_joints: int) -> tuple[tuple[str, int], ...]:
     """A signal layout with the arm's joint count in place of JOINTS."""
     return tuple((name, n_joints if width == JOINTS else width) for name, width in fields)
-
-
-def history_index(model: mujoco.MjModel, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Where the last n samples of every sensor sit in mjData.history, oldest first, for each of the n
-    possible ring-buffer cursors: (values (n, n, nsensordata), times (n, n)) index arrays.
-
-    MuJoCo keeps, per sensor, [_, cursor, n times, n x dim values] with the cursor on the newest slot.
-    """
-    if model.nsensor == 0 or np.any(model.sensor_history[:, 0] != n):
-        raise ValueError(f"every sensor must keep a history of {n} samples (nsample={n})")
-    values = np.empty((n, n, model.nsensordata), dtype=np.intp)
-    times = np.empty((n, n), dtype=np.intp)
-    slots = np.arange(n)
-    for cursor in range(n):
-        order = (cursor + 1 + slots) % n
-        for s in range(model.nsensor):
-            h, adr, dim = model.sensor_historyadr[s], model.sensor_adr[s], model.sensor_dim[s]
-            values[cursor, :, adr : adr + dim] = h + 2 + n + order[:, None] * dim + np.arange(dim)[None, :]
-        times[cursor] = model.sensor_historyadr[0] + 2 + order
-    return values, times
