@@ -37,7 +37,14 @@ from typing import Annotated, Literal
 import numpy as np
 from annotated_types import Ge, Gt, Le, Lt
 
-from iiwa_wipe.controllers.baselines.axis import BASELINE_AXES
+from iiwa_wipe.controllers.baselines.axis import (
+    HysteresisAxis,
+    HysteresisParams,
+    ReachAxis,
+    ReachParams,
+    SwitchedAxis,
+    SwitchedParams,
+)
 from iiwa_wipe.controllers.flow import MODULATED_LAW, NOMINAL_LAW, PRESS_LAW, PlaneFrame, TickLaw
 from iiwa_wipe.controllers.modulation import (
     ModulationParams,
@@ -50,13 +57,39 @@ from iiwa_wipe.controllers.nominal_ds import LinearDS
 from iiwa_wipe.controllers.plugin import ControllerState
 from iiwa_wipe.controllers.surfaces import Plane, Surface
 from iiwa_wipe.controllers.wipe import WipePattern
+from iiwa_wipe.registry import Registry
 
 APPROACH, PRESS, WIPE = 0, 1, 2
-BASELINES = tuple(BASELINE_AXES)
-# The one list of controllers (config, CLI and docs read it): the DS controllers, then the baselines,
-# whose normal-axis laws (controllers/baselines/axis.py BASELINE_AXES) sim/config/ builds.
-CONTROLLERS = ("modulated", "nominal", *BASELINES)
-ControllerKind = Literal[CONTROLLERS]  # derived: a baseline registered in BASELINE_AXES is one here too
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """A built-in controller: a DS one (no `axis`: the modulated or the nominal DS in every phase), or
+    a baseline, its normal-axis law (controllers/baselines/axis.py) and that law's parameter class. A
+    baseline's parameters are its config table, `baselines.<name>` (sim/config/models.py
+    BaselinesConfig); one registered without a table runs at its parameter class's defaults."""
+
+    axis: type | None = None
+    params: type | None = None
+
+    @property
+    def baseline(self) -> bool:
+        return self.axis is not None
+
+
+# The one registry of built-in controllers (config, CLI and docs read it): the DS controllers, then the
+# baselines. A controller outside the package is a plug-in (controllers/plugin.py), named by its path.
+CONTROLLERS: Registry[ControllerEntry] = Registry("controller")
+CONTROLLERS.register("modulated", ControllerEntry())
+CONTROLLERS.register("nominal", ControllerEntry())
+CONTROLLERS.register("hysteresis", ControllerEntry(HysteresisAxis, HysteresisParams))
+CONTROLLERS.register("switched", ControllerEntry(SwitchedAxis, SwitchedParams))
+CONTROLLERS.register("reach", ControllerEntry(ReachAxis, ReachParams))
+ControllerKind = Literal[tuple(CONTROLLERS)]  # derived: the names registered when this module is imported
+
+
+def is_baseline(kind: str) -> bool:
+    return kind in CONTROLLERS and CONTROLLERS[kind].baseline
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -120,8 +153,8 @@ class TransitionController:
         if kind not in CONTROLLERS and plugin is None:
             raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)} or a plug-in; got {kind!r}")
         self.plugin = plugin
-        if (kind in BASELINES) != (axis is not None):
-            raise ValueError(f"controller {kind!r} {'needs' if kind in BASELINES else 'takes no'} normal-axis law")
+        if is_baseline(kind) != (axis is not None):
+            raise ValueError(f"controller {kind!r} {'needs' if is_baseline(kind) else 'takes no'} normal-axis law")
         self.axis = axis
         self.kind = kind
         self.ds = ds

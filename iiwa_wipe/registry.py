@@ -56,7 +56,8 @@ class Registry(Generic[T]):
         try:
             return self._entries[name]
         except KeyError:
-            raise ValueError(f"unknown {self.kind} {name!r}; {self.kind}s: {', '.join(self._entries)}") from None
+            known = ", ".join(map(str, self._entries))
+            raise ValueError(f"unknown {self.kind} {name!r}; {self.kind}s: {known}") from None
 
     def __contains__(self, name: object) -> bool:
         return name in self._entries

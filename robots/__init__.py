@@ -2,7 +2,7 @@
 README giving the source of every figure, and a `spec.py` defining `SPEC`, a RobotSpec.
 
 The simulator reads the arm's names, joint count, home pose, servo gains and limits from the spec and
-never branches on a robot's name. Adding an arm is one folder and one entry in ROBOTS
+never branches on a robot's name. Adding an arm is one folder and one ROBOTS.register call
 (robots/README.md has the steps).
 """
 
@@ -17,12 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-# name -> the module whose SPEC describes it: the one registry of arms (config, CLI and docs read it)
-ROBOTS = {
-    "iiwa14": "iiwa_wipe.robots.iiwa14.spec",
-    "panda": "iiwa_wipe.robots.panda.spec",
-    "ur5": "iiwa_wipe.robots.ur5.spec",
-}
+from iiwa_wipe.registry import Registry
+
+# The one registry of arms (config, CLI and docs read it): name -> the module whose SPEC describes it,
+# imported when the arm is first asked for. A new arm is its folder and one ROBOTS.register call.
+ROBOTS: Registry[str] = Registry("robot")
+ROBOTS.register("iiwa14", "iiwa_wipe.robots.iiwa14.spec")
+ROBOTS.register("panda", "iiwa_wipe.robots.panda.spec")
+ROBOTS.register("ur5", "iiwa_wipe.robots.ur5.spec")
 DEFAULT = "iiwa14"
 
 
@@ -157,8 +159,6 @@ class RobotSpec:
 
 @functools.cache
 def get_robot(name: str) -> RobotSpec:
-    if name not in ROBOTS:
-        raise ValueError(f"unknown robot {name!r}; robots: {', '.join(ROBOTS)}")
     spec = importlib.import_module(ROBOTS[name]).SPEC
     if spec.name != name:
         raise RuntimeError(f"{ROBOTS[name]}.SPEC is named {spec.name!r}, registered as {name!r}")

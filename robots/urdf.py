@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from iiwa_wipe.rotations import rpy_quat_wxyz
+
 
 def example_robot_data(relative: str) -> Path:
     """A file of the example-robot-data package, e.g. 'panda_description/urdf/panda.urdf'."""
@@ -29,20 +31,6 @@ def example_robot_data(relative: str) -> Path:
         if str(f).endswith(relative):
             return Path(f.locate()).resolve()
     raise FileNotFoundError(f"example-robot-data has no {relative}; is the package installed?")
-
-
-def _rpy_quat(rpy: tuple[float, float, float]) -> np.ndarray:
-    """wxyz quaternion of URDF's fixed-axis roll, pitch, yaw."""
-    r, p, y = (v / 2 for v in rpy)
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
 
 
 def _actuator(spec, joint: str, kind: str, gain: float, bias: list[float], **extra) -> None:
@@ -108,7 +96,7 @@ class UrdfArm:
         for body in spec.bodies[1:]:
             body.gravcomp = 1.0
         spec.body(self.flange_parent).add_site(
-            name="flange", pos=list(self.flange_pos), quat=list(_rpy_quat(self.flange_rpy)), size=[0.01, 0, 0]
+            name="flange", pos=list(self.flange_pos), quat=list(rpy_quat_wxyz(self.flange_rpy)), size=[0.01, 0, 0]
         )
         for i, name in enumerate(self.joints):
             joint = spec.joint(name)
@@ -133,7 +121,7 @@ class UrdfArm:
         for element in root.iter("site"):
             if element.get("name") == "flange":
                 element.set("pos", " ".join(repr(float(x)) for x in self.flange_pos))
-                element.set("quat", " ".join(repr(float(x)) for x in _rpy_quat(self.flange_rpy)))
+                element.set("quat", " ".join(repr(float(x)) for x in rpy_quat_wxyz(self.flange_rpy)))
         # and the limits (to_xml writes 6 digits): the joint ranges, the servo's actrange, the velocity limits
         ranges = {}
         for element in root.iter("joint"):
@@ -155,7 +143,7 @@ class UrdfArm:
         model = pin.buildModelFromXML(self.urdf_text())
         parent = model.getFrameId(self.flange_parent)
         frame = model.frames[parent]
-        q = _rpy_quat(self.flange_rpy)
+        q = rpy_quat_wxyz(self.flange_rpy)
         offset = pin.SE3(pin.Quaternion(q[0], q[1], q[2], q[3]).toRotationMatrix(), np.array(self.flange_pos))
         model.addFrame(pin.Frame("flange", frame.parentJoint, parent, frame.placement * offset, pin.FrameType.OP_FRAME))
         return model

@@ -37,6 +37,7 @@ import numpy as np
 
 from iiwa_wipe.robots import ElasticJoints
 from iiwa_wipe.scenes import mjcf
+from iiwa_wipe.scenes.surfaces import surface_kind
 
 PLATE_COEF_CLAMPED_SQUARE = 0.00560  # w = coef P L^2 / D at the centre (Timoshenko & Woinowsky-Krieger)
 PLATE_LAMBDA2_CLAMPED_SQUARE = 35.99  # omega_1 L^2 sqrt(rho t / D) (Leissa, NASA SP-160)
@@ -108,27 +109,12 @@ def add_sheet(surface_geom: mjcf.Element, normal_local: np.ndarray, panel: Panel
     )
 
 
-# The panels' figures by surface kind, fixed before any trial ran with them (docs/contact.md gives the
-# derivation and the bounds; docs/cell.md the sweeps):
-# - "fender": a car fender's outer panel is a 0.7-0.8 mm steel sheet (0.75 mm here); the scene's panel
-#   spans 0.5 m each way; its crown's radius (0.45 m) makes it stiffer than the flat plate by a factor
-#   up to the spherical shell's bound (x 110 at 0.75 mm): `curvature_factor` None takes the geometric
-#   mean of the two bounds (x 10.5, k = 6.0e4 N/m), the cylinder's single curvature lying between them;
-# - "plate": the paper's plate is "metallic and rigid"; its thickness is not given: 10 mm, clamped
-#   over the scene's 0.5 m, is k = 1.35e7 N/m, of the order of the steel contact's own stiffness;
-# - loss factor 0.01 for both: a bolted steel panel's structural damping, of order 1e-3 to 1e-2 (the
-#   steel's own material loss factor is of order 1e-4); swept from 0.001 to 0.05.
-PANELS = {
-    "plate": {"thickness_m": 0.010, "span_m": 0.5, "loss_factor": 0.01, "curvature_factor": 1.0},
-    "fender": {"thickness_m": 0.00075, "span_m": 0.5, "loss_factor": 0.01, "curvature_factor": None},
-}
-
-
 def panel_for(kind: str, radius_m: float, **given) -> Panel:
-    """The panel of a surface kind, `given` fields (not None) over PANELS' figures; a curved panel's
+    """The panel of a surface kind, `given` fields (not None) over its registry entry's figures
+    (scenes/surfaces.py SURFACES, `panel`); a curved panel's
     curvature_factor, where None, is the geometric mean of the flat plate's and the spherical shell's
     stiffness (both computed here)."""
-    figures = {**PANELS[kind], **{k: v for k, v in given.items() if v is not None}}
+    figures = {**surface_kind(kind).panel, **{k: v for k, v in given.items() if v is not None}}
     if figures["curvature_factor"] is None:
         flat = Panel(thickness_m=figures["thickness_m"], span_m=figures["span_m"], loss_factor=figures["loss_factor"])
         figures["curvature_factor"] = math.sqrt(flat.shell_bound_n_per_m(radius_m) / flat.stiffness_n_per_m)

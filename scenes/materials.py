@@ -38,6 +38,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from iiwa_wipe.registry import Registry
+
 IMPEDANCE = 0.3
 # The bisection's collision: a unit sphere meeting a plane at this speed (any speed gives the same e),
 # started at these fractions of a physics step's travel above the plane.
@@ -194,7 +196,10 @@ class Elastic:
 
 
 # Handbook figures: structural steel E = 200-210 GPa, nu = 0.29-0.30; POM (acetal) E = 2.8-3.1 GPa, nu = 0.35.
-ELASTIC = {"metal": Elastic(210e9, 0.29), "plastic": Elastic(3.0e9, 0.35)}
+# The materials by name (a tool's and a surface's `material`): their elastic figures.
+MATERIALS: Registry[Elastic] = Registry("material")
+MATERIALS.register("metal", Elastic(210e9, 0.29))
+MATERIALS.register("plastic", Elastic(3.0e9, 0.35))
 
 
 def hertz_impact(
@@ -204,7 +209,7 @@ def hertz_impact(
     on a flat half-space (Johnson, Contact Mechanics, 1985, sec. 11.4): E* = 1/sum((1-nu^2)/E),
     delta_max = (15 m v^2 / (16 E* sqrt(R)))^(2/5), F_max = 4/3 E* sqrt(R) delta_max^(3/2),
     t_c = 2.87 (m^2 / (R E*^2 v))^(1/5)."""
-    a, b = ELASTIC[tool_material], ELASTIC[surface_material]
+    a, b = MATERIALS[tool_material], MATERIALS[surface_material]
     e_star = 1.0 / ((1 - a.poisson**2) / a.youngs_pa + (1 - b.poisson**2) / b.youngs_pa)
     delta = (15 * mass_kg * speed_mps**2 / (16 * e_star * math.sqrt(tip_radius_m))) ** 0.4
     force = 4.0 / 3.0 * e_star * math.sqrt(tip_radius_m) * delta**1.5
@@ -212,10 +217,11 @@ def hertz_impact(
     return duration, force
 
 
-PAIRS: dict[tuple[str, str], ContactPair] = {
-    ("metal", "metal"): METAL_ON_METAL,
-    ("plastic", "metal"): PLASTIC_ON_METAL,
-}
+# The contact pairs by (tool material, surface material): a new tool or surface material needs its pair
+# with each material it can touch, registered here with its sources.
+PAIRS: Registry[ContactPair] = Registry("contact pair")
+PAIRS.register(("metal", "metal"), METAL_ON_METAL)
+PAIRS.register(("plastic", "metal"), PLASTIC_ON_METAL)
 
 
 def contact_pair(
@@ -227,13 +233,12 @@ def contact_pair(
 ) -> ContactPair:
     """The pair's parameters, with a study's override of e, the time constant or the sliding friction
     where given."""
-    try:
-        pair = PAIRS[(tool_material, surface_material)]
-    except KeyError:
+    if (tool_material, surface_material) not in PAIRS:
         known = ", ".join(f"{a}-on-{b}" for a, b in PAIRS)
         raise KeyError(
             f"no contact parameters for a {tool_material} tool on a {surface_material} surface; known pairs: {known}"
-        ) from None
+        )
+    pair = PAIRS[(tool_material, surface_material)]
     if restitution is not None:
         pair = replace(pair, restitution=restitution)
     if timeconst_s is not None:

@@ -14,28 +14,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from iiwa_wipe.controllers.surfaces import Fender, Plane
+from iiwa_wipe.registry import Registry
+from iiwa_wipe.rotations import matrix_quat_wxyz, rpy_matrix
 
 if TYPE_CHECKING:
     from dm_control import mjcf
-
-
-def rpy_to_matrix(rpy_rad: np.ndarray) -> np.ndarray:
-    r, p, y = rpy_rad
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
-def matrix_to_quat_wxyz(rot: np.ndarray) -> np.ndarray:
-    """MuJoCo's wxyz quaternion of a rotation matrix (the one place that converts)."""
-    # MuJoCo only here: the config reads this registry and loads no simulator
-    import mujoco
-
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.asarray(rot, dtype=float).reshape(-1))
-    return q
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,7 +38,7 @@ class SurfaceSpec:
 
     @property
     def rotation(self) -> np.ndarray:
-        return rpy_to_matrix(np.deg2rad(self.rpy_deg))
+        return rpy_matrix(np.deg2rad(self.rpy_deg))
 
     @property
     def frame(self) -> np.ndarray:
@@ -81,7 +64,7 @@ def _plane_distance(spec: SurfaceSpec) -> Plane:
 def _plane_geom(arena: mjcf.RootElement, spec: SurfaceSpec) -> mjcf.Element:
     rot, p = spec.rotation, np.asarray(spec.position_m, dtype=float)
     center = p - rot[:, 2] * spec.thickness_m / 2
-    body = arena.worldbody.add("body", name="surface", pos=center, quat=matrix_to_quat_wxyz(rot))
+    body = arena.worldbody.add("body", name="surface", pos=center, quat=matrix_quat_wxyz(rot))
     return body.add(
         "geom",
         name="surface",
@@ -118,7 +101,7 @@ def _fender_geom(arena: mjcf.RootElement, spec: SurfaceSpec) -> mjcf.Element:
     gamma = spec.distance_function()
     # A MuJoCo cylinder's axis is its local z: map local z to the fender axis (world t2).
     cyl_rot = np.column_stack([rot[:, 0], -rot[:, 2], rot[:, 1]])
-    body = arena.worldbody.add("body", name="surface", pos=gamma.point_m, quat=matrix_to_quat_wxyz(cyl_rot))
+    body = arena.worldbody.add("body", name="surface", pos=gamma.point_m, quat=matrix_quat_wxyz(cyl_rot))
     return body.add(
         "geom",
         name="surface",
@@ -146,25 +129,50 @@ def _fender_mesh(spec: SurfaceSpec, offset_m: float, n: int) -> tuple[np.ndarray
     return np.array(verts), np.array(tris)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SurfaceKind:
     """What a kind of surface provides: its exact distance function Gamma (controllers/surfaces.py),
     its MuJoCo geom, a mesh for the viewers, and the point the tool aims at where neither the config
-    nor the robot's spec gives one (m, world)."""
+    nor the robot's spec gives one (m, world), and its panel's figures where the sheet is compliant
+    (`sheet.model = "panel"`: scenes/compliance.py Panel's fields, `curvature_factor` None for a curved
+    one's, computed there)."""
 
     distance: Callable[[SurfaceSpec], Plane | Fender]
     add_geom: Callable[[mjcf.RootElement, SurfaceSpec], mjcf.Element]
     mesh: Callable[[SurfaceSpec, float, int], tuple[np.ndarray, np.ndarray]]
     aim_m: tuple[float, float, float]
+    panel: dict
 
 
-# The one registry of surfaces (config, CLI and docs read its names): adding one is a SurfaceKind here.
-# "plate" is the flat sheet (the paper's word); ALIASES are other names the configs, campaign files and
-# the CLI accept for one (old files and MCAP logs say "plane").
-SURFACES = {
-    "plate": SurfaceKind(_plane_distance, _plane_geom, _plane_mesh, aim_m=(0.6, 0.0, 0.2)),
-    "fender": SurfaceKind(_fender_distance, _fender_geom, _fender_mesh, aim_m=(0.6, 0.0, 0.25)),
-}
+# The one registry of surfaces (config, CLI and docs read its names): adding one is one
+# SURFACES.register call with its SurfaceKind. "plate" is the flat sheet (the paper's word); ALIASES are
+# other names the configs, campaign files and the CLI accept for one (old files and MCAP logs say "plane").
+#
+# The panels' figures by surface kind, fixed before any trial ran with them (docs/contact.md gives the
+# derivation and the bounds; docs/cell.md the sweeps):
+# - "fender": a car fender's outer panel is a 0.7-0.8 mm steel sheet (0.75 mm here); the scene's panel
+#   spans 0.5 m each way; its crown's radius (0.45 m) makes it stiffer than the flat plate by a factor
+#   up to the spherical shell's bound (x 110 at 0.75 mm): `curvature_factor` None takes the geometric
+#   mean of the two bounds (x 10.5, k = 6.0e4 N/m), the cylinder's single curvature lying between them;
+# - "plate": the paper's plate is "metallic and rigid"; its thickness is not given: 10 mm, clamped
+#   over the scene's 0.5 m, is k = 1.35e7 N/m, of the order of the steel contact's own stiffness;
+# - loss factor 0.01 for both: a bolted steel panel's structural damping, of order 1e-3 to 1e-2 (the
+#   steel's own material loss factor is of order 1e-4); swept from 0.001 to 0.05.
+SURFACES: Registry[SurfaceKind] = Registry("surface")
+SURFACES.register(
+    "plate",
+    SurfaceKind(
+        distance=_plane_distance, add_geom=_plane_geom, mesh=_plane_mesh, aim_m=(0.6, 0.0, 0.2),
+        panel={"thickness_m": 0.010, "span_m": 0.5, "loss_factor": 0.01, "curvature_factor": 1.0},
+    ),
+)  # fmt: skip
+SURFACES.register(
+    "fender",
+    SurfaceKind(
+        distance=_fender_distance, add_geom=_fender_geom, mesh=_fender_mesh, aim_m=(0.6, 0.0, 0.25),
+        panel={"thickness_m": 0.00075, "span_m": 0.5, "loss_factor": 0.01, "curvature_factor": None},
+    ),
+)  # fmt: skip
 
 
 ALIASES = {"plane": "plate"}

@@ -15,6 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
+from iiwa_wipe.registry import Registry
+
 if TYPE_CHECKING:
     from dm_control import mjcf
 
@@ -93,14 +95,15 @@ PLASTIC_WRIST_TOOL = replace(
     PLASTIC_TOOL, name="plastic_wrist", wrist=WristSpec(5e4, 170.0), rgba=(0.35, 0.55, 0.85, 1.0)
 )
 
-TOOLS = {t.name: t for t in (METAL_TOOL, PLASTIC_TOOL, METAL_WRIST_TOOL, PLASTIC_WRIST_TOOL)}
+# The one registry of tools (config, CLI and docs read its names): a new tool is its ToolSpec and one
+# TOOLS.register call.
+TOOLS: Registry[ToolSpec] = Registry("tool")
+for _tool in (METAL_TOOL, PLASTIC_TOOL, METAL_WRIST_TOOL, PLASTIC_WRIST_TOOL):
+    TOOLS.register(_tool.name, _tool)
 
 
 def get_tool(name: str) -> ToolSpec:
-    try:
-        return TOOLS[name]
-    except KeyError:
-        raise KeyError(f"unknown tool {name!r}; tools: {sorted(TOOLS)}") from None
+    return TOOLS[name]  # a ValueError names the registered tools
 
 
 def build_tool(spec: ToolSpec) -> mjcf.RootElement:

@@ -1,5 +1,6 @@
 """Trial metrics as pure functions of the recorded physics-rate signals, each registered in METRICS
-(`@metric`): a new metric is one function, which metrics.json, the summary, `wipe run` and replay read.
+(`@METRICS.register(key, meaning=...)`): a new metric is one function, which metrics.json, the
+summary, `wipe run` and replay read.
 
 The same function runs on a live recording and on one read back from a log, so both give the same
 numbers. Conventions: SI units; normal velocities are signed, negative toward the surface.
@@ -63,6 +64,7 @@ from functools import cached_property
 import numpy as np
 
 from iiwa_wipe.controllers.surfaces import Surface
+from iiwa_wipe.registry import Registry
 from iiwa_wipe.sim.bounces import (
     BounceRules,
     contact_runs,
@@ -136,38 +138,18 @@ class Metric:
     unknown_when_partial: bool = False
     builtin: bool = False
 
+    def __post_init__(self) -> None:
+        if self.summary not in (None, "stats", "count"):
+            raise ValueError(f"metric {self.key!r}: its summary is None, 'stats' or 'count'; got {self.summary!r}")
+        if self.among not in ("ok", "contact"):
+            raise ValueError(f"metric {self.key!r}: its summary reads 'ok' or 'contact' trials; got {self.among!r}")
 
-METRICS: dict[str, Metric] = {}  # by key, in the order of metrics.json
 
-
-def metric(
-    key: str | None = None,
-    *,
-    meaning: str,
-    summary: str | None = None,
-    among: str = "contact",
-    unknown_when_partial: bool = False,
-    builtin: bool = False,
-):
-    """Register the decorated function `f(signals: TrialSignals) -> value` as a metric (under `key`,
-    default its name). A new metric is this one function: `metrics_of` puts it in every trial's
-    metrics.json (and so in replay's), the summary gathers it by `summary`, and `wipe run` prints it."""
-    if summary not in (None, "stats", "count"):
-        raise ValueError(f"a metric's summary is None, 'stats' or 'count'; got {summary!r}")
-    if among not in ("ok", "contact"):
-        raise ValueError(f"a metric's summary reads 'ok' or 'contact' trials; got {among!r}")
-
-    def register(fn: Callable[[TrialSignals], object]):
-        name = key or fn.__name__
-        if name in METRICS:
-            raise ValueError(f"metric {name!r} is registered already")
-        METRICS[name] = Metric(
-            key=name, meaning=meaning, compute=fn, summary=summary, among=among,
-            unknown_when_partial=unknown_when_partial, builtin=builtin,
-        )  # fmt: skip
-        return fn
-
-    return register
+# The metrics by key, in the order of metrics.json. `@METRICS.register(key, meaning=..., summary=...,
+# among=..., unknown_when_partial=...)` registers the decorated `f(signals: TrialSignals) -> value`: a
+# new metric is this one function, which `metrics_of` puts in every trial's metrics.json (and so in
+# replay's), the summary gathers by `summary`, and `wipe run` prints.
+METRICS: Registry[Metric] = Registry("metric", lambda key, fn, **fields: Metric(key=key, compute=fn, **fields))
 
 
 @dataclass(kw_only=True)
@@ -271,8 +253,14 @@ def metrics_of(signals: TrialSignals) -> dict:
     return {key: m.compute(signals) for key, m in METRICS.items()}
 
 
-def _builtin(key: str | None = None, **kw):
-    return metric(key, builtin=True, **kw)
+def _builtin(key: str | None = None, **fields):
+    """METRICS.register for this module's own metrics: `builtin`, keyed by the function's name
+    unless `key` is given."""
+
+    def register(fn):
+        return METRICS.register(key or fn.__name__, builtin=True, **fields)(fn)
+
+    return register
 
 
 @_builtin(meaning="tip normal velocity (controller's model, m/s) at the first step with Gamma < rho")

@@ -12,13 +12,6 @@ import numpy as np
 from iiwa_wipe.sim.config import TrialConfig
 
 
-def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
-    """MuJoCo's (and Foxglove's field order w, x, y, z) quaternions to Rerun's x, y, z, w: the one
-    place the convention is converted. Works on (4,) or (N, 4)."""
-    q = np.asarray(q, dtype=float)
-    return q[..., [1, 2, 3, 0]]
-
-
 @dataclass(kw_only=True)
 class Primitive:
     name: str

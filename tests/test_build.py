@@ -70,3 +70,59 @@ def test_the_env_reads_the_trial_it_runs(surfaces_made):
         env.step(np.zeros(3))
     assert len(surfaces_made) == n
     env.close()
+
+
+@pytest.fixture
+def constructions(monkeypatch):
+    """How many times each of a trial's parts is made: every part function of build.py, the scene
+    builder, the surfaces, the start state, the IK, the controller, the axis limits, the bounce rules and
+    each stage factory, counted by name."""
+    import collections
+    import dataclasses
+
+    from iiwa_wipe.controllers.ik import DampedLeastSquaresIK
+    from iiwa_wipe.controllers.transition import TransitionController
+    from iiwa_wipe.scenes import builder
+    from iiwa_wipe.sim.stages import STAGES, discover
+    from iiwa_wipe.sim.trial import build
+
+    made = collections.Counter()
+
+    def counted(name, fn):
+        def wrapper(*args, **kwargs):
+            made[name] += 1
+            return fn(*args, **kwargs)
+
+        return wrapper
+
+    for name in ("panel", "elastic_joints", "servo", "modulation_params", "contact_pair", "contact_params",
+                 "normal_axis", "plugin", "bounce_rules", "trial_surfaces", "_start_state", "start_axis_limits",
+                 "contact_normal_row", "trial_stages"):  # fmt: skip
+        monkeypatch.setattr(build, name, counted(name, getattr(build, name)))
+    monkeypatch.setattr(builder, "build_scene", counted("build_scene", builder.build_scene))
+    for cls in (DampedLeastSquaresIK, TransitionController):
+        monkeypatch.setattr(cls, "__init__", counted(cls.__name__, cls.__init__))
+    discover()
+    for name, factory in STAGES.items():
+        monkeypatch.setitem(STAGES._entries, name, dataclasses.replace(factory, make=counted(name, factory.make)))
+    monkeypatch.setattr(build, "_SCENES", type(build._SCENES)())  # a fresh scene cache: the scene is built here
+    return made
+
+
+def test_build_trial_makes_each_part_once_and_nothing_after_it_makes_one_again(constructions, tmp_path):
+    from iiwa_wipe.experiments.trial_folder import write_results
+    from iiwa_wipe.sim.record.sinks import SINKS
+
+    cfg = TrialConfig.model_validate({**SHORT, "faults": {"sensor": {"noise_n": 0.1}, "link": {"delay_ticks": 1}},
+                                      "modulation": {"state": "measured"}})  # fmt: skip
+    result = run_trial(cfg)  # build_trial, the loop, the metrics
+    write_results(tmp_path, result, setup="s", trial=0, sinks=tuple(SINKS))  # every sink's file
+    assert (tmp_path / "trial.mcap").is_file() and (tmp_path / "trial.rrd").is_file()
+    expected = {
+        "panel", "elastic_joints", "servo", "modulation_params", "contact_pair", "contact_params", "normal_axis",
+        "plugin", "bounce_rules", "trial_surfaces", "_start_state", "start_axis_limits", "contact_normal_row",
+        "trial_stages", "build_scene", "DampedLeastSquaresIK", "TransitionController",
+        "faulted_sensor", "faulty_link", "measured_state",  # the stages this config turns on, each asked once
+    }  # fmt: skip
+    assert expected <= set(constructions), expected - set(constructions)
+    assert {name: n for name, n in constructions.items() if n != 1} == {}

@@ -13,7 +13,8 @@ from typer.testing import CliRunner
 from iiwa_wipe.experiments.campaign import load_campaign, plan
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.experiments.configs import ConfigError
-from iiwa_wipe.scenes.compliance import PANELS, Panel, panel_for
+from iiwa_wipe.scenes.compliance import Panel, panel_for
+from iiwa_wipe.scenes.surfaces import SURFACES
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial import build
 from iiwa_wipe.sim.trial.build import scene_for, setup_trial
@@ -157,7 +158,7 @@ def test_the_panel_is_the_handbook_plate_and_the_scene_carries_it():
     assert p.mass_kg == pytest.approx(p.stiffness_n_per_m / p.omega_per_s**2)
     assert 0.1 < p.mass_kg / (7850 * 0.001 * 0.16) < 0.2  # about a seventh of the plate's mass
     fender = panel_for("fender", 0.45)
-    flat = Panel(thickness_m=PANELS["fender"]["thickness_m"], span_m=0.5, loss_factor=0.01)
+    flat = Panel(thickness_m=SURFACES["fender"].panel["thickness_m"], span_m=0.5, loss_factor=0.01)
     assert fender.stiffness_n_per_m == pytest.approx(math.sqrt(flat.stiffness_n_per_m * flat.shell_bound_n_per_m(0.45)))
     cfg = TrialConfig(scene="fender", tool="plastic", sheet={"model": "panel"}, **SHORT)
     m = scene_for(cfg).model

@@ -150,9 +150,9 @@ def test_tip_clearance_is_the_spheres_gap_not_the_tip_points():
 @pytest.fixture
 def lift_metric():
     """A metric registered as a user would: one function (removed again after the test)."""
-    from iiwa_wipe.sim.metrics import METRICS, metric
+    from iiwa_wipe.sim.metrics import METRICS
 
-    @metric("test_peak_lift_m", meaning="the largest tip height over the surface after first contact (m)",
+    @METRICS.register("test_peak_lift_m", meaning="the largest tip height over the surface after first contact (m)",
             summary="stats", among="contact", unknown_when_partial=True)  # fmt: skip
     def peak_lift(s):
         if s.first_contact is None:
@@ -160,7 +160,7 @@ def lift_metric():
         return float(np.max(s.gap[s.first_contact :]))
 
     yield "test_peak_lift_m"
-    METRICS.pop("test_peak_lift_m")
+    METRICS.unregister("test_peak_lift_m")
 
 
 def test_a_new_metric_is_one_function(lift_metric, tmp_path):
@@ -196,9 +196,9 @@ def test_a_new_metric_is_one_function(lift_metric, tmp_path):
 
 
 def test_a_metric_registered_twice_or_with_an_unknown_rule_is_refused():
-    from iiwa_wipe.sim.metrics import metric
+    from iiwa_wipe.sim.metrics import METRICS
 
     with pytest.raises(ValueError, match="registered already"):
-        metric("impacts", meaning="again")(lambda s: 0)
+        METRICS.register("impacts", meaning="again")(lambda s: 0)
     with pytest.raises(ValueError, match="summary is None, 'stats' or 'count'"):
-        metric("x", meaning="x", summary="mean")
+        METRICS.register("x", meaning="x", summary="mean")(lambda s: 0)

@@ -5,7 +5,7 @@ import pytest
 from iiwa_wipe.controllers.transition import ContactParams
 from iiwa_wipe.scenes.surfaces import SURFACES
 from iiwa_wipe.sim.bounces import bounce_rules
-from iiwa_wipe.sim.config import DEFAULT_AIM, TrialConfig
+from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial import build
 
 BUILDERS = (
@@ -38,7 +38,6 @@ def test_a_baseline_table_checks_its_own_tick():
 
 
 def test_each_surface_aims_where_its_registry_entry_says():
-    assert DEFAULT_AIM == {name: kind.aim_m for name, kind in SURFACES.items()}
     for scene, kind in SURFACES.items():  # no shipped arm's spec moves the aim
         assert TrialConfig(scene=scene).surface_spec().position_m == kind.aim_m
     assert TrialConfig(scene="plate", surface_position_m=(0.5, 0.1, 0.3)).surface_spec().position_m == (0.5, 0.1, 0.3)

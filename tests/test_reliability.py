@@ -308,9 +308,9 @@ def test_a_full_disk_stops_the_campaign_at_once_and_resume_finishes_it(clean, tm
 def test_the_free_space_check_estimates_from_the_simulated_duration(tmp_path, monkeypatch, stub_trials):
     from iiwa_wipe.sim.record.sizes import trial_output_bytes
 
-    short, long = trial_output_bytes(3.4, 200, 0.00025, True, False), trial_output_bytes(300, 200, 0.00025, True, False)
+    short, long = trial_output_bytes(3.4, 200, 0.00025, ("mcap",)), trial_output_bytes(300, 200, 0.00025, ("mcap",))
     assert 2.17e6 < short < 4.5e6 and 0.97e6 * 300 < long < 1.2e6 * 300  # bounds the measured files
-    assert trial_output_bytes(300, 200, 0.00025, False, False) < 0.2e6  # no MCAP: the JSON files alone
+    assert trial_output_bytes(300, 200, 0.00025, ()) < 0.2e6  # no MCAP: the JSON files alone
     # a disk with 1 GB free, and 100 trials of up to 123 s each (about 14 GB of MCAP): refused at once
     monkeypatch.setattr(shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(2e9, 1e9, 1e9))
     cfg = _tiny(tmp_path)

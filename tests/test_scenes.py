@@ -7,19 +7,18 @@ import pytest
 from iiwa_wipe.robots import DEFAULT, get_robot
 from iiwa_wipe.scenes.builder import build_scene
 from iiwa_wipe.scenes.materials import RestitutionUnreachable, calibrate_dampratio, contact_pair, hertz_impact
-from iiwa_wipe.scenes.surfaces import SurfaceSpec
+from iiwa_wipe.scenes.surfaces import SURFACES, SurfaceSpec
 from iiwa_wipe.scenes.tools import METAL_TOOL, PLASTIC_TOOL, get_tool
-from iiwa_wipe.sim.config import DEFAULT_AIM
 from iiwa_wipe.sim.droptest.tool import drop_test, resting_contact_onsets
 
 HOME_Q = get_robot(DEFAULT).home_q
 
-SCENES = [(t, s) for t in (METAL_TOOL, PLASTIC_TOOL) for s in DEFAULT_AIM]
+SCENES = [(t, s) for t in (METAL_TOOL, PLASTIC_TOOL) for s in SURFACES]
 
 
 @pytest.mark.parametrize("tool, kind", SCENES, ids=[f"{t.name}-{s}" for t, s in SCENES])
 def test_scene_loads_and_steps_with_noise_without_warnings(tool, kind):
-    scene = build_scene(tool, SurfaceSpec(kind=kind, position_m=DEFAULT_AIM[kind]))
+    scene = build_scene(tool, SurfaceSpec(kind=kind, position_m=SURFACES[kind].aim_m))
     m, d = scene.model, mujoco.MjData(scene.model)
     d.qpos[scene.joint_qpos_adr] = HOME_Q
     rng = np.random.default_rng(0)
@@ -39,7 +38,7 @@ SPEEDS = (0.005, 0.01, 0.03, 0.1, 0.3, 1.0)
 @pytest.mark.parametrize("tool, kind", SCENES, ids=[f"{t.name}-{s}" for t, s in SCENES])
 def test_zero_gravity_restitution_holds_its_target_at_every_speed(tool, kind):
     """The issue's target: each rigid pair within +-0.1 of its e from 5 mm/s to 1 m/s, in every onset phase."""
-    surface = SurfaceSpec(kind=kind, position_m=DEFAULT_AIM[kind])
+    surface = SurfaceSpec(kind=kind, position_m=SURFACES[kind].aim_m)
     target = contact_pair(tool.material, surface.material).restitution
     for speed in SPEEDS:
         r = drop_test(tool, surface, speed_mps=speed, gravity=False)
@@ -51,7 +50,7 @@ def test_zero_gravity_restitution_holds_its_target_at_every_speed(tool, kind):
 
 
 def test_restitution_does_not_depend_on_speed_and_metal_rebounds_more_than_plastic():
-    surface = SurfaceSpec(kind="plane", position_m=DEFAULT_AIM["plate"])
+    surface = SurfaceSpec(kind="plane", position_m=SURFACES["plate"].aim_m)
     metal = [drop_test(METAL_TOOL, surface, v, gravity=False).restitution for v in (0.005, 1.0)]
     plastic = [drop_test(PLASTIC_TOOL, surface, v, gravity=False).restitution for v in (0.005, 1.0)]
     assert metal[0] == pytest.approx(metal[1], abs=1e-3) and plastic[0] == pytest.approx(plastic[1], abs=1e-3)
@@ -61,7 +60,7 @@ def test_restitution_does_not_depend_on_speed_and_metal_rebounds_more_than_plast
 
 
 def test_under_gravity_slow_drops_report_what_the_weight_does():
-    surface = SurfaceSpec(kind="plane", position_m=DEFAULT_AIM["plate"])
+    surface = SurfaceSpec(kind="plane", position_m=SURFACES["plate"].aim_m)
     fast = drop_test(METAL_TOOL, surface, 1.0, gravity=True)
     slow = drop_test(METAL_TOOL, surface, 0.005, gravity=True)
     assert fast.restitution == pytest.approx(0.6, abs=0.02)  # the weight is negligible at 1 m/s
@@ -89,15 +88,15 @@ def test_hertz_estimate_of_a_steel_ball():
 
 
 @pytest.mark.parametrize("tool", [METAL_TOOL, PLASTIC_TOOL], ids=lambda t: t.name)
-@pytest.mark.parametrize("kind", list(DEFAULT_AIM))
+@pytest.mark.parametrize("kind", list(SURFACES))
 def test_tool_resting_on_the_surface_stays_in_contact(tool, kind):
     """Regression: with a uniform impedance of 0.5 or more the tool resting under its own weight opened
     and closed its contact about 450 times a second (a limit cycle of the time step); d = 0.3 rests."""
-    assert resting_contact_onsets(tool, SurfaceSpec(kind=kind, position_m=DEFAULT_AIM[kind])) == 0
+    assert resting_contact_onsets(tool, SurfaceSpec(kind=kind, position_m=SURFACES[kind].aim_m)) == 0
 
 
 def test_unknown_names_list_what_exists():
-    with pytest.raises(KeyError, match="metal"):
+    with pytest.raises(ValueError, match="unknown tool 'wood'; tools: metal"):
         get_tool("wood")
     with pytest.raises(KeyError, match="plastic-on-metal"):
         contact_pair("wood", "metal")

@@ -8,14 +8,13 @@ import pytest
 
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.stages import (
-    FACTORIES,
+    STAGES,
     DirectLink,
     FaultyLink,
     IdealSensor,
     SampledSensor,
     StageContext,
     ToolLoad,
-    stage,
     trial_stages,
 )
 from iiwa_wipe.sim.stages.link import CommandLink, LinkFaults
@@ -76,7 +75,7 @@ def extra_link():
     """A fault registered as a new module of sim/stages/ would register it (removed after the test)."""
     held = []
 
-    @stage("link")
+    @STAGES.register("never_delivers", slot="link")
     def never_delivers(cfg, ctx):  # on for one seed only (a test's own switch)
         return Holding() if cfg.seed == 4242 else None
 
@@ -85,7 +84,7 @@ def extra_link():
             held.append(tick)
 
     yield held
-    FACTORIES["link"][:] = [f for f in FACTORIES["link"] if f.make is not never_delivers]
+    STAGES.unregister("never_delivers")
 
 
 def test_a_registered_stage_is_found_without_a_list_and_two_for_one_slot_are_refused(extra_link):
@@ -95,7 +94,7 @@ def test_a_registered_stage_is_found_without_a_list_and_two_for_one_slot_are_ref
     with pytest.raises(ValueError, match="2 stages for the link"):  # with the faulty link on too
         trial_stages(TrialConfig(seed=4242, faults={"link": {"delay_ticks": 1}}), CTX)
     with pytest.raises(ValueError, match="unknown stage slot"):
-        stage("camera")
+        STAGES.register("camera", lambda cfg, ctx: None, slot="camera")
 
 
 def test_the_loop_runs_whatever_stages_it_is_given():

@@ -52,3 +52,34 @@ def test_the_checker_sees_a_positional_dataclass(tmp_path):
     )
     found = positional_dataclasses(path, root=tmp_path)
     assert [line.split()[1] for line in found] == ["A", "B"]
+
+
+MAX_MODULE_LINES, MAX_FUNCTION_LINES = 400, 60
+
+
+def oversized(path: Path, root: Path = ROOT) -> list[str]:
+    """A module over 400 lines, and each function over 60 whose docstring gives no reason ("Long
+    because ..."), as `path[:line name] (n lines)`."""
+    source = path.read_text()
+    found = []
+    if len(source.splitlines()) > MAX_MODULE_LINES:
+        found.append(f"{path.relative_to(root)} ({len(source.splitlines())} lines)")
+    for fn in ast.walk(ast.parse(source, str(path))):
+        if isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+            length = fn.end_lineno - fn.lineno + 1
+            if length > MAX_FUNCTION_LINES and "Long because" not in (ast.get_docstring(fn) or ""):
+                found.append(f"{path.relative_to(root)}:{fn.lineno} {fn.name} ({length} lines)")
+    return found
+
+
+def test_no_module_over_400_lines_and_no_long_function_without_its_reason():
+    paths = sorted(p for folder in FOLDERS for p in (ROOT / folder).rglob("*.py") if "__pycache__" not in p.parts)
+    found = [line for path in paths for line in oversized(path)]
+    assert not found, "over the sizes (STYLE.md), with no reason given:\n" + "\n".join(found)
+
+
+def test_the_size_checker_sees_a_long_function_and_its_reason(tmp_path):
+    body = "\n".join(f"    x{i} = {i}" for i in range(70))
+    reason = "    '''Long because a test says so.'''"
+    (tmp_path / "long.py").write_text(f"def f():\n{body}\n\n\ndef g():\n{reason}\n{body}\n")
+    assert oversized(tmp_path / "long.py", tmp_path) == ["long.py:1 f (71 lines)"]

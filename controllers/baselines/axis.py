@@ -273,13 +273,3 @@ class ReachAxis(_Axis):
         else:
             u = float(self.controller.u_rcp(np.array([[p, p_dot]]))[0])
         return (u + f_s) / self.params.mass_kg  # (1a) with the single-mass reduction
-
-
-# The baselines by name: each normal-axis law with its parameter class (sim/trial/parts.py normal_axis
-# builds one from the config's `baselines.<name>` table). controllers.transition.CONTROLLERS lists them after
-# the DS controllers; adding a baseline is a class here and an entry.
-BASELINE_AXES = {
-    "hysteresis": (HysteresisAxis, HysteresisParams),
-    "switched": (SwitchedAxis, SwitchedParams),
-    "reach": (ReachAxis, ReachParams),
-}

@@ -84,10 +84,9 @@ def droptest(
     from tqdm import tqdm
 
     if arm:
-        from iiwa_wipe.sim.config import DEFAULT_AIM
         from iiwa_wipe.sim.droptest.arm import MODELS
 
-        with tqdm(total=len(TOOLS) * len(DEFAULT_AIM) * len(MODELS) * len(values), desc="arm drops", unit="drop",
+        with tqdm(total=len(TOOLS) * len(SURFACES) * len(MODELS) * len(values), desc="arm drops", unit="drop",
                   file=sys.stderr) as bar:  # fmt: skip
             rows = arm_rows(values, bar.update)
         lines, plotter = arm_drop_lines(rows), arm_plot

@@ -90,48 +90,61 @@ def replay(
     partial: Annotated[bool, typer.Option(help=PARTIAL_HELP)] = False,
 ) -> None:
     """Recompute a trial's metrics (or a campaign's summary) from MCAP files alone; replay into Rerun."""
-    from iiwa_wipe.experiments.replay import replay_campaign
-    from iiwa_wipe.sim.trial.replay import replay_file
-
     try:
         target = _rerun_target(rerun)
     except ConfigError as exc:
         fail(str(exc))
     if path.is_dir():
-        try:
-            result = replay_campaign(path, progress=True)
-        except ValueError as exc:
-            fail(str(exc))
-        typer.echo(json.dumps(result.summary, indent=2))
-        _list_gaps(result.missing, result.failed, partial)
-        problems = result.problems + ([] if partial else result.missing)
-        stored = path / "summary.json"
-        if partial and result.missing:
-            typer.echo(f"partial: the recomputed summary is of the trials there; not compared with {stored}", err=True)
-        else:
-            try:
-                same = json.loads(read_regular(stored)) == json.loads(json.dumps(result.summary))
-            except FileNotFoundError:
-                problems.append(f"{stored} is missing: nothing to compare the recomputed summary with")
-            except (OSError, ValueError) as exc:
-                same = False
-                problems.append(f"{stored} cannot be read ({getattr(exc, 'strerror', None) or exc})")
-            else:
-                if same:
-                    typer.echo(f"matches {stored}", err=True)
-                else:
-                    problems.append(f"the recomputed summary DIFFERS FROM {stored}")
-        for p in problems:
-            typer.echo(f"error: {p}", err=True)
-        if result.missing and not partial:
-            typer.echo(
-                "the campaign's own command with --resume runs the missing trials again (one whose trial.mcap is "
-                "gone included); --partial replays the trials there",
-                err=True,
-            )
-        raise typer.Exit(code=1 if problems else 0)
+        _replay_campaign(path, partial)
     if not path.is_file():
         fail(f"no such file or directory: {path}")
+    _replay_file(path, target)
+
+
+def _replay_campaign(path: Path, partial: bool) -> None:
+    """A campaign's summary recomputed from its trials' MCAP files, compared with its summary.json;
+    exits 1 on a difference, a trial missing (unless `partial`) or a file that cannot be read."""
+    from iiwa_wipe.experiments.replay import replay_campaign
+
+    try:
+        result = replay_campaign(path, progress=True)
+    except ValueError as exc:
+        fail(str(exc))
+    typer.echo(json.dumps(result.summary, indent=2))
+    _list_gaps(result.missing, result.failed, partial)
+    problems = result.problems + ([] if partial else result.missing)
+    stored = path / "summary.json"
+    if partial and result.missing:
+        typer.echo(f"partial: the recomputed summary is of the trials there; not compared with {stored}", err=True)
+    else:
+        try:
+            same = json.loads(read_regular(stored)) == json.loads(json.dumps(result.summary))
+        except FileNotFoundError:
+            problems.append(f"{stored} is missing: nothing to compare the recomputed summary with")
+        except (OSError, ValueError) as exc:
+            same = False
+            problems.append(f"{stored} cannot be read ({getattr(exc, 'strerror', None) or exc})")
+        else:
+            if same:
+                typer.echo(f"matches {stored}", err=True)
+            else:
+                problems.append(f"the recomputed summary DIFFERS FROM {stored}")
+    for p in problems:
+        typer.echo(f"error: {p}", err=True)
+    if result.missing and not partial:
+        typer.echo(
+            "the campaign's own command with --resume runs the missing trials again (one whose trial.mcap is "
+            "gone included); --partial replays the trials there",
+            err=True,
+        )
+    raise typer.Exit(code=1 if problems else 0)
+
+
+def _replay_file(path: Path, target) -> None:
+    """One trial's metrics recomputed from its MCAP file (and drawn into Rerun where `target` is given);
+    exits 1 where the file is damaged or differs from what it recorded."""
+    from iiwa_wipe.sim.trial.replay import replay_file
+
     try:
         metrics, damage, sealed = replay_file(path)
     except ValueError as exc:

@@ -7,9 +7,8 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-from iiwa_wipe.scenes.surfaces import SurfaceSpec
+from iiwa_wipe.scenes.surfaces import SURFACES, SurfaceSpec
 from iiwa_wipe.scenes.tools import TOOLS
-from iiwa_wipe.sim.config import DEFAULT_AIM
 from iiwa_wipe.sim.droptest.tool import drop_test
 from iiwa_wipe.sim.io import write_atomic
 
@@ -20,9 +19,10 @@ ROW_KEYS = ("tool", "surface", "gravity", "speed_in_mps", "speed_out_mps", "rest
 def drop_rows(speeds: list[float], gravity: bool, progress=None) -> list[dict]:
     rows = []
     for tool in TOOLS.values():
-        for kind, aim in DEFAULT_AIM.items():
+        for kind, entry in SURFACES.items():
             for speed in speeds:
-                r = drop_test(tool, SurfaceSpec(kind=kind, position_m=aim), speed_mps=speed, gravity=gravity).row()
+                spec = SurfaceSpec(kind=kind, position_m=entry.aim_m)
+                r = drop_test(tool, spec, speed_mps=speed, gravity=gravity).row()
                 rows.append({k: r[k] for k in ROW_KEYS} | {k: v for k, v in r.items() if k not in ROW_KEYS})
                 if progress is not None:
                     progress()
@@ -76,7 +76,7 @@ def arm_rows(speeds: list[float], progress=None) -> list[dict]:
 
     rows = []
     for tool in TOOLS:
-        for kind in DEFAULT_AIM:
+        for kind in SURFACES:
             for model in MODELS:
                 for speed in speeds:
                     rows.append(arm_drop(drop_config(tool, kind, model, speed), speed, model).row())

@@ -23,10 +23,10 @@ from iiwa_wipe.sim.config.models import (
     SwitchedConfig,
     WipeConfig,
 )
-from iiwa_wipe.sim.config.trial import DEFAULT_AIM, SURFACE_NAMES, TOOL_NAMES, TrialConfig
+from iiwa_wipe.sim.config.trial import TrialConfig
 
 __all__ = [
-    "DEFAULT_AIM", "SURFACE_NAMES", "TOOL_NAMES", "BaselinesConfig", "ContactConfig", "FaultsConfig",
+    "BaselinesConfig", "ContactConfig", "FaultsConfig",
     "HysteresisConfig", "Int", "JointsConfig", "LinkFaultsConfig", "ModulationConfig", "NominalConfig", "Num",
     "ReachConfig", "SensorFaultsConfig", "ServoConfig", "SheetConfig", "StartRegion", "Strict", "SwitchedConfig",
     "TrialConfig", "Vec3", "WipeConfig", "merge_paths", "merge_tables", "params_model",

@@ -187,7 +187,7 @@ class ServoConfig(Strict):
 
 class SheetConfig(Strict):
     """The surface as a compliant panel under the contact (scenes/compliance.py Panel) or rigid. The
-    figures left unset are the surface kind's (scenes/compliance.py PANELS)."""
+    figures left unset are the surface kind's (scenes/surfaces.py SURFACES, its `panel`)."""
 
     model: Literal["rigid", "panel"] = "rigid"
     thickness_m: Num | None = Field(None, gt=0, le=0.1)

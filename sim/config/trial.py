@@ -29,15 +29,12 @@ from iiwa_wipe.sim.config.models import (
     WipeConfig,
 )
 
-TOOL_NAMES, SURFACE_NAMES = tuple(TOOLS), tuple(SURFACES)
-DEFAULT_AIM = {name: kind.aim_m for name, kind in SURFACES.items()}  # each surface's, from its registry entry
-
 
 class TrialConfig(Strict):
     robot: str = ROBOT_DEFAULT  # an arm of robots.ROBOTS
     # the names come from their registries: scenes.surfaces.SURFACES, scenes.tools.TOOLS, CONTROLLERS
-    scene: Literal[SURFACE_NAMES] = "plate"  # or an alias of one (scenes.surfaces.ALIASES: "plane")
-    tool: Literal[TOOL_NAMES] = "metal"
+    scene: str = "plate"  # or an alias of one (scenes.surfaces.ALIASES: "plane")
+    tool: str = "metal"
     # a built-in (CONTROLLERS) or a plug-in, 'module:Class' or 'path/file.py:Class' (controllers/plugin.py),
     # with its constructor's keyword arguments (in a file also: controller = { path = "...", params = {} })
     controller: str = "modulated"
@@ -119,6 +116,18 @@ class TrialConfig(Strict):
     @classmethod
     def _scene_alias(cls, v):
         return canonical_surface(v) if isinstance(v, str) else v
+
+    @field_validator("scene")
+    @classmethod
+    def _known_surface(cls, v: str) -> str:
+        SURFACES[v]  # a ValueError names the registered surfaces
+        return v
+
+    @field_validator("tool")
+    @classmethod
+    def _known_tool(cls, v: str) -> str:
+        TOOLS[v]  # a ValueError names the registered tools
+        return v
 
     @field_validator("robot")
     @classmethod

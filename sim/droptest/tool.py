@@ -18,10 +18,11 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
+from iiwa_wipe.rotations import matrix_quat_wxyz
 from iiwa_wipe.scenes import mjcf
 from iiwa_wipe.scenes.builder import add_tool_contacts
 from iiwa_wipe.scenes.materials import PHASES, ContactPair, contact_pair, hertz_impact
-from iiwa_wipe.scenes.surfaces import SurfaceSpec, add_surface, matrix_to_quat_wxyz
+from iiwa_wipe.scenes.surfaces import SurfaceSpec, add_surface
 from iiwa_wipe.scenes.tools import ToolSpec, build_tool
 
 
@@ -64,7 +65,7 @@ def _drop_model(
     x /= np.linalg.norm(x)
     rot = np.column_stack([x, np.cross(z, x), z])
     origin = aim + normal * gap_m - z * tool.tip_offset_m
-    holder = arena.worldbody.add("body", name="holder", pos=origin, quat=matrix_to_quat_wxyz(rot))
+    holder = arena.worldbody.add("body", name="holder", pos=origin, quat=matrix_quat_wxyz(rot))
     holder.add("freejoint", name="free")
     tool_model = build_tool(tool)
     if tool.wrist is not None:  # on the arm the whole tool is gravity-compensated; here none of it is

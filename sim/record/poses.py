@@ -6,6 +6,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from iiwa_wipe.rotations import matrix_quat_wxyz, quat_conjugate, quat_multiply
+
 
 def frame_id(body_name: str) -> str:
     """A body's frame name in /tf and /scene: dm_control names an attachment's root body with a trailing
@@ -31,21 +33,6 @@ def body_tree(scene) -> tuple[list[str], list[str], np.ndarray]:
     return names, parents, parent_index
 
 
-def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton products of wxyz quaternions, (..., 4) x (..., 4)."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
 def relative_poses(pos: np.ndarray, quat: np.ndarray, parent_index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World poses (K, B, 3) and unit wxyz (K, B, 4) to poses in each body's parent frame (a root's: the
     world's): p_rel = R_parent^T (p - p_parent), q_rel = q_parent^-1 q."""
@@ -53,11 +40,11 @@ def relative_poses(pos: np.ndarray, quat: np.ndarray, parent_index: np.ndarray) 
     child = np.flatnonzero(parent_index >= 0)
     if child.size:
         parent = parent_index[child]
-        inv = quat[:, parent] * np.array([1.0, -1.0, -1.0, -1.0])
+        inv = quat_conjugate(quat[:, parent])
         d = pos[:, child] - pos[:, parent]
         pure = np.concatenate([np.zeros(d.shape[:-1] + (1,)), d], axis=-1)  # d as a quaternion (0, d)
-        rel_pos[:, child] = _qmul(_qmul(inv, pure), quat[:, parent])[..., 1:]
-        rel_quat[:, child] = _qmul(inv, quat[:, child])
+        rel_pos[:, child] = quat_multiply(quat_multiply(inv, pure), quat[:, parent])[..., 1:]
+        rel_quat[:, child] = quat_multiply(inv, quat[:, child])
     return rel_pos, rel_quat
 
 
@@ -80,5 +67,5 @@ def body_poses(scene, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray,
         mujoco.mj_kinematics(m, d)
         pos[k] = d.xpos[bodies]
         quat[k] = d.xquat[bodies]
-        mujoco.mju_mat2Quat(tip_quat[k], d.site_xmat[tip])
+        matrix_quat_wxyz(d.site_xmat[tip], out=tip_quat[k])
     return names, pos, quat, tip_quat

@@ -29,10 +29,11 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from iiwa_wipe.rotations import wxyz_to_xyzw
 from iiwa_wipe.sim.metrics import contact_signals, normal_velocity
 from iiwa_wipe.sim.physics_record import PhysicsRecord
 from iiwa_wipe.sim.record.poses import body_poses
-from iiwa_wipe.sim.viewer_meshes import robot_primitives, surface_mesh, wxyz_to_xyzw
+from iiwa_wipe.sim.viewer_meshes import robot_primitives, surface_mesh
 
 TIMELINE = "sim_time"
 FORCE_ARROW_M_PER_N = 0.002

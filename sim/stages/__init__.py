@@ -10,7 +10,7 @@ interface a slot (sim/trial/loop.py):
   MuJoCo's contact, or the read force above a threshold (`contact_detection = "sensor"`);
 - **encoders** (`StateStage`): the measured state where the DS runs on it (`joints`, `velocity`).
 
-Each module of this package registers its stages with `@stage(slot)`: a factory `make(cfg, ctx)`
+Each module of this package registers its stages with `@STAGES.register(name, slot=...)`: a factory `make(cfg, ctx)`
 that returns a stage where the config turns it on, or None. `trial_stages` imports every module here
 and gives each slot the stage of the one factory that offers one, or its default, the ideal cell's
 (`IdealSensor`, `ToolLoad`, `SimulatorContact`, `DirectLink`, none). A new fault is a module here and its config model
@@ -24,8 +24,8 @@ from iiwa_wipe.sim.stages.encoders import measured_state
 from iiwa_wipe.sim.stages.link import DirectLink, FaultyLink
 from iiwa_wipe.sim.stages.load import ToolLoad
 from iiwa_wipe.sim.stages.registry import (
-    FACTORIES,
     SLOTS,
+    STAGES,
     CommandStage,
     DetectorStage,
     ForceStage,
@@ -34,13 +34,13 @@ from iiwa_wipe.sim.stages.registry import (
     Stages,
     StateStage,
     discover,
-    stage,
+    factories,
     trial_stages,
 )
 from iiwa_wipe.sim.stages.sensor import IdealSensor, SampledSensor
 
 __all__ = [
-    "FACTORIES", "SLOTS", "CommandStage", "DetectorStage", "DirectLink", "FaultyLink", "ForceStage", "IdealSensor",
+    "SLOTS", "STAGES", "CommandStage", "DetectorStage", "DirectLink", "FaultyLink", "ForceStage", "IdealSensor",
     "LoadStage", "SampledSensor", "SensorContact", "SimulatorContact", "StageContext", "Stages", "StateStage",
-    "ToolLoad", "discover", "measured_state", "stage", "trial_stages",
+    "ToolLoad", "discover", "factories", "measured_state", "trial_stages",
 ]  # fmt: skip

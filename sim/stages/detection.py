@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from iiwa_wipe.sim.stages.registry import stage
+from iiwa_wipe.sim.stages.registry import STAGES
 
 
 class SimulatorContact:
@@ -29,11 +29,11 @@ class SensorContact:
         return force_n > self.threshold_n
 
 
-@stage("detector", default=True)
+@STAGES.register("simulator_contact", slot="detector", default=True)
 def simulator_contact(cfg, ctx) -> SimulatorContact:
     return SimulatorContact()
 
 
-@stage("detector")
+@STAGES.register("sensor_contact", slot="detector")
 def sensor_contact(cfg, ctx) -> SensorContact | None:
     return SensorContact(cfg.contact_threshold_n) if cfg.contact_detection == "sensor" else None

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from iiwa_wipe.sim.stages.registry import stage
+from iiwa_wipe.sim.stages.registry import STAGES
 
 ENCODER_STREAM = (
     0xE7C0  # seed streams: default_rng([seed, stream, ...]), apart from the start state's default_rng(seed)
@@ -44,7 +44,7 @@ class Encoders:
         return self.v
 
 
-@stage("encoders")
+@STAGES.register("measured_state", slot="encoders")
 def measured_state(cfg, ctx) -> Encoders | None:
     if cfg.modulation.state == "commanded":
         return None

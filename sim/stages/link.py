@@ -11,7 +11,7 @@ from typing import Annotated
 import numpy as np
 from annotated_types import Ge, Le, Lt
 
-from iiwa_wipe.sim.stages.registry import stage
+from iiwa_wipe.sim.stages.registry import STAGES
 
 LINK_STREAM = 0x11CC  # seed streams: default_rng([seed, stream, ...]), apart from the start state's default_rng(seed)
 
@@ -96,12 +96,12 @@ class FaultyLink:
         return self.link.counts()
 
 
-@stage("link", default=True)
+@STAGES.register("direct_link", slot="link", default=True)
 def direct_link(cfg, ctx) -> DirectLink:
     return DirectLink()
 
 
-@stage("link")
+@STAGES.register("faulty_link", slot="link")
 def faulty_link(cfg, ctx) -> FaultyLink | None:
     faults = cfg.faults.link.params()
     return FaultyLink(CommandLink(faults, cfg.seed, ctx.max_ticks)) if faults.active else None

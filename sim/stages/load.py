@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from iiwa_wipe.sim.stages.registry import stage
+from iiwa_wipe.sim.stages.registry import STAGES
 
 
 class ToolLoad:
@@ -29,6 +29,6 @@ class ToolLoad:
         return float(reading_n + (self.weight - self.mass * tip_acc) @ axis)
 
 
-@stage("load", default=True)
+@STAGES.register("tool_load", slot="load", default=True)
 def tool_load(cfg, ctx) -> ToolLoad:
     return ToolLoad(ctx.tool_mass_kg * cfg.faults.tool_mass_scale, ctx.gravity_mps2, ctx.dt_s)

@@ -13,6 +13,8 @@ from typing import Protocol
 
 import numpy as np
 
+from iiwa_wipe.registry import Registry
+
 
 class ForceStage(Protocol):
     """The force the controller reads: `read` turns a tick's physics-rate samples of the wrist's axial
@@ -70,34 +72,32 @@ class StageContext:
 SLOTS = {"sensor": False, "load": False, "detector": False, "link": False, "encoders": True}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StageFactory:
-    slot: str
+    """A stage on offer for a slot: `make(cfg, ctx)` returns it where the config turns it on, else None.
+    The slot takes the stage of the one factory that offers one; where none does, the slot's default
+    factory's (the ideal cell's). Two factories offering a stage for one slot are refused: stages do not
+    compose yet."""
+
     name: str
     make: Callable  # (cfg, StageContext) -> a stage, or None where the config does not ask for it
-    default: bool
+    slot: str
+    default: bool = False
+
+    def __post_init__(self) -> None:
+        if self.slot not in SLOTS:
+            raise ValueError(f"stage {self.name!r}: unknown stage slot {self.slot!r}; slots: {', '.join(SLOTS)}")
 
 
-FACTORIES: dict[str, list[StageFactory]] = {slot: [] for slot in SLOTS}
+# The stage factories by name: `@STAGES.register(name, slot=...)` on `make(cfg, ctx) -> stage | None`
+# (`default=True` for a slot's ideal-cell stage, one a slot).
+STAGES: Registry[StageFactory] = Registry(
+    "stage", lambda name, make, **fields: StageFactory(name=name, make=make, **fields)
+)
 
 
-def stage(slot: str, *, default: bool = False):
-    """Register the decorated factory `make(cfg, ctx) -> stage | None` for a slot. The slot takes the
-    stage of the one factory that offers one; where none does, the slot's default factory's (the ideal
-    cell's). Two factories offering a stage for one slot are refused: stages do not compose yet."""
-    if slot not in SLOTS:
-        raise ValueError(f"unknown stage slot {slot!r}; slots: {', '.join(SLOTS)}")
-
-    def register(make: Callable):
-        name = f"{make.__module__}.{make.__qualname__}"
-        if any(f.name == name for f in FACTORIES[slot]):
-            return make  # a module imported twice
-        if default and any(f.default for f in FACTORIES[slot]):
-            raise ValueError(f"stage slot {slot!r} has a default already")
-        FACTORIES[slot].append(StageFactory(slot, name, make, default))
-        return make
-
-    return register
+def factories(slot: str) -> list[StageFactory]:
+    return [f for f in STAGES.values() if f.slot == slot]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -124,12 +124,14 @@ def trial_stages(cfg, ctx: StageContext) -> Stages:
     discover()
     chosen = {}
     for slot, optional in SLOTS.items():
-        offered = [(f, s) for f in FACTORIES[slot] if not f.default for s in [f.make(cfg, ctx)] if s is not None]
+        offered = [(f, s) for f in factories(slot) if not f.default for s in [f.make(cfg, ctx)] if s is not None]
         if len(offered) > 1:
             names = ", ".join(f.name for f, _ in offered)
             raise ValueError(f"the config turns on {len(offered)} stages for the {slot} ({names}); one at a time")
         if not offered:
-            defaults = [f for f in FACTORIES[slot] if f.default]
+            defaults = [f for f in factories(slot) if f.default]
+            if len(defaults) > 1:
+                raise RuntimeError(f"stage slot {slot!r} has {len(defaults)} defaults: {[f.name for f in defaults]}")
             offered = [(f, f.make(cfg, ctx)) for f in defaults]
         if not offered and not optional:
             raise RuntimeError(f"no stage for the {slot}: its default module did not register")

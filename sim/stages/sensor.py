@@ -13,7 +13,7 @@ from typing import Annotated
 import numpy as np
 from annotated_types import Ge, Gt, Le
 
-from iiwa_wipe.sim.stages.registry import stage
+from iiwa_wipe.sim.stages.registry import STAGES
 
 SENSOR_STREAM = 0x5E75  # seed streams: default_rng([seed, stream, ...]), apart from the start state's default_rng(seed)
 
@@ -97,12 +97,12 @@ class SampledSensor:
         return self.recorded[:n_ticks].reshape(-1)
 
 
-@stage("sensor", default=True)
+@STAGES.register("ideal_sensor", slot="sensor", default=True)
 def ideal_sensor(cfg, ctx) -> IdealSensor:
     return IdealSensor(ctx.n_sub)
 
 
-@stage("sensor")
+@STAGES.register("faulted_sensor", slot="sensor")
 def faulted_sensor(cfg, ctx) -> SampledSensor | None:
     faults = cfg.faults.sensor.params()
     if not faults.active:

@@ -22,12 +22,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from iiwa_wipe.controllers.axis_bandwidth import AxisLimits, axis_limits, kinematic_rho_m
-from iiwa_wipe.controllers.baselines.axis import BASELINE_AXES
 from iiwa_wipe.controllers.ik import DampedLeastSquaresIK
 from iiwa_wipe.controllers.modulation import ModulationParams
 from iiwa_wipe.controllers.nominal_ds import paper_iiwa_ds
 from iiwa_wipe.controllers.plugin import make_controller
-from iiwa_wipe.controllers.transition import CONTROLLERS, ContactParams, TransitionController
+from iiwa_wipe.controllers.transition import CONTROLLERS, ContactParams, TransitionController, is_baseline
 from iiwa_wipe.robots import ServoParams, get_robot
 from iiwa_wipe.scenes.materials import ContactPair
 from iiwa_wipe.scenes.materials import contact_pair as material_pair
@@ -116,14 +115,15 @@ def contact_params(cfg: TrialConfig) -> ContactParams:
 
 def normal_axis(cfg: TrialConfig):
     """The baseline's normal-axis controller (None for the DS controllers and plug-ins)."""
-    if cfg.controller not in BASELINE_AXES:
+    if not is_baseline(cfg.controller):
         return None
-    axis_class, params_class = BASELINE_AXES[cfg.controller]
+    entry = CONTROLLERS[cfg.controller]
     # a law that integrates over the control tick takes the trial's (its config omits dt_s)
-    tick = {"dt_s": cfg.control_dt_s} if "dt_s" in params_class.__dataclass_fields__ else {}
+    tick = {"dt_s": cfg.control_dt_s} if "dt_s" in entry.params.__dataclass_fields__ else {}
     force = cfg.contact.force_target_n
-    params = getattr(cfg.baselines, cfg.controller).params(**tick)
-    return axis_class(params, BASELINE_FORCE_FALLBACK_N if force is None else force)
+    table = getattr(cfg.baselines, cfg.controller, None)  # None: a baseline registered without a config table
+    params = entry.params(**tick) if table is None else table.params(**tick)
+    return entry.axis(params, BASELINE_FORCE_FALLBACK_N if force is None else force)
 
 
 def plugin(cfg: TrialConfig):

@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from iiwa_wipe.controllers.surfaces import rigid_transformed, tangent_plane_at
+from iiwa_wipe.rotations import axis_angle_matrix
 from iiwa_wipe.scenes.tools import get_tool
 from iiwa_wipe.sim.bounces import bounce_rules
 from iiwa_wipe.sim.config import TrialConfig
@@ -33,8 +34,7 @@ def registration(cfg: TrialConfig, true_surface, aim: np.ndarray, frame: np.ndar
     model's Gamma apart: `trial_surfaces`.)"""
     tilt, axis_deg = math.radians(cfg.surface_tilt_deg), math.radians(cfg.surface_tilt_axis_deg)
     u = math.cos(axis_deg) * frame[:, 0] + math.sin(axis_deg) * frame[:, 1]
-    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    rot = np.eye(3) + math.sin(tilt) * ux + (1.0 - math.cos(tilt)) * (ux @ ux)  # Rodrigues
+    rot = axis_angle_matrix(u, tilt)
     return rot, frame[:, :2] @ np.array([cfg.surface_shift_t1_m, cfg.surface_shift_t2_m])
 
 
