@@ -9,8 +9,9 @@ surface normal:
 
 Run it:
     wipe run --controller examples/normal_pd.py:NormalPD
-and in a campaign, `controller = "examples/normal_pd.py:NormalPD"` (paths are relative to the working
-directory; an installed module is named `package.module:NormalPD`).
+and in a campaign or config file, `controller = "normal_pd.py:NormalPD"`: a path in a file is relative
+to that file's folder (examples/plugin_campaign.toml), one on the command line to the working directory;
+an installed module is named `package.module:NormalPD`.
 """
 
 from __future__ import annotations

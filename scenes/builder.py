@@ -179,6 +179,9 @@ def build_scene(
     if not (0 < physics_dt_s <= 0.001):
         raise ValueError(f"physics_dt_s must be in (0, 0.001] (1 kHz or finer), got {physics_dt_s}")
     arena = mjcf.RootElement(model="wipe_scene")
+    # the off-screen buffer a render may fill (sim/env.py width x height): visual only
+    offscreen = getattr(arena.visual, "global")
+    offscreen.offwidth, offscreen.offheight = 1920, 1080
     arena.option.timestep = physics_dt_s
     arena.option.integrator = "implicitfast"
     arena.visual.headlight.ambient = [0.4, 0.4, 0.4]

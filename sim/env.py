@@ -40,10 +40,17 @@ step (`sim.trial.loop.trial_ticks`).
   A state that is not finite (the physics diverged, MuJoCo reset its data, a NaN in the commanded tip)
   ends the episode at once: `terminated` True, `info["terminated_reason"]` says what, and the
   observation returned is the last finite one.
-- Rendering: `render_mode="rgb_array"` renders the scene's `wipe` camera (it follows the tool, the
-  surface in view) off-screen with `mujoco.Renderer` (set MUJOCO_GL=egl or osmesa where there is no
-  display); "human" opens MuJoCo's passive viewer (a display needed). `metadata["render_fps"]` is the
-  control rate; `dt` the control tick; `model` and `data` the trial's MjModel and live MjData.
+- Rendering, as Gymnasium's MuJoCo environments take it: `render_mode="rgb_array"` ((height, width, 3)
+  uint8) or "depth_array" ((height, width) float32, metres) renders off-screen with `mujoco.Renderer`
+  (set MUJOCO_GL=egl or osmesa where there is no display), from the scene's `wipe` camera (it follows
+  the tool, the surface in view), or `camera_name` / `camera_id`, at `width` x `height` (at most
+  1920 x 1080, the scene's off-screen buffer). "human" opens MuJoCo's passive viewer; it is in
+  `metadata["render_modes"]` only where a viewer can open (a display GLFW initialises on, probed in a
+  child process: sim/viewer.py), and asking for it elsewhere raises ViewerUnavailable (a RuntimeError)
+  at `make`, the process going on. `metadata["render_fps"]` is the control rate; `dt` the control
+  tick; `model` and `data` the trial's MjModel and live MjData.
+- Vectorised: `gymnasium.make_vec("iiwa_wipe/Wipe-v0", num_envs=N, vectorization_mode="sync")` (or
+  "async", a process an env), each env its own trial; `reset(seed=s)` seeds env i with s + i.
 - A driving agent's ticks always take the DS state from the commanded tip (the semi-implicit loop's):
   an agent that wants the exact flow keeps its own state (tests/test_env.py shows one).
 """
@@ -63,6 +70,7 @@ from iiwa_wipe.sim.io import _clean
 from iiwa_wipe.sim.result import TrialDiverged
 from iiwa_wipe.sim.trial.build import build_trial, scene_for
 from iiwa_wipe.sim.trial.loop import trial_ticks
+from iiwa_wipe.sim.viewer import check_display, viewer_problem
 
 _RESETS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 
@@ -93,11 +101,12 @@ TABLE1_FENDER = {  # experiments/campaigns/table1.toml, the plastic tool on the 
 }
 SETUPS = {"plate": TABLE1_PLATE, "fender": TABLE1_FENDER}
 REWARD_PROGRESS_PER_M, REWARD_BOUNCE, REWARD_FORCE_PER_N = 1000.0, 1.0, 0.01
-RENDER_SIZE = (480, 640)  # height, width of an rgb_array frame
+RENDER_SIZE = (480, 640)  # the default height, width of a frame
+TRACKING_CAMERA = "wipe"  # the scene's camera that follows the tool (scenes/builder.py)
 
 
 class WipeEnv(gym.Env):
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 200}
+    metadata = {"render_modes": ["rgb_array", "depth_array", "human"], "render_fps": 200}
 
     def __init__(
         self,
@@ -106,6 +115,10 @@ class WipeEnv(gym.Env):
         render_mode: str | None = None,
         setup: str = "plate",
         keep_result: bool = False,
+        width: int = RENDER_SIZE[1],
+        height: int = RENDER_SIZE[0],
+        camera_name: str | None = None,
+        camera_id: int | None = None,
     ):
         if setup not in SETUPS:
             raise ValueError(f"setup must be one of {', '.join(SETUPS)}, got {setup!r}")
@@ -113,11 +126,20 @@ class WipeEnv(gym.Env):
         self.base = base if isinstance(base, TrialConfig) else TrialConfig.model_validate(base)
         if action not in ("tip_velocity", "joint_velocity"):
             raise ValueError(f"action must be 'tip_velocity' or 'joint_velocity', got {action!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        if render_mode is not None and render_mode not in WipeEnv.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {WipeEnv.metadata['render_modes']} or None, got {render_mode!r}"
+            )
+        modes = ["rgb_array", "depth_array"]
+        if render_mode == "human":
+            check_display()  # raises ViewerUnavailable where no viewer can open, before anything else
+        if render_mode == "human" or viewer_problem() is None:
+            modes.append("human")  # listed only where a viewer can open (check_env makes an env a mode)
         self.action_kind, self.render_mode, self.keep_result = action, render_mode, keep_result
         self._scene = scene_for(self.base)
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.base.control_dt_s)}
+        self._camera = _camera(self._scene.model, camera_name, camera_id)
+        self._size = _render_size(self._scene.model, width, height)
+        self.metadata = {**self.metadata, "render_modes": modes, "render_fps": round(1.0 / self.base.control_dt_s)}
         n = self._scene.robot.nq
         qd_max = self._scene.qd_max_radps.astype(np.float64)
         self.action_space = (
@@ -256,7 +278,8 @@ class WipeEnv(gym.Env):
         return self._obs(before), 0.0, True, False, info
 
     def render(self):
-        """ "rgb_array": the `wipe` camera's frame (H, W, 3) uint8; "human": the viewer, synced."""
+        """ "rgb_array": the camera's frame (height, width, 3) uint8; "depth_array": its depth (height,
+        width) float32, m; "human": the viewer, synced."""
         if self.render_mode is None or self._view is None:
             return None
 
@@ -273,14 +296,17 @@ class WipeEnv(gym.Env):
             return None
         if self._renderer is None:
             try:
-                self._renderer = mujoco.Renderer(self.model, *RENDER_SIZE)
+                self._renderer = mujoco.Renderer(self.model, *self._size)
             except Exception as exc:  # noqa: BLE001 - no OpenGL context: name the fix
                 raise RuntimeError(
                     f"cannot render off-screen ({type(exc).__name__}: {exc}); set MUJOCO_GL=egl (or osmesa) "
                     "before importing mujoco"
                 ) from None
-        self._renderer.update_scene(self.data, camera="wipe")
-        return self._renderer.render()
+            if self.render_mode == "depth_array":
+                self._renderer.enable_depth_rendering()
+        self._renderer.update_scene(self.data, camera=self._camera)
+        frame = self._renderer.render()
+        return frame.astype(np.float32) if self.render_mode == "depth_array" else frame
 
     def _close_renderer(self) -> None:
         if self._renderer is not None:
@@ -293,6 +319,29 @@ class WipeEnv(gym.Env):
             self._viewer.close()
             self._viewer = None
         super().close()
+
+
+def _camera(model, name: str | None, index: int | None) -> str | int:
+    """The camera to render from: `name` or `index` (one at most), else the tracking camera."""
+    if name is not None and index is not None:
+        raise ValueError("give camera_name or camera_id, not both")
+    if index is not None:
+        if not 0 <= index < model.ncam:
+            raise ValueError(f"camera_id {index}: the scene has {model.ncam} camera(s)")
+        return int(index)
+    name = TRACKING_CAMERA if name is None else name
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name) < 0:
+        cameras = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+        raise ValueError(f"camera_name {name!r}: the scene's cameras are {cameras}")
+    return name
+
+
+def _render_size(model, width: int, height: int) -> tuple[int, int]:
+    """(height, width), checked against the scene's off-screen buffer."""
+    most = (int(model.vis.global_.offheight), int(model.vis.global_.offwidth))
+    if not (0 < height <= most[0] and 0 < width <= most[1]):
+        raise ValueError(f"render size {width} x {height}: each at least 1 and at most {most[1]} x {most[0]}")
+    return int(height), int(width)
 
 
 def json_metrics(metrics: dict) -> dict:

@@ -21,7 +21,11 @@ def test_every_campaign_file_is_packaged_and_listed():
     assert CAMPAIGNS == sorted(p.stem for p in CAMPAIGNS_DIR.glob("*.toml")) and len(CAMPAIGNS) >= 19
     listed = CliRunner().invoke(app, ["campaign", "--list"])
     assert listed.exit_code == 0
-    assert [line.split()[0] for line in listed.output.splitlines() if line.strip()] == CAMPAIGNS
+    rows = listed.output.splitlines()[1:-1]  # a header line, then a line a campaign, then the estimate's basis
+    assert [line.split()[0] for line in rows] == CAMPAIGNS
+    for line in rows:  # its trials are set-ups x sweep points x trials, and it has its estimated time
+        cfg = load_campaign(CAMPAIGNS_DIR / f"{line.split()[0]}.toml")
+        assert int(line.split()[1]) == len(cfg.runs()) * cfg.trials and "min" in line and cfg.name in line
 
 
 @pytest.mark.slow

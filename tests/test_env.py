@@ -2,6 +2,9 @@
 modulated DS drives it through the action interface."""
 
 import json
+import os
+import subprocess
+import sys
 
 import gymnasium
 import numpy as np
@@ -193,3 +196,61 @@ def test_the_dm_env_form_steps_through_a_whole_episode():
             s.validate(ts.observation[k])
     assert ts.step_type == dm_env.StepType.LAST and ts.discount == 1.0  # truncated: not a failure
     assert steps == 20 and env.reset().first()  # 0.1 s of 5 ms ticks, then a new episode
+
+
+HEADLESS = """
+import gymnasium, numpy as np
+import iiwa_wipe
+from gymnasium.utils.env_checker import check_env
+from iiwa_wipe.sim.viewer import ViewerUnavailable
+
+env = gymnasium.make("iiwa_wipe/Wipe-v0")
+assert "human" not in env.unwrapped.metadata["render_modes"], env.unwrapped.metadata
+check_env(env.unwrapped)  # default arguments: it makes an env for every listed render mode
+try:
+    gymnasium.make("iiwa_wipe/Wipe-v0", render_mode="human")
+except ViewerUnavailable as exc:
+    assert "no display" in str(exc)
+else:
+    raise AssertionError("render_mode='human' without a display did not raise")
+rgb = gymnasium.make("iiwa_wipe/Wipe-v0", render_mode="rgb_array", width=320, height=200, camera_name="wipe")
+rgb.reset(seed=0)
+frame = rgb.render()
+assert frame.shape == (200, 320, 3) and frame.dtype == np.uint8 and frame.std() > 0
+depth = gymnasium.make("iiwa_wipe/Wipe-v0", render_mode="depth_array", width=80, height=60, camera_id=0)
+depth.reset(seed=0)
+d = depth.render()
+assert d.shape == (60, 80) and d.dtype == np.float32 and 0 < d.min() < d.max()
+print("headless: alive")
+"""
+
+
+@pytest.mark.timeout(300)
+def test_headless_check_env_passes_and_human_mode_raises_without_ending_the_process():
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")} | {"MUJOCO_GL": "egl"}
+    out = subprocess.run([sys.executable, "-c", HEADLESS], env=env, capture_output=True, text=True, timeout=280)
+    assert out.returncode == 0 and out.stdout.strip().endswith("headless: alive"), out.stdout + out.stderr
+
+
+def test_a_bad_camera_or_size_is_refused_by_name():
+    with pytest.raises(ValueError, match="camera_name 'nope': the scene's cameras are"):
+        WipeEnv(render_mode="rgb_array", camera_name="nope")
+    with pytest.raises(ValueError, match="not both"):
+        WipeEnv(render_mode="rgb_array", camera_name="wipe", camera_id=0)
+    with pytest.raises(ValueError, match="at most 1920 x 1080"):
+        WipeEnv(render_mode="rgb_array", width=4000)
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_make_vec_runs_one_trial_an_env(mode):
+    import gymnasium as gym
+
+    envs = gym.make_vec("iiwa_wipe/Wipe-v0", num_envs=2, vectorization_mode=mode)
+    try:
+        obs, _ = envs.reset(seed=5)
+        assert obs["q"].shape == (2, 7) and not np.allclose(obs["q"][0], obs["q"][1])  # seeds 5 and 6
+        obs, reward, terminated, truncated, _ = envs.step(np.zeros((2, 3)))
+        assert reward.shape == (2,) and np.all(np.isfinite(obs["tip_pos"])) and not terminated.any()
+    finally:
+        envs.close()

@@ -1,16 +1,15 @@
-"""The README's "Use it from Python" section: every Python block in it runs."""
+"""The README's first screen says what the tool finds and the five-minute path with its times, every
+link in the README and docs/ points at a file that exists, and docs/python.md's Python blocks run."""
 
 import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+PYTHON_PAGE = ROOT / "docs" / "python.md"
 
 
 def _python_blocks() -> list[str]:
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("## Use it from Python") :]
-    section = section[: section.index("\n## ", 3)]
-    return re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    return re.findall(r"```python\n(.*?)```", PYTHON_PAGE.read_text(), flags=re.S)
 
 
 def test_the_python_section_runs(monkeypatch, capsys):
@@ -19,10 +18,10 @@ def test_the_python_section_runs(monkeypatch, capsys):
     assert len(blocks) >= 3
     namespace: dict = {}
     for block in blocks:
-        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - the README's own code
+        exec(compile(block, "docs/python.md", "exec"), namespace)  # noqa: S102 - the docs' own code
     printed = capsys.readouterr().out.splitlines()
     # each block prints what the README says it prints: "It prints `...`" after the block
-    section = (ROOT / "README.md").read_text().split("## Use it from Python")[1].split("\n## ")[0]
+    section = PYTHON_PAGE.read_text()
     claimed = [" ".join(c.split()) for c in re.findall(r"It prints `([^`]*)`", section)]
     assert len(printed) == 2 and printed == claimed, (printed, claimed)
     assert "gymnasium" in namespace and namespace["obs"]["contact"][0] == 0.0  # 50 ticks held at the start
@@ -47,3 +46,27 @@ def test_the_python_section_runs(monkeypatch, capsys):
         force_target_n=15.0,
     )
     assert np.allclose(hover(state), -20.0 * v)
+
+
+def test_the_first_screen_says_what_it_finds_and_the_five_minute_path_with_times():
+    text = (ROOT / "README.md").read_text()
+    first = text[: text.index("## Documentation")]
+    assert "What it finds about the paper" in first and "NOT stable" in first
+    five = first[first.index("## First five minutes") :]
+    for command in ("make run", "make test", "source .venv/bin/activate", "wipe run", "wipe report", "rerun ",
+                    "Foxglove"):  # fmt: skip
+        assert command in five, command
+    rows = [line for line in five.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    timed = [row for row in rows if re.search(r"\d+(\.\d+)? (s|min)\b", row.split("|")[-2])]
+    assert len(rows) == 7 and len(timed) >= 5, rows
+    assert "VENV_TIME" not in text
+
+
+def test_every_link_in_the_readme_and_the_docs_points_at_a_file():
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    broken = []
+    for page in pages:
+        for target in re.findall(r"\]\(([^)#]+)[^)]*\)", page.read_text()):
+            if "://" not in target and not (page.parent / target).exists():
+                broken.append(f"{page.relative_to(ROOT)} -> {target}")
+    assert not broken, broken

@@ -145,6 +145,7 @@ def test_scene_export_writes_one_self_contained_mjcf(tmp_path, robot):
     m = mujoco.MjModel.from_xml_path(str(out))
     # the home keyframe holds the arm in plain MuJoCo: its servos' references (act) are the pose
     d = mujoco.MjData(m)
+    assert m.nkey == 1 and mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home") == 0  # named as Menagerie's
     mujoco.mj_resetDataKeyframe(m, d, 0)
     q0 = d.qpos[: get_robot(robot).nq].copy()
     mujoco.mj_step(m, d, nstep=int(round(1.0 / m.opt.timestep)))

@@ -24,12 +24,8 @@ def _stats(values: list[float]) -> dict:
     if not values:
         return {"mean": None, "std": None, "min": None, "max": None}
     a = np.asarray(values, dtype=float)
-    return {
-        "mean": float(a.mean()),
-        "std": float(a.std(ddof=1)) if a.size > 1 else 0.0,
-        "min": float(a.min()),
-        "max": float(a.max()),
-    }
+    std = float(a.std(ddof=1)) if a.size > 1 else 0.0
+    return {"mean": float(a.mean()), "std": std, "min": float(a.min()), "max": float(a.max())}
 
 
 def registered_figures(ok: list[dict], contact: list[dict]) -> dict:
@@ -109,11 +105,23 @@ def stable_counts(r: dict) -> str:
     return " / ".join(str(r[f"stable_{k}"]) for k in COUNT_ORDER)
 
 
+def ran_line(cfg: CampaignConfig, summary: dict) -> str:
+    """What ran, from the summary (a file's description says what it was written for)."""
+    runs, trials = list(summary), sorted({summary[r]["n"] for r in summary})
+    n = len({cfg.trial_config(r, 0, with_draws=False).controller for r in runs if r in cfg.runs()})
+    each = f"{trials[0]} trial{'s' * (trials != [1])}" if len(trials) == 1 else f"{trials[0]}-{trials[-1]} trials"
+    total = sum(summary[r]["n"] for r in runs)
+    return (
+        f"Ran: {len(runs)} run{'s' * (len(runs) != 1)} of {n} controller{'s' * (n != 1)}, {each} each, {total} in all."
+    )
+
+
 def summary_markdown(cfg: CampaignConfig, summary: dict) -> str:
     setups = list(summary)
     lines = [f"# {cfg.name}", ""]
     if cfg.description:
         lines += [cfg.description.strip(), ""]
+    lines += [ran_line(cfg, summary), ""]
     if cfg.paper:
         header = "| normal velocity (m/s) |"
         rule = "|---|"

@@ -21,9 +21,19 @@ from iiwa_wipe.robots import ROBOTS
 from iiwa_wipe.scenes.surfaces import ALIASES, SURFACES
 from iiwa_wipe.scenes.tools import TOOLS
 
+# A flag takes no value, so its help shows no type (Typer's rich help prints `<bool>` beside every one).
+_display_type = typer.core.TyperOption.display_type_rich
+
+
+def _flag_type(option, ctx):
+    return None if option.is_flag else _display_type(option, ctx)
+
+
+typer.core.TyperOption.display_type_rich = _flag_type
+
 app = typer.Typer(
-    help="iiwa-wipe: a KUKA LBR iiwa makes contact with, and wipes, metal surfaces without bouncing "
-    "(Salehian & Billard's modulated dynamical system, in MuJoCo + Pinocchio).",
+    help="iiwa-wipe: a KUKA LBR iiwa makes contact with, and wipes, metal surfaces, to test whether "
+    "Salehian & Billard's modulated dynamical system does so without bouncing (MuJoCo + Pinocchio).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,

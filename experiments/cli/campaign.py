@@ -20,7 +20,7 @@ from iiwa_wipe.experiments.cli.app import (
     check_plugins_apart,
     fail,
 )
-from iiwa_wipe.experiments.configs import MAX_TRIALS, ConfigError, load_mapping
+from iiwa_wipe.experiments.configs import MAX_TRIALS, ConfigError
 from iiwa_wipe.sim.io import OutputError
 
 
@@ -92,11 +92,7 @@ def campaign(
     from iiwa_wipe.experiments.campaign import load_campaign, with_robot
 
     if list_:
-        from iiwa_wipe.experiments.configs import packaged_campaigns
-
-        for name, path in packaged_campaigns().items():
-            title = load_mapping(path).get("name", "")
-            typer.echo(f"{name:28} {title}")
+        _list_packaged()
         return
     if config is None or out is None:
         fail("give a campaign (a file or a packaged name, see --list) and --out DIR")
@@ -113,6 +109,33 @@ def campaign(
     _run_campaign(cfg, out, options)
     typer.echo((out / "summary.md").read_text())
     typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")
+
+
+# A trial's CPU time per simulated second of its longest possible run, measured: `make run`'s Table I
+# campaign, 120 trials of at most 7.3 simulated s each, took 36-39 s on this project's 2-core VM (2
+# workers), 0.6 s of a worker a trial. Trials that end early (most touch within 1-2 s) cost less.
+CPU_S_PER_MAX_SIM_S = 0.082
+
+
+def _list_packaged() -> None:
+    """Each packaged campaign's name, its trials (set-ups x sweep points x trials) and an estimate of its
+    time on two cores, then its title."""
+    from iiwa_wipe.experiments.campaign import load_campaign
+    from iiwa_wipe.experiments.campaign.worker import max_sim_s
+    from iiwa_wipe.experiments.configs import packaged_campaigns
+
+    typer.echo(f"{'name':24} {'trials':>7} {'2 cores':>8}  title")
+    for name, path in packaged_campaigns().items():
+        cfg = load_campaign(path)
+        runs = cfg.runs()
+        sim_s = sum(max_sim_s(cfg.trial_config(run, 0, with_draws=False)) for run in runs) * cfg.trials
+        minutes = sim_s * CPU_S_PER_MAX_SIM_S / 2 / 60
+        estimate = f"~{minutes:.0f} min" if minutes >= 1 else "<1 min"
+        typer.echo(f"{name:24} {len(runs) * cfg.trials:>7} {estimate:>8}  {cfg.name}")
+    typer.echo(
+        f"(the time, an estimate: {CPU_S_PER_MAX_SIM_S} s of a core per simulated second of each trial's longest "
+        "possible run, Table I's rate on a 2-core VM)"
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -209,7 +232,7 @@ def _run_locked(cfg, out: Path, options: CampaignOptions) -> dict:
             counts = {"stable": sum(t[1] for t in the_plan.tally.values()),
                       "failed": sum(t[2] for t in the_plan.tally.values())}  # fmt: skip
             tqdm.monitor_interval = 0  # no monitor thread: the pool forks its workers from a single-threaded parent
-            bar = tqdm(total=the_plan.total, initial=the_plan.kept, desc=cfg.name[:40], unit="trial",
+            bar = tqdm(total=the_plan.total, initial=the_plan.kept, desc=cfg.name, unit="trial",
                        dynamic_ncols=True)  # fmt: skip
             bar.set_postfix(counts)
 

@@ -17,12 +17,37 @@ def _fmt_mps(value: float | None) -> str:
     return "n/a" if value is None else f"{value * 1000:+.1f} mm/s"
 
 
+# The five standards a trial's stability is judged by, strictest physical count first and the paper's
+# own standards last (sim/metrics.py's docstring and docs/contact.md say what each sees).
+STANDARDS = (
+    ("gap", "gap (the headline)"), ("strict", "strict"), ("sensor", "sensor"),
+    ("measured", "measured (the paper's robot data)"), ("visible", "visible (the paper's video)"),
+)  # fmt: skip
+
+
+def verdict_line(m: dict) -> str:
+    """One line: by which of the five standards the trial is stable, and by which it is not."""
+    if m["time_to_contact"] is None:
+        return "verdict: no contact, so no standard applies"
+    flags = {key: m["stable" if key == "gap" else f"stable_{key}"] for key, _ in STANDARDS}
+    by = [label for key, label in STANDARDS if flags[key]]
+    not_by = [label for key, label in STANDARDS if flags[key] is False]
+    unknown = [label for key, label in STANDARDS if flags[key] is None]
+    parts = [f"stable by {len(by)} of {len(STANDARDS)} standards" + (f": {', '.join(by)}" if by else "")]
+    if not_by:
+        parts.append(f"not by {', '.join(not_by)}")
+    if unknown:
+        parts.append(f"unknown by {', '.join(unknown)}")
+    return "verdict: " + "; ".join(parts)
+
+
 def summary_lines(result) -> list[str]:
     m, cfg, info = result.metrics, result.config, result.info
     verdict = "STABLE" if m["stable"] else ("no contact" if m["time_to_contact"] is None else "NOT stable")
     start = ", ".join(f"{v:.3f}" for v in info["start_tip_m"])
     lines = [
         f"{cfg.scene} surface, {cfg.tool} tool, {cfg.controller} {_kind(cfg.controller)}, seed {cfg.seed}",
+        f"  {verdict_line(m)}",
         f"  start tip ({start}) m; entered the transition region (rho = {cfg.modulation.rho_m} m) at "
         f"{_fmt_mps(m['pre_transition_normal_velocity'])}",
     ]
