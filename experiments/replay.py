@@ -18,6 +18,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from iiwa_wipe.experiments.campaign import CampaignConfig, trial_dir
+from iiwa_wipe.experiments.campaign.spec import OldPlan, planned_config
 from iiwa_wipe.experiments.campaign.summary import label_runs, summarize
 from iiwa_wipe.experiments.trial_folder import check_trial_folder
 from iiwa_wipe.sim.io import UnsafePath, check_real_dir, check_regular, read_regular
@@ -38,7 +39,9 @@ def load_plan(directory: Path) -> tuple[CampaignConfig, int]:
         raise ValueError(f"{directory} holds no campaign (no trials/ folder)")
     try:
         data = json.loads(read_regular(path))
-        return CampaignConfig.model_validate(data["config"]), int(data["trials"])
+        return planned_config(data["config"], path), int(data["trials"])
+    except OldPlan:
+        raise
     except FileNotFoundError:
         raise ValueError(f"{directory} has no campaign.json, so what its campaign planned is unknown") from None
     except (OSError, ValueError, KeyError, TypeError) as exc:

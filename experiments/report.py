@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from iiwa_wipe.experiments.campaign import CampaignConfig, Run, trial_dir
+from iiwa_wipe.experiments.campaign import Run, trial_dir
+from iiwa_wipe.experiments.campaign.spec import planned_config
 from iiwa_wipe.experiments.configs import ConfigError
 from iiwa_wipe.experiments.records import read_record
 from iiwa_wipe.experiments.trial_folder import check_trial_folder
@@ -212,7 +213,7 @@ def sweep_families(directory: Path) -> list[dict]:
     campaign, summary = directory / "campaign.json", directory / "summary.json"
     if not (check_regular(campaign) and check_regular(summary)):
         return []
-    cfg = CampaignConfig.model_validate(json.loads(read_regular(campaign))["config"])
+    cfg = planned_config(json.loads(read_regular(campaign))["config"], campaign)
     entries = json.loads(read_regular(summary))
     families = []
     for table in cfg.sweep_tables():

@@ -77,3 +77,21 @@ def test_one_term_for_a_touch_faster_than_delta_and_a_summary_that_says_what_ran
     assert f"Ran: {runs} runs of {controllers} controllers, 1 trial each, {runs} in all." in summary
     assert "faster than δ" in summary and "Six controllers" not in summary
     assert load_campaign("compare").name in r.stderr  # the progress bar's full title
+
+
+@pytest.mark.timeout(300)
+def test_a_campaign_folder_from_before_sinks_names_the_way_to_rewrite_it(tmp_path):
+    import json
+
+    (tmp_path / "c.toml").write_text('name = "old"\ntrials = 1\n[defaults]\napproach_timeout_s = 0.3\n[setups.a]\n')
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["campaign", str(tmp_path / "c.toml"), "--out", str(out)]).exit_code == 0
+    plan = json.loads((out / "campaign.json").read_text())
+    plan["config"]["mcap"] = plan["config"].pop("sinks") == ["mcap"]  # as an older iiwa-wipe wrote it
+    (out / "campaign.json").write_text(json.dumps(plan))
+    for command in (["report", str(out), "--out", str(tmp_path / "r")], ["replay", str(out)]):
+        r = runner.invoke(app, command)
+        assert r.exit_code != 0 and "written before `sinks` replaced `mcap`" in r.output and "--resume" in r.output
+    assert runner.invoke(app, ["campaign", str(tmp_path / "c.toml"), "--out", str(out), "--resume"]).exit_code == 0
+    assert "sinks" in json.loads((out / "campaign.json").read_text())["config"]
+    assert runner.invoke(app, ["replay", str(out)]).exit_code == 0

@@ -100,6 +100,21 @@ class Run:
         return slug(self.name)
 
 
+class OldPlan(ValueError):
+    """A campaign.json written before `sinks` replaced `mcap` (a resume rewrites it)."""
+
+
+def planned_config(config: dict, path: Path) -> CampaignConfig:
+    """The campaign a campaign.json's `config` holds. One written before `sinks` replaced `mcap` is an
+    OldPlan that says how to rewrite it."""
+    if isinstance(config, dict) and "mcap" in config and "sinks" not in config:
+        raise OldPlan(
+            f"{path} was written before `sinks` replaced `mcap`: resume the campaign once "
+            f"(wipe campaign FILE --out {path.parent} --resume) to rewrite it"
+        )
+    return CampaignConfig.model_validate(config)
+
+
 class CampaignConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     name: str
