@@ -102,10 +102,10 @@ def campaign(
             cfg = with_robot(cfg, robot.value)
     except ConfigError as exc:
         fail(str(exc))
-    # --mcap/--no-mcap and --rrd add or remove a sink of the file's
+    # --mcap/--no-mcap and --rrd add or remove a sink of the file's (plan() drops a repeated one)
     sinks = [s for s in cfg.sinks if s != "mcap" or mcap is not False] + ["mcap"] * bool(mcap) + ["rrd"] * rrd
     options = CampaignOptions(workers=workers, trials=trials, resume=resume, executor=executor.value, address=address,
-                              sinks=tuple(dict.fromkeys(sinks)), trial_timeout=trial_timeout)  # fmt: skip
+                              sinks=tuple(sinks), trial_timeout=trial_timeout)  # fmt: skip
     _run_campaign(cfg, out, options)
     typer.echo((out / "summary.md").read_text())
     typer.echo(f"wrote {out / 'summary.json'} and {out / 'summary.md'}")

@@ -276,7 +276,7 @@ def _setup(cfg: TrialConfig, scene: Scene | None = None) -> tuple[Trial, _Start]
     true_surface, controller_surface = trial_surfaces(cfg)
     start = _start_state(cfg, scene, true_surface)
     ds = paper_iiwa_ds(start.target, start.frame)
-    limits = start_axis_limits(scene, start.ik, start.q0, start.frame[:, 2])
+    limits = _limits_at_start(start)
     controller = TransitionController(
         cfg.controller,
         ds,
@@ -302,13 +302,17 @@ def start_axis_limits(scene: Scene, ik: DampedLeastSquaresIK, q: np.ndarray, nor
     return axis_limits(scene.pin_model, q, jac, normal, kp, scene.qd_max_radps, scene.tool.mass_kg)
 
 
+def _limits_at_start(start: _Start) -> AxisLimits:
+    """The arm's limits along the surface normal at the start pose: what the kinematic rho reads."""
+    return start_axis_limits(start.scene, start.ik, start.q0, start.frame[:, 2])
+
+
 def trial_rho_m(cfg: TrialConfig) -> float:
     """The transition region's depth in force: rho_m, or the kinematic rule's (from the start pose). It
     builds no controller, so a replay never imports a plug-in."""
     if cfg.modulation.rho_rule == "fixed":
         return cfg.modulation.rho_m
-    start = _start_state(cfg, scene_for(cfg))
-    return _trial_params(cfg, start_axis_limits(start.scene, start.ik, start.q0, start.frame[:, 2])).rho_m
+    return _trial_params(cfg, _limits_at_start(_start_state(cfg, scene_for(cfg)))).rho_m
 
 
 def trial_metrics(
