@@ -4,36 +4,51 @@ where a trial's time goes (the control loop against everything else a worker doe
 Runs, from one process: (1) the first 20 trials of each Table I set-up with 1 worker (a watched worker
 process, as every campaign runs), (2) the same 40 trials with all workers, (3) the full 120-trial
 Table I with all workers, MCAP on. Each into a fresh temporary directory; the wall time includes the
-worker pool's start-up and the summary.
+worker pool's start-up and the summary. With `--engines python numba`, (1) and (2) run on each engine
+(`engine`, docs/performance.md) and print its trials per second per core; (3) runs on the first. With
+`--ray`, (2) also runs on a Ray cluster of two local nodes of one CPU each (ray.cluster_utils), per engine.
 `overhead_outside_loop_ratio`: per trial, the worker's time outside the control loop (set-up, metrics,
 trial.mcap, the JSON files) over the loop's, averaged over (3); `peak_rss_mb_worker`: the largest
 worker's peak resident memory in (3).
 
-Run: python bench/campaign.py [--sample N] [--workers N] [--repeats N]
+Run: python bench/campaign.py [--sample N] [--workers N] [--repeats N] [--engines python numba] [--ray]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from iiwa_wipe.experiments.campaign import default_workers, load_campaign, plan, run_jobs
+from iiwa_wipe.experiments.campaign import default_workers, load_campaign, plan, run_jobs, with_default
 from iiwa_wipe.experiments.campaign.summary import write_summary
 
 TABLE1 = Path(__file__).resolve().parents[1] / "experiments" / "campaigns" / "table1.toml"
 
 
-def timed(cfg, trials: int, workers: int) -> tuple[float, int, dict, dict]:
+def timed(cfg, trials: int, workers: int, address: str | None = None) -> tuple[float, int, dict, dict]:
+    """A campaign of `trials` a set-up into a fresh folder: its wall time, trials, summary and perf
+    report; on the Ray cluster at `address` where one is given, else on a local process pool."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         t0 = time.perf_counter()
         jobs = list(plan(cfg, out, trials).jobs())
-        stats = run_jobs(jobs, workers)
+        stats = run_jobs(jobs, workers, "ray" if address else "process", address)
         summary = write_summary(cfg, out, trials)
         return time.perf_counter() - t0, len(jobs), summary, stats.report()
+
+
+def two_node_cluster():
+    """A Ray cluster of two nodes of one CPU each on this machine (as tests/test_campaign.py starts one)."""
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    cluster.add_node(num_cpus=1)
+    cluster.wait_for_nodes()
+    return cluster
 
 
 def main() -> None:
@@ -41,16 +56,32 @@ def main() -> None:
     parser.add_argument("--sample", type=int, default=20, help="trials per set-up for the 1-vs-all comparison")
     parser.add_argument("--workers", type=int, default=default_workers())
     parser.add_argument("--repeats", type=int, default=1, help="runs of the whole measurement (min and median)")
+    parser.add_argument("--engines", nargs="+", default=["python"], choices=["python", "numba"])
+    parser.add_argument("--ray", action="store_true", help="also the sample on a two-node local Ray cluster")
     args = parser.parse_args()
-    cfg = load_campaign(TABLE1)
+    table1 = load_campaign(TABLE1)
+    configs = {engine: with_default(table1, "engine", engine) for engine in args.engines}
+    cfg = configs[args.engines[0]]
+    cluster = two_node_cluster() if args.ray else None
 
     figures: dict[str, list[float]] = {}
     for _ in range(args.repeats):
-        wall_1, n_1, _, _ = timed(cfg, args.sample, 1)
-        wall_n, n_n, _, _ = timed(cfg, args.sample, args.workers)
-        rate_1, rate_n = n_1 / wall_1, n_n / wall_n
-        print(f"1 worker:  {n_1} trials in {wall_1:.1f} s, {rate_1:.2f} trials/s")
-        print(f"{args.workers} workers: {n_n} trials in {wall_n:.1f} s, {rate_n:.2f} trials/s")
+        for engine, engine_cfg in configs.items():
+            wall_1, n_1, _, _ = timed(engine_cfg, args.sample, 1)
+            wall_n, n_n, _, _ = timed(engine_cfg, args.sample, args.workers)
+            rate_1, rate_n = n_1 / wall_1, n_n / wall_n
+            print(f"{engine}: 1 worker:  {n_1} trials in {wall_1:.1f} s, {rate_1:.2f} trials/s")
+            print(f"{engine}: {args.workers} workers: {n_n} trials in {wall_n:.1f} s, {rate_n:.2f} trials/s")
+            figures.setdefault(f"trials_per_s_per_core[{engine}, 1 worker]", []).append(rate_1)
+            figures.setdefault(f"trials_per_s_per_core[{engine}, {args.workers} workers]", []).append(
+                rate_n / min(args.workers, os.cpu_count() or 1)
+            )
+            if engine == args.engines[0]:
+                speedup = rate_n / rate_1
+            if cluster is not None:
+                wall_r, n_r, _, _ = timed(engine_cfg, args.sample, 2, cluster.address)
+                print(f"{engine}: Ray, 2 nodes: {n_r} trials in {wall_r:.1f} s, {n_r / wall_r:.2f} trials/s")
+                figures.setdefault(f"trials_per_s_per_core[{engine}, Ray 2 nodes]", []).append(n_r / wall_r / 2)
         wall_full, n_full, summary, perf = timed(cfg, cfg.trials, args.workers)
         stable = sum(s["stable"] for s in summary.values())
         print(
@@ -58,13 +89,15 @@ def main() -> None:
             f"the loop {perf['loop_ms_per_trial']:.0f} ms, the rest {perf['outside_loop_ms_per_trial']:.0f} ms"
         )
         for key, value in (
-            ("worker_speedup", rate_n / rate_1),
+            ("worker_speedup", speedup),
             ("table1_wall_s", wall_full),
             ("overhead_outside_loop_ratio", perf["overhead_outside_loop_ratio"]),
             ("peak_rss_mb_worker", perf["peak_rss_mb_worker"]),
             ("peak_rss_mb_parent", perf["peak_rss_mb_parent"]),
         ):
             figures.setdefault(key, []).append(value)
+    if cluster is not None:
+        cluster.shutdown()
     if args.repeats > 1:
         for key, values in figures.items():
             print(f"{key} over {args.repeats} runs: min {min(values):.2f}, median {statistics.median(values):.2f}")
@@ -73,7 +106,10 @@ def main() -> None:
     print(f"peak_rss_mb_worker: {last['peak_rss_mb_worker']:.0f}")
     print(f"peak_rss_mb_parent: {last['peak_rss_mb_parent']:.0f}")
     print(f"table1_wall_s: {last['table1_wall_s']:.1f}")
-    print(f"worker_speedup: {last['worker_speedup']:.2f}")
+    print(f"worker_speedup: {last['worker_speedup']:.2f} ({args.engines[0]})")
+    for key, value in last.items():
+        if key.startswith("trials_per_s_per_core"):
+            print(f"{key}: {value:.2f}")
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ continuous-time trajectory to within micrometres (tests/test_flow.py: against RK
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,7 +115,7 @@ class PlaneFrame:
     it, computed once: y = R^T (x - p), so that Gamma = y[2] and v_n = u[2]. The DS's target (which the
     wiping pattern moves) is taken from the law at each tick."""
 
-    def __init__(self, plane: Plane, ds: LinearDS) -> None:
+    def __init__(self, plane: Plane, ds: LinearDS, compiled: bool = False) -> None:
         n = plane.normal
         t1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
         t1 /= np.linalg.norm(t1)
@@ -126,16 +127,32 @@ class PlaneFrame:
         self.k = tuple((r.T @ ds.stiffness @ r).ravel().tolist())
         self.r = tuple(r.ravel().tolist())  # row-major: r[3 i + j] = R_ij
         self.o = tuple(self.origin.tolist())
+        self.step = None  # compiled: controllers/kernels.py's plane_rk4 takes the RK4 step
+        if compiled:
+            from iiwa_wipe.controllers import kernels  # numba: an optional dependency, imported where asked for
+
+            self.step, self._vector, self._tick = kernels.plane_rk4, kernels.modulation_vector, kernels.plane_tick
+            self._r, self._o = np.array(self.r), np.array(self.o)
+            self._kinds = dict(zip((NOMINAL_LAW, MODULATED_LAW, PRESS_LAW), kernels.KINDS, strict=True))
+            self._dk = np.array(self.d + self.k)
+            self._mp: tuple | None = None  # (ModulationParams, its kernel vector), made at the first tick
 
     def fits(self, law: TickLaw) -> bool:
         return law.surface is self.plane and law.ds.damping is self.damping and law.ds.stiffness is self.stiffness
 
     def advance(self, law: TickLaw, x: np.ndarray, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """One tick of the law's flow in the plane's frame, on floats: (x, v) and the target into the
-        frame, RK4 (split at the entry, `_split_at_entry`), and back.
-
-        Long because it is written out on unpacked floats: a 6-vector RK4 on numpy arrays costs several
-        times as much a tick (docs/performance.md, the exact flow's cost)."""
+        """One tick of the law's flow in the plane's frame: (x, v) and the target into the frame, RK4
+        (split at the entry, `_split_at_entry`) on floats or compiled, and back."""
+        if self.step is not None and not law.entering():  # compiled, in one call: into the frame, RK4, back
+            mod = law.modulator
+            if self._mp is None or self._mp[0] is not mod.params:
+                self._mp = (mod.params, self._vector(mod.params))
+            return self._tick(
+                x, v, law.ds.target_m if law.target_m is None else law.target_m, self._r, self._o, dt, self._dk,
+                self._kinds[law.kind], law.press_rate_per_s, law.press_depth_m,
+                math.nan if mod.omega is None else mod.omega,
+                math.nan if mod.branch_vn is None else mod.branch_vn, self._mp[1],
+            )  # fmt: skip
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = self.r
         o0, o1, o2 = self.o
         # R^T (target - o), R^T (x - o), R^T v
@@ -149,6 +166,44 @@ class PlaneFrame:
             r0 * a0 + r3 * a1 + r6 * a2, r1 * a0 + r4 * a1 + r7 * a2, r2 * a0 + r5 * a1 + r8 * a2,
             r0 * b0 + r3 * b1 + r6 * b2, r1 * b0 + r4 * b1 + r7 * b2, r2 * b0 + r5 * b1 + r8 * b2,
         )  # fmt: skip
+        if self.step is not None:
+            y0, y1, y2, u0, u1, u2 = self._compiled(law, (t0, t1, t2), start, dt)
+        else:
+            y0, y1, y2, u0, u1, u2 = self._floats(law, (t0, t1, t2), start, dt)
+        return (
+            np.array([
+                o0 + r0 * y0 + r1 * y1 + r2 * y2,
+                o1 + r3 * y0 + r4 * y1 + r5 * y2,
+                o2 + r6 * y0 + r7 * y1 + r8 * y2,
+            ]),
+            np.array([
+                r0 * u0 + r1 * u1 + r2 * u2,
+                r3 * u0 + r4 * u1 + r5 * u2,
+                r6 * u0 + r7 * u1 + r8 * u2,
+            ]),
+        )  # fmt: skip
+
+    def _compiled(self, law: TickLaw, target: tuple, start: tuple, dt: float) -> tuple:
+        """The tick in the frame by the compiled RK4 step (the same law as `_floats`)."""
+        mod = law.modulator
+        if self._mp is None or self._mp[0] is not mod.params:
+            self._mp = (mod.params, self._vector(mod.params))
+        rk4, dk, mp, kind, t = self.step, self._dk, self._mp[1], self._kinds[law.kind], np.array(target)
+        w, depth = law.press_rate_per_s, law.press_depth_m
+        branch = math.nan if mod.branch_vn is None else mod.branch_vn
+
+        def step(s, h):
+            omega = math.nan if mod.omega is None else mod.omega  # read at each step: an entry fixes it
+            return rk4(np.asarray(s, dtype=float), h, t, dk, kind, w, depth, omega, branch, mp)
+
+        return tuple(_split_at_entry(law, step, lambda s: (float(s[2]), float(s[5])), start, dt).tolist())
+
+    def _floats(self, law: TickLaw, target: tuple, start: tuple, dt: float) -> tuple:
+        """The tick in the frame on Python floats.
+
+        Long because it is written out on unpacked floats: a 6-vector RK4 on numpy arrays costs several
+        times as much a tick (docs/performance.md, the exact flow's cost)."""
+        t0, t1, t2 = target
         d0, d1, d2, d3, d4, d5, d6, d7, d8 = self.d
         k0, k1, k2, k3, k4, k5, k6, k7, k8 = self.k
         normal, kind = law.normal, law.kind
@@ -187,19 +242,7 @@ class PlaneFrame:
                 u2 + h6 * (a2 + 2.0 * (b2 + c2) + e2),
             )
 
-        y0, y1, y2, u0, u1, u2 = _split_at_entry(law, step, lambda s: (s[2], s[5]), start, dt)
-        return (
-            np.array([
-                o0 + r0 * y0 + r1 * y1 + r2 * y2,
-                o1 + r3 * y0 + r4 * y1 + r5 * y2,
-                o2 + r6 * y0 + r7 * y1 + r8 * y2,
-            ]),
-            np.array([
-                r0 * u0 + r1 * u1 + r2 * u2,
-                r3 * u0 + r4 * u1 + r5 * u2,
-                r6 * u0 + r7 * u1 + r8 * u2,
-            ]),
-        )  # fmt: skip
+        return _split_at_entry(law, step, lambda s: (s[2], s[5]), start, dt)
 
 
 def _crossing(g0: float, d0: float, g1: float, d1: float, h: float, level: float) -> float:

@@ -58,6 +58,7 @@ class DampedLeastSquaresIK:
         q_posture: np.ndarray,
         params: IKParams | None = None,
         tool_axis_local: np.ndarray | None = None,
+        engine: str = "python",
     ) -> None:
         if not model.existFrame(frame_name):
             names = [f.name for f in model.frames]
@@ -75,6 +76,16 @@ class DampedLeastSquaresIK:
         self._inv_qd_max = 1.0 / self.qd_max
         self._rhs = np.empty((6, 2), order="F")  # velocity's right-hand sides [twist, J z]
         self.clipped = False  # whether the last `velocity` had to scale or clip the joint velocities
+        # engine "numba": `velocity` runs controllers/kernels.py's dls_velocity (the same arithmetic compiled)
+        self._kernel = None
+        if engine == "numba":
+            from iiwa_wipe.controllers.kernels import dls_velocity  # numba: optional, imported where asked for
+
+            self._kernel = dls_velocity
+            p = self.params
+            self._gains = np.array([p.damping, p.position_gain_hz, p.orientation_gain_hz, p.posture_gain_hz])
+        elif engine != "python":
+            raise ValueError(f"engine must be 'python' or 'numba', got {engine!r}")
 
     def kinematics(self, q: np.ndarray) -> KinematicState:
         pin.computeJointJacobians(self.model, self.data, q)
@@ -97,6 +108,13 @@ class DampedLeastSquaresIK:
         dt_s: float,
     ) -> np.ndarray:
         """Joint velocity realising the task at q over one period dt_s, within the limits."""
+        if self._kernel is not None:
+            qd = np.empty(q.size)
+            self.clipped = self._kernel(
+                kin.jacobian, kin.position_m, kin.axis, v_des_mps, x_des_m, axis_des, q, self._gains,
+                self.q_posture, self._inv_qd_max, self.q_lo, self.q_hi, dt_s, qd,
+            )  # fmt: skip
+            return qd
         p = self.params
         # The 200 Hz path: the same arithmetic as `_dls` with `cross3`, into preallocated buffers
         # (a new array per intermediate costs more than the arithmetic at these sizes).

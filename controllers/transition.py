@@ -144,12 +144,14 @@ class TransitionController:
         frame: np.ndarray | None = None,
         axis=None,
         plugin=None,
+        engine: str = "python",
     ) -> None:
         """`frame`: columns [t1, t2, n] of the surface frame at the aim point (wiping directions).
         `axis`: a baseline's normal-axis controller (controllers/baselines/axis.py), required for the
         baseline kinds: it sets the normal motion in every phase, the DS the tangential motion.
         `plugin`: a user's controller (controllers/plugin.py) for a `module:Class` kind: it sets the
-        whole task acceleration in every phase."""
+        whole task acceleration in every phase. `engine`: "numba" runs a planar model's flow compiled
+        (controllers/kernels.py), "python" as written (controllers/flow.py)."""
         if kind not in CONTROLLERS and plugin is None:
             raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)} or a plug-in; got {kind!r}")
         self.plugin = plugin
@@ -169,6 +171,12 @@ class TransitionController:
         self.t_contact: float | None = None
         self.depth_m = 0.0
         self._frame: PlaneFrame | None = None
+        self.engine = engine
+        self._press_kernel = None  # engine "numba" on a 3-D plane model: the press compiled (controllers/kernels.py)
+        if engine == "numba" and isinstance(surface, Plane) and ds.target_m.size == 3:
+            from iiwa_wipe.controllers.kernels import plane_press  # numba: optional, imported where asked for
+
+            self._press_kernel = plane_press
         # what this controller does in each phase: one peer a family, the phases shared (`step`)
         self.peer = (
             PluginPeer() if plugin is not None else AxisPeer() if axis is not None else DSPeer(kind == "modulated")
@@ -215,7 +223,7 @@ class TransitionController:
     def _plane_frame(self) -> PlaneFrame | None:
         """The float path's frame of a planar surface model (controllers/flow.py), made once a trial."""
         if self._frame is None and isinstance(self.surface, Plane) and self.ds.target_m.size == 3:
-            self._frame = PlaneFrame(self.surface, self.ds)
+            self._frame = PlaneFrame(self.surface, self.ds, compiled=self.engine == "numba")
         return self._frame
 
     def tick_law(self) -> TickLaw | None:
@@ -340,6 +348,16 @@ class DSPeer:
         if cp.force_target_n is not None:
             d = c.depth_m + dt_s * cp.force_gain_m_per_ns * (cp.force_target_n - force_n)
             c.depth_m = min(max(d, -cp.depth_max_m), cp.depth_max_m)
+        if c._press_kernel is not None:
+            w, plane = cp.press_omega_per_s, c.surface
+            f, accel, gamma, vn, n_accel = c._press_kernel(
+                x, v, c._offset, c.ds.target_m, c.ds.damping, c.ds.stiffness, plane.point_m, plane.normal, w, c.depth_m
+            )
+            s = ModulationState(
+                accel=accel, gamma=gamma, vn=vn, region=region_of(gamma, c.modulation.rho_m), weight=1.0, omega=w,
+                n_accel=n_accel, q1=plane.normal,
+            )  # fmt: skip
+            return ControlOutput(state=s, f=f, phase=c.phase, depth_m=c.depth_m)
         f = c.ds(x - c._offset, v)
         return ControlOutput(state=c._press(x, v, f), f=f, phase=c.phase, depth_m=c.depth_m)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from iiwa_wipe.experiments.campaign import load_campaign, with_robot
+from iiwa_wipe.experiments.campaign import load_campaign, with_default
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.robots import DEFAULT, ROBOTS, get_robot
 from iiwa_wipe.scenes.builder import ServoSpec, build_scene
@@ -128,11 +128,11 @@ def test_a_panda_trial_is_reproducible_and_logs_its_own_joints(tmp_path):
 
 
 def test_campaign_robot_override_wins_over_the_file():
-    cfg = with_robot(load_campaign(ROOT / "experiments" / "campaigns" / "table1.toml"), "panda")
+    cfg = with_default(load_campaign(ROOT / "experiments" / "campaigns" / "table1.toml"), "robot", "panda")
     assert {cfg.trial_config(s, 0).robot for s in cfg.setups} == {"panda"}
     mixed = load_campaign(ROOT / "experiments" / "campaigns" / "table1_panda.toml")
     assert mixed.trial_config("metal_tool_on_plate-iiwa_bandwidth", 0).faults.servo_gain_scale == 4.7
-    assert with_robot(mixed, "iiwa14").trial_config("metal_tool_on_plate", 0).robot == "iiwa14"
+    assert with_default(mixed, "robot", "iiwa14").trial_config("metal_tool_on_plate", 0).robot == "iiwa14"
 
 
 @pytest.mark.parametrize("robot", ROBOTS)

@@ -27,7 +27,7 @@ from iiwa_wipe.experiments.campaign.spec import (
     Run,
     check_size,
     load_campaign,
-    with_robot,
+    with_default,
 )
 from iiwa_wipe.experiments.campaign.worker import PERF_KEY, CampaignInterrupted, Job, peak_rss_mb, run_job
 from iiwa_wipe.experiments.records import read_record
@@ -36,5 +36,5 @@ __all__ = [
     "MAX_CAMPAIGN_RUNS", "MAX_CAMPAIGN_TRIALS", "PERF_KEY", "PLAN_OWNED", "CampaignConfig", "CampaignInterrupted",
     "DiskFull", "Executor", "Job", "PaperValues", "Plan", "Run", "Throughput", "check_size", "default_workers",
     "load_campaign", "peak_rss_mb", "plan", "planned_trials", "read_record", "run_job", "run_jobs", "stop_on_signals",
-    "trial_dir", "with_robot", "write_plan",
+    "trial_dir", "with_default", "write_plan",
 ]  # fmt: skip

@@ -286,15 +286,17 @@ def _check_sweep(table: dict[str, list], where: str) -> None:
             raise ValueError(f"{where} {path!r}: each value must be a number, string or boolean")
 
 
-def with_robot(cfg: CampaignConfig, robot: str) -> CampaignConfig:
-    """The campaign with every set-up on `robot` (the CLI's --robot: it wins over the file's)."""
+def with_default(cfg: CampaignConfig, key: str, value) -> CampaignConfig:
+    """The campaign with every set-up's top-level trial field `key` set to `value` (a CLI option that wins
+    over the file's: --robot, --engine)."""
     data = cfg.model_dump()
-    data["defaults"] = {**data["defaults"], "robot": robot}
-    data["setups"] = {name: {k: v for k, v in setup.items() if k != "robot"} for name, setup in data["setups"].items()}
+    data["defaults"] = {**data["defaults"], key: value}
+    data["setups"] = {name: {k: v for k, v in setup.items() if k != key} for name, setup in data["setups"].items()}
     try:
         return CampaignConfig.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(format_validation_error(err, f"campaign {cfg.name!r} with --robot {robot}")) from None
+        flag = "--" + key.replace("_", "-")
+        raise ConfigError(format_validation_error(err, f"campaign {cfg.name!r} with {flag} {value}")) from None
 
 
 def load_campaign(path: str | Path) -> CampaignConfig:

@@ -94,6 +94,11 @@ def fail(message: str) -> None:
 
 
 ROBOT_HELP = "The arm (robots/): " + ", ".join(ROBOTS) + "."
+EngineName = StrEnum("EngineName", {"python": "python", "numba": "numba"})
+ENGINE_HELP = (
+    "What computes the tick: python, the reference; numba, the IK step, a planar model's flow and the "
+    "press compiled (needs the 'numba' extra; agrees to 1e-9, docs/performance.md)."
+)
 
 
 def check_plugins(controllers) -> None:

@@ -14,7 +14,9 @@ from typing import Annotated
 import typer
 
 from iiwa_wipe.experiments.cli.app import (
+    ENGINE_HELP,
     ROBOT_HELP,
+    EngineName,
     RobotName,
     app,
     check_plugins_apart,
@@ -73,6 +75,9 @@ def campaign(
     robot: Annotated[
         RobotName | None, typer.Option(help=ROBOT_HELP + " Every set-up runs on it (overrides the file).")
     ] = None,
+    engine: Annotated[
+        EngineName | None, typer.Option(help=ENGINE_HELP + " Every set-up runs on it (overrides the file).")
+    ] = None,
     trial_timeout: Annotated[
         float | None,
         typer.Option(
@@ -89,7 +94,7 @@ def campaign(
 
     \f
     Long because its signature is the command's options (Typer reads them from it); the body is 21 lines."""
-    from iiwa_wipe.experiments.campaign import load_campaign, with_robot
+    from iiwa_wipe.experiments.campaign import load_campaign, with_default
 
     if list_:
         _list_packaged()
@@ -98,8 +103,9 @@ def campaign(
         fail("give a campaign (a file or a packaged name, see --list) and --out DIR")
     try:
         cfg = load_campaign(config)
-        if robot is not None:
-            cfg = with_robot(cfg, robot.value)
+        for key, option in (("robot", robot), ("engine", engine)):
+            if option is not None:
+                cfg = with_default(cfg, key, option.value)
     except ConfigError as exc:
         fail(str(exc))
     # --mcap/--no-mcap and --rrd add or remove a sink of the file's (plan() drops a repeated one)

@@ -13,8 +13,10 @@ from typing import Annotated
 import typer
 
 from iiwa_wipe.experiments.cli.app import (
+    ENGINE_HELP,
     RERUN_OPTION,
     ROBOT_HELP,
+    EngineName,
     RobotName,
     SceneName,
     ToolName,
@@ -60,9 +62,10 @@ def run(
         Path | None,
         typer.Option(help="Directory for config.json, metrics.json, info.json and (unless --no-mcap) trial.mcap."),
     ] = None,
+    engine: Annotated[EngineName | None, typer.Option(help=ENGINE_HELP + " \\[default: the config's, python]")] = None,
     config: Annotated[
         Path | None,
-        typer.Option(help="TOML or JSON file with further trial settings (see sim/config/); the options above win."),
+        typer.Option(help="TOML or JSON file with further trial settings (see sim/config/); the options win."),
     ] = None,
     rerun: Annotated[str | None, RERUN_OPTION] = None,
     mcap: Annotated[bool, typer.Option(help="With --out: also write trial.mcap.")] = True,
@@ -81,7 +84,7 @@ def run(
     try:
         target = _rerun_target(rerun)
         base = resolve_plugin_paths(load_mapping(config), config.resolve().parent) if config else {}
-        given = {"robot": robot, "scene": scene, "tool": tool, "controller": controller, "seed": seed}
+        given = {"robot": robot, "scene": scene, "tool": tool, "controller": controller, "seed": seed, "engine": engine}
         base.update({key: getattr(value, "value", value) for key, value in given.items() if value is not None})
         cfg = trial_config(base, str(config) if config else "command-line options")
         check_plugins([(cfg.controller, cfg.controller_params)])

@@ -4,6 +4,7 @@ the field). Units are in the field names. Everything a trial does follows from t
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from typing import Literal
 
@@ -88,6 +89,10 @@ class TrialConfig(Strict):
     sheet: SheetConfig = SheetConfig()
     joints: JointsConfig = JointsConfig()
     servo: ServoConfig = ServoConfig()  # the joint servo's model (robots/<arm>/spec.py servo_models)
+    # What computes the 200 Hz tick's arithmetic (docs/performance.md, issue 31): "python", the reference
+    # as written; "numba", the DLS IK's step and a planar model's flow compiled (controllers/kernels.py),
+    # held to the reference at 1e-9 relative in every record and metric (tests/test_engines.py).
+    engine: Literal["python", "numba"] = "python"
 
     @field_validator("controller")
     @classmethod
@@ -99,6 +104,13 @@ class TrialConfig(Strict):
                 f"controller must be one of {', '.join(CONTROLLERS)} or a plug-in 'module:Class'; got {v!r}"
             )
         return v  # the name's form only: validating data never imports (controllers/plugin.py)
+
+    @field_validator("engine")
+    @classmethod
+    def _engine_installed(cls, v: str) -> str:
+        if v == "numba" and importlib.util.find_spec("numba") is None:
+            raise ValueError("engine 'numba' needs numba, which is not installed: pip install 'iiwa-wipe[numba]'")
+        return v
 
     @model_validator(mode="before")
     @classmethod

@@ -216,7 +216,7 @@ def _start_state(cfg: TrialConfig, scene: Scene, true_surface=None) -> _Start:
     x0 = aim + frame @ np.array([lat[0], lat[1], height])
     target = aim + frame @ np.array([cfg.target_lateral_m[0], cfg.target_lateral_m[1], -cfg.contact.press_depth_m])
     home = scene.robot.home_q
-    ik = DampedLeastSquaresIK(scene.pin_model, scene.tip_frame, scene.qd_max_radps, home)
+    ik = DampedLeastSquaresIK(scene.pin_model, scene.tip_frame, scene.qd_max_radps, home, engine=cfg.engine)
     q0, err = ik.solve_pose(home, x0, -frame[:, 2])
     if err > 1e-4:
         raise ValueError(f"start tip position {x0.round(4).tolist()} is not reachable (IK error {err:.3g} m)")
@@ -286,6 +286,7 @@ def _setup(cfg: TrialConfig, scene: Scene | None = None) -> tuple[Trial, _Start]
         frame=start.frame,
         axis=normal_axis(cfg),
         plugin=plugin(cfg),
+        engine=cfg.engine,
     )
     trial = Trial(
         scene=scene, true_surface=true_surface, controller_surface=controller_surface, controller=controller,

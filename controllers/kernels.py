@@ -1,0 +1,221 @@
+"""The 200 Hz tick's arithmetic compiled with numba (`engine = "numba"`, issue 31): the DLS IK's velocity
+step and one RK4 step of a planar surface model's law in its frame. Each kernel is the same arithmetic
+as its Python reference (`DampedLeastSquaresIK.velocity`, `PlaneFrame.advance`'s `step`), written on
+scalars: the Python engine stays the reference, and tests/test_engines.py holds every record and metric
+of the two to 1e-9 relative. The rounding differs (a hand-written Cholesky in place of LAPACK's, sums in
+another order), so the results agree, not to the byte.
+
+Compiled on first use and cached on disk (numba's `cache=True`, beside this file or in
+NUMBA_CACHE_DIR); a worker forked from a parent that has compiled them inherits them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# The modulation's parameters as the flow kernel reads them, in this order (`modulation_vector`).
+RHO, SIGMA, ELASTIC, DELTA, NU, SEARCH, ETA_BAR, OMEGA_FIXED, OMEGA_MIN = range(9)
+# The law's kinds as the flow kernel reads them.
+KINDS = KIND_NOMINAL, KIND_MODULATED, KIND_PRESS = 0, 1, 2
+
+
+def modulation_vector(params) -> np.ndarray:
+    """ModulationParams as the flow kernel's float vector (NaN: omega not fixed)."""
+    fixed = params.omega_rule == "fixed"
+    return np.array([
+        params.rho_m, params.sigma_m, float(params.law == "elastic"), params.delta_mps, params.nu,
+        float(params.beyond_surface == "search"), params.eta_bar_m,
+        float(params.omega_per_s) if fixed else math.nan, params.omega_min_per_s,
+    ])  # fmt: skip
+
+
+@njit(cache=True)
+def dls_velocity(jac, pos, axis, v_des, x_des, axis_des, q, gains, q_posture, inv_qd_max, q_lo, q_hi, dt, qd):
+    """`DampedLeastSquaresIK.velocity` into qd; returns whether it scaled or clipped. gains: (damping,
+    position gain, orientation gain, posture gain).
+
+    Long because it is one kernel: J J^T + lambda^2 I, its Cholesky factor, the two solves, the scaling
+    and the clip, on scalars."""
+    n = jac.shape[1]
+    damping, kp, ko, kz = gains[0], gains[1], gains[2], gains[3]
+    rhs = np.empty((2, 6))
+    for i in range(3):
+        rhs[0, i] = v_des[i] + kp * (x_des[i] - pos[i])
+    a0, a1, a2 = axis[0], axis[1], axis[2]
+    b0, b1, b2 = axis_des[0], axis_des[1], axis_des[2]
+    rhs[0, 3] = ko * (a1 * b2 - a2 * b1)
+    rhs[0, 4] = ko * (a2 * b0 - a0 * b2)
+    rhs[0, 5] = ko * (a0 * b1 - a1 * b0)
+    posture = kz > 0.0
+    z = np.zeros(n)
+    if posture:
+        for j in range(n):
+            z[j] = kz * (q_posture[j] - q[j])
+        for i in range(6):
+            s = 0.0
+            for j in range(n):
+                s += jac[i, j] * z[j]
+            rhs[1, i] = s
+    chol = np.zeros((6, 6))  # the lower Cholesky factor of J J^T + lambda^2 I
+    for i in range(6):
+        for k in range(i + 1):
+            s = 0.0
+            for j in range(n):
+                s += jac[i, j] * jac[k, j]
+            if i == k:
+                s += damping * damping
+            for j in range(k):
+                s -= chol[i, j] * chol[k, j]
+            chol[i, k] = math.sqrt(s) if i == k else s / chol[k, k]
+    y = np.zeros(6)
+    for c in range(2 if posture else 1):
+        w = rhs[c].copy()
+        for i in range(6):
+            s = w[i]
+            for j in range(i):
+                s -= chol[i, j] * w[j]
+            w[i] = s / chol[i, i]
+        for i in range(5, -1, -1):
+            s = w[i]
+            for j in range(i + 1, 6):
+                s -= chol[j, i] * w[j]
+            w[i] = s / chol[i, i]
+        for i in range(6):
+            y[i] = y[i] + w[i] if c == 0 else y[i] - w[i]
+    scale = 0.0
+    for j in range(n):
+        s = 0.0
+        for i in range(6):
+            s += jac[i, j] * y[i]
+        qd[j] = s + z[j]
+        scale = max(scale, abs(qd[j]) * inv_qd_max[j])
+    clipped = scale > 1.0
+    if clipped:
+        for j in range(n):
+            qd[j] /= scale
+    outside = False
+    for j in range(n):
+        q_next = q[j] + qd[j] * dt
+        outside = outside or q_next < q_lo[j] or q_next > q_hi[j]
+    if outside:
+        for j in range(n):
+            q_next = q[j] + qd[j] * dt
+            qd[j] = (min(max(q_next, q_lo[j]), q_hi[j]) - q[j]) / dt
+    return clipped or outside
+
+
+@njit(cache=True)
+def _normal(kind, y2, u2, f2, w, depth, omega, branch_vn, mp):
+    """TickLaw.normal on a plane (kappa = 0): the law's normal acceleration at Gamma = y2, v_n = u2."""
+    if kind == KIND_NOMINAL:
+        return f2
+    if kind == KIND_PRESS:
+        return -0.0 - 2.0 * w * u2 - w * w * (y2 + depth)
+    rho = mp[RHO]
+    weight = 1.0 if y2 <= rho else math.exp((rho - y2) / mp[SIGMA])
+    if weight < 1e-12:
+        return f2
+    if math.isnan(omega):  # not entered: Proposition 1's omega at the state, Gamma clamped to rho
+        g0 = max(y2, rho)
+        if not math.isnan(mp[OMEGA_FIXED]):
+            omega = mp[OMEGA_FIXED]
+        elif mp[ELASTIC] > 0.0:
+            omega = max(abs(u2) / max(g0, 1e-9), mp[OMEGA_MIN])
+        else:
+            omega = max((mp[DELTA] - u2) / max(g0 - mp[ETA_BAR], 1e-9), mp[OMEGA_MIN])
+    vb = u2 if math.isnan(branch_vn) else branch_vn
+    delta, nu = mp[DELTA], mp[NU]
+    if mp[ELASTIC] > 0.0 or vb > 0.0:
+        n_accel = -0.0 - 2.0 * omega * u2 - omega * omega * y2
+    elif mp[SEARCH] > 0.0 and abs(y2) < mp[ETA_BAR]:
+        n_accel = -0.0 + omega * (delta - u2)
+    elif vb < delta:
+        n_accel = -0.0 + omega * (-u2 + delta + nu)
+    else:
+        n_accel = -0.0 + omega * ((nu / delta) * u2 - omega * (1.0 - u2 / delta) * y2)
+    return f2 + weight * (n_accel - f2)
+
+
+@njit(cache=True)
+def _deriv(s, t, dk, kind, w, depth, omega, branch_vn, mp, out):
+    """(x_dot, v_dot) of the law in the plane's frame at s = (y, u), into out."""
+    e0, e1, e2 = s[0] - t[0], s[1] - t[1], s[2] - t[2]
+    u0, u1, u2 = s[3], s[4], s[5]
+    out[0], out[1], out[2] = u0, u1, u2
+    out[3] = -(dk[0] * u0 + dk[1] * u1 + dk[2] * u2) - (dk[9] * e0 + dk[10] * e1 + dk[11] * e2)
+    out[4] = -(dk[3] * u0 + dk[4] * u1 + dk[5] * u2) - (dk[12] * e0 + dk[13] * e1 + dk[14] * e2)
+    if kind == KIND_PRESS:
+        out[5] = _normal(kind, s[2], u2, 0.0, w, depth, omega, branch_vn, mp)
+    else:
+        f2 = -(dk[6] * u0 + dk[7] * u1 + dk[8] * u2) - (dk[15] * e0 + dk[16] * e1 + dk[17] * e2)
+        out[5] = _normal(kind, s[2], u2, f2, w, depth, omega, branch_vn, mp)
+
+
+@njit(cache=True)
+def plane_rk4(s, h, t, dk, kind, w, depth, omega, branch_vn, mp):
+    """One RK4 step of length h of the law in a plane's frame from s = (y, u) (6,): the new state.
+    t: the DS target in the frame; dk: R^T D R and R^T K R, row-major, one after the other; omega: the
+    modulator's fixed omega (NaN: not entered); branch_vn: the velocity that picks the branch of (6)-(8)
+    (NaN: the state's own); mp: `modulation_vector`."""
+    k1, k2, k3, k4 = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    p = np.empty(6)
+    _deriv(s, t, dk, kind, w, depth, omega, branch_vn, mp, k1)
+    g = 0.5 * h
+    for i in range(6):
+        p[i] = s[i] + g * k1[i]
+    _deriv(p, t, dk, kind, w, depth, omega, branch_vn, mp, k2)
+    for i in range(6):
+        p[i] = s[i] + g * k2[i]
+    _deriv(p, t, dk, kind, w, depth, omega, branch_vn, mp, k3)
+    for i in range(6):
+        p[i] = s[i] + h * k3[i]
+    _deriv(p, t, dk, kind, w, depth, omega, branch_vn, mp, k4)
+    h6 = h / 6.0
+    for i in range(6):
+        p[i] = s[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    return p
+
+
+@njit(cache=True)
+def plane_tick(x, v, target, r, o, h, dk, kind, w, depth, omega, branch_vn, mp):
+    """One tick of a law that no entry changes (`TickLaw.entering` false): (x, v) into the plane's frame
+    (rotation r, row-major, and origin o), one `plane_rk4` step of h, and back; returns (x, v)."""
+    y, t = np.empty(6), np.empty(3)
+    for i in range(3):
+        a, b, c = x[0] - o[0], x[1] - o[1], x[2] - o[2]
+        y[i] = r[i] * a + r[3 + i] * b + r[6 + i] * c
+        y[3 + i] = r[i] * v[0] + r[3 + i] * v[1] + r[6 + i] * v[2]
+        a, b, c = target[0] - o[0], target[1] - o[1], target[2] - o[2]
+        t[i] = r[i] * a + r[3 + i] * b + r[6 + i] * c
+    s = plane_rk4(y, h, t, dk, kind, w, depth, omega, branch_vn, mp)
+    x_next, v_next = np.empty(3), np.empty(3)
+    for i in range(3):
+        x_next[i] = o[i] + r[3 * i] * s[0] + r[3 * i + 1] * s[1] + r[3 * i + 2] * s[2]
+        v_next[i] = r[3 * i] * s[3] + r[3 * i + 1] * s[4] + r[3 * i + 2] * s[5]
+    return x_next, v_next
+
+
+@njit(cache=True)
+def plane_press(x, v, offset, target, damping, stiffness, point, normal, w, depth):
+    """The press on a plane model (`DSPeer.step` in a contact phase, `_press`, `_imposed`): the DS's f at
+    the state with the wiping offset, and f with its normal component replaced by the press's law.
+    Returns (f, the acceleration, Gamma, v_n, N)."""
+    f, accel = np.empty(3), np.empty(3)
+    for i in range(3):
+        s = 0.0
+        for j in range(3):
+            s -= damping[i, j] * v[j]
+        e = 0.0
+        for j in range(3):
+            e += stiffness[i, j] * ((x[j] - offset[j]) - target[j])
+        f[i] = s - e
+    gamma = (x[0] - point[0]) * normal[0] + (x[1] - point[1]) * normal[1] + (x[2] - point[2]) * normal[2]
+    vn = normal[0] * v[0] + normal[1] * v[1] + normal[2] * v[2]
+    n_accel = -0.0 - 2.0 * w * vn - w * w * (gamma + depth)
+    fn = normal[0] * f[0] + normal[1] * f[1] + normal[2] * f[2]
+    for i in range(3):
+        accel[i] = f[i] + (n_accel - fn) * normal[i]
+    return f, accel, gamma, vn, n_accel

@@ -1,0 +1,121 @@
+"""The compiled engine against the reference (issue 31, item 2): every controller kind on both Table I
+set-ups, and the cell's options, run on `engine = "python"` and on `engine = "numba"`.
+
+Agreement, not identity: the compiled kernels round differently (controllers/kernels.py). Every record
+array must agree to 1e-9 of its own scale (its largest magnitude), differences below 1e-12 counting as
+none: element by element, 1e-9 relative is no physical figure where a component passes through zero.
+The forces that MuJoCo's iterative constraint solver returns (the contact force, the wrist's force and
+torque) are held to the solver's own tolerance (`opt.tolerance`, 1e-8) of their scale instead: it stops
+when its cost improves by less than that, so two states 1e-15 apart get forces up to a few 1e-9 of
+their scale apart (docs/performance.md lists each case's worst). Every metric agrees to 1e-9 relative
+(1e-12 absolute), every count and flag exactly; where a count differs, the test names the metric."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from iiwa_wipe.experiments.campaign import load_campaign
+from iiwa_wipe.sim.config import TrialConfig
+from iiwa_wipe.sim.trial.loop import run_trial
+
+pytest.importorskip("numba")
+
+SHORT = {"start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.09},
+         "wipe": {"duration_s": 0.3}, "contact": {"settle_s": 0.1}}  # fmt: skip
+SETUPS = {"plate": {}, "fender": {"scene": "fender", "tool": "plastic", "controller_surface": "tangent_plane"}}
+KINDS = ("modulated", "nominal", "hysteresis", "switched", "reach")
+OPTIONS = {
+    "fender-exact-model": {"scene": "fender", "tool": "plastic"},
+    "semi-implicit": {"modulation": {"integrator": "semi_implicit"}},
+    "measured": {"modulation": {"state": "measured"}, "faults": {"encoder_noise_rad": 1e-5}},
+    "reset-to-measured": {"modulation": {"state": "reset_to_measured"}, "faults": {"encoder_noise_rad": 1e-5}},
+    "sheet": {"sheet": {"model": "panel"}},
+    "elastic-joints": {"joints": {"model": "elastic"}},
+    "sensor-faults": {"faults": {"sensor": {"noise_n": 0.5, "bias_n": 0.2, "sampled": True, "filter_hz": 100.0}}},
+    "link-faults": {"faults": {"link": {"delay_ticks": 1, "jitter_ticks": 1, "drop_rate": 0.02}}, "seed": 4},
+    "search": {"surface_error_m": -0.003, "modulation": {"beyond_surface": "search", "eta_bar_m": 0.004}},
+    "elastic-law": {"modulation": {"law": "elastic"}},
+    "fixed-omega": {"modulation": {"omega_rule": "fixed", "omega_per_s": 30.0, "nu_mps": 0.01}},
+    "speed-bound": {"nominal": {"max_speed_mps": 0.3}},
+    "sensor-detection": {"contact_detection": "sensor"},
+    "switched-wrist": {"controller": "switched", "tool": "metal_wrist"},
+    "hysteresis-designed": {"controller": "hysteresis", "baselines": {"hysteresis": {"approach": "modulated"}}},
+}
+CASES = {f"{k}-{s}": {**SETUPS[s], "controller": k} for k in KINDS for s in SETUPS} | OPTIONS
+SOLVER = ("physics.contact_force_n", "physics.wrist_force_n", "physics.wrist_torque_nm")  # the solver's output
+
+
+def agree(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest difference of two record arrays as a share of the reference's scale (0: equal)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape
+    scale = float(np.max(np.abs(a), initial=0.0))
+    diff = float(np.max(np.abs(a - b), initial=0.0))
+    return 0.0 if diff <= 1e-12 else diff / scale if scale > 0 else math.inf
+
+
+def records(result) -> dict[str, np.ndarray]:
+    out = {}
+    for name in ("control", "physics"):
+        for key, value in vars(getattr(result, name)).items():
+            if value is not None:
+                out[f"{name}.{key}"] = value
+    return out
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_the_compiled_engine_agrees_with_the_python_tick(case):
+    results = {e: run_trial(TrialConfig(**{**SHORT, **CASES[case], "engine": e})) for e in ("python", "numba")}
+    ref, new = results["python"], results["numba"]
+    ref_rec, new_rec = records(ref), records(new)
+    assert ref_rec.keys() == new_rec.keys()
+    solver_tol = ref.scene.model.opt.tolerance
+    worst = {key: agree(ref_rec[key], new_rec[key]) for key in ref_rec}
+    off = {key: f"{v:.3g}" for key, v in worst.items() if v > (solver_tol if key in SOLVER else 1e-9)}
+    assert not off, f"{case}: record arrays beyond their tolerance of their scale: {off}"
+    close(new.metrics, ref.metrics, f"{case}: metrics")
+    close(new.info, ref.info, f"{case}: info")  # the entry state, omega, the approach's diagnostics
+
+
+def close(got, want, where: str) -> None:
+    """got equals want: floats to 1e-9 relative (1e-12 absolute), everything else (counts, flags) exactly."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and got.keys() == want.keys(), where
+        for key in want:
+            close(got[key], want[key], f"{where}.{key}")
+    elif isinstance(want, list | tuple):
+        assert len(got) == len(want), where
+        for i, (g, w) in enumerate(zip(got, want, strict=True)):
+            close(g, w, f"{where}[{i}]")
+    elif isinstance(want, float):
+        assert isinstance(got, float) and (got == want or math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-12)), (
+            f"{where}: {got!r} against {want!r}"
+        )
+    else:
+        assert got == want, f"{where}: {got!r} against {want!r} (a count or flag at its threshold)"
+
+
+ROBUSTNESS = Path(__file__).resolve().parents[1] / "experiments" / "campaigns" / "robustness.toml"
+BOUNCING_RUN = "switched-fender@faults.sensor.noise_n=1.0"  # Heck's law with 1 N of sensor noise: it bounces
+
+
+@pytest.mark.timeout(300)
+def test_where_the_engines_count_a_bouncing_trial_differently_so_does_the_reference_moved_a_picometre():
+    """The robustness study's sample (one trial a run, docs/performance.md) agrees to 1e-9 on both engines
+    in 740 of 944 trials; the other 204 are baselines that bounce (median 30 strict impacts), and 76 of
+    them count differently. No threshold is near: the trial is chaotic. Its counts move as much when the
+    reference's own DS target moves by 1e-12 m, so a bouncing trial's impact count is one draw, to be
+    read over a run's trials; its verdict (not stable) holds on all three."""
+    cfg = load_campaign(ROBUSTNESS).trial_config(BOUNCING_RUN, 0)
+    counts = ("impacts", "impacts_strict", "contact_onsets")
+    ref = run_trial(cfg).metrics
+    new = run_trial(cfg.model_copy(update={"engine": "numba"})).metrics
+    moved = run_trial(TrialConfig(**{**cfg.model_dump(), "target_lateral_m": (1e-12, 0.0)})).metrics
+    assert [new[k] for k in counts] != [ref[k] for k in counts], "the engines now agree here: pick another run"
+    assert [moved[k] for k in counts] != [ref[k] for k in counts], "the reference is not moved by a picometre"
+    assert ref["impacts_strict"] >= 5 and not (ref["stable"] or new["stable"] or moved["stable"])
