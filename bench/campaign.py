@@ -23,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from iiwa_wipe.controllers.engines import ENGINES
 from iiwa_wipe.experiments.campaign import default_workers, load_campaign, plan, run_jobs, with_default
 from iiwa_wipe.experiments.campaign.summary import write_summary
 
@@ -56,7 +57,7 @@ def main() -> None:
     parser.add_argument("--sample", type=int, default=20, help="trials per set-up for the 1-vs-all comparison")
     parser.add_argument("--workers", type=int, default=default_workers())
     parser.add_argument("--repeats", type=int, default=1, help="runs of the whole measurement (min and median)")
-    parser.add_argument("--engines", nargs="+", default=["python"], choices=["python", "numba"])
+    parser.add_argument("--engines", nargs="+", default=["python"], choices=ENGINES)
     parser.add_argument("--ray", action="store_true", help="also the sample on a two-node local Ray cluster")
     args = parser.parse_args()
     table1 = load_campaign(TABLE1)

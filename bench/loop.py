@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from iiwa_wipe.controllers.engines import ENGINES
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.build import setup_trial
 from iiwa_wipe.sim.trial.loop import run_trial
@@ -97,7 +98,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--engines", nargs="+", default=["python", "numba"], choices=["python", "numba"])
+    parser.add_argument("--engines", nargs="+", default=["python", "numba"], choices=ENGINES)
     args = parser.parse_args()
     keys = [(integrator, engine) for engine in args.engines for integrator in ("exact", "semi_implicit")]
     pairs = {key: Pair(*key, args.seed) for key in keys}  # the first run of each compiles (numba)

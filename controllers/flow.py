@@ -145,13 +145,11 @@ class PlaneFrame:
         (split at the entry, `_split_at_entry`) on floats or compiled, and back."""
         if self.step is not None and not law.entering():  # compiled, in one call: into the frame, RK4, back
             mod = law.modulator
-            if self._mp is None or self._mp[0] is not mod.params:
-                self._mp = (mod.params, self._vector(mod.params))
             return self._tick(
                 x, v, law.ds.target_m if law.target_m is None else law.target_m, self._r, self._o, dt, self._dk,
                 self._kinds[law.kind], law.press_rate_per_s, law.press_depth_m,
                 math.nan if mod.omega is None else mod.omega,
-                math.nan if mod.branch_vn is None else mod.branch_vn, self._mp[1],
+                math.nan if mod.branch_vn is None else mod.branch_vn, self._params_vector(mod.params),
             )  # fmt: skip
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = self.r
         o0, o1, o2 = self.o
@@ -186,9 +184,13 @@ class PlaneFrame:
     def _compiled(self, law: TickLaw, target: tuple, start: tuple, dt: float) -> tuple:
         """The tick in the frame by the compiled RK4 step (the same law as `_floats`)."""
         mod = law.modulator
-        if self._mp is None or self._mp[0] is not mod.params:
-            self._mp = (mod.params, self._vector(mod.params))
-        rk4, dk, mp, kind, t = self.step, self._dk, self._mp[1], self._kinds[law.kind], np.array(target)
+        rk4, dk, mp, kind, t = (
+            self.step,
+            self._dk,
+            self._params_vector(mod.params),
+            self._kinds[law.kind],
+            np.array(target),
+        )
         w, depth = law.press_rate_per_s, law.press_depth_m
         branch = math.nan if mod.branch_vn is None else mod.branch_vn
 
@@ -197,6 +199,12 @@ class PlaneFrame:
             return rk4(np.asarray(s, dtype=float), h, t, dk, kind, w, depth, omega, branch, mp)
 
         return tuple(_split_at_entry(law, step, lambda s: (float(s[2]), float(s[5])), start, dt).tolist())
+
+    def _params_vector(self, params) -> np.ndarray:
+        """The modulation's parameters as the kernels read them, made again only where they change."""
+        if self._mp is None or self._mp[0] is not params:
+            self._mp = (params, self._vector(params))
+        return self._mp[1]
 
     def _floats(self, law: TickLaw, target: tuple, start: tuple, dt: float) -> tuple:
         """The tick in the frame on Python floats.

@@ -15,6 +15,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
+from iiwa_wipe.controllers.engines import Engine, check_engine
+
 
 @dataclass(frozen=True, kw_only=True)
 class IKParams:
@@ -58,7 +60,7 @@ class DampedLeastSquaresIK:
         q_posture: np.ndarray,
         params: IKParams | None = None,
         tool_axis_local: np.ndarray | None = None,
-        engine: str = "python",
+        engine: Engine = "python",
     ) -> None:
         if not model.existFrame(frame_name):
             names = [f.name for f in model.frames]
@@ -78,14 +80,12 @@ class DampedLeastSquaresIK:
         self.clipped = False  # whether the last `velocity` had to scale or clip the joint velocities
         # engine "numba": `velocity` runs controllers/kernels.py's dls_velocity (the same arithmetic compiled)
         self._kernel = None
-        if engine == "numba":
+        if check_engine(engine) == "numba":
             from iiwa_wipe.controllers.kernels import dls_velocity  # numba: optional, imported where asked for
 
             self._kernel = dls_velocity
             p = self.params
             self._gains = np.array([p.damping, p.position_gain_hz, p.orientation_gain_hz, p.posture_gain_hz])
-        elif engine != "python":
-            raise ValueError(f"engine must be 'python' or 'numba', got {engine!r}")
 
     def kinematics(self, q: np.ndarray) -> KinematicState:
         pin.computeJointJacobians(self.model, self.data, q)

@@ -45,6 +45,7 @@ from iiwa_wipe.controllers.baselines.axis import (
     SwitchedAxis,
     SwitchedParams,
 )
+from iiwa_wipe.controllers.engines import Engine, check_engine
 from iiwa_wipe.controllers.flow import MODULATED_LAW, NOMINAL_LAW, PRESS_LAW, PlaneFrame, TickLaw
 from iiwa_wipe.controllers.modulation import (
     ModulationParams,
@@ -144,14 +145,14 @@ class TransitionController:
         frame: np.ndarray | None = None,
         axis=None,
         plugin=None,
-        engine: str = "python",
+        engine: Engine = "python",
     ) -> None:
         """`frame`: columns [t1, t2, n] of the surface frame at the aim point (wiping directions).
         `axis`: a baseline's normal-axis controller (controllers/baselines/axis.py), required for the
         baseline kinds: it sets the normal motion in every phase, the DS the tangential motion.
         `plugin`: a user's controller (controllers/plugin.py) for a `module:Class` kind: it sets the
-        whole task acceleration in every phase. `engine`: "numba" runs a planar model's flow compiled
-        (controllers/kernels.py), "python" as written (controllers/flow.py)."""
+        whole task acceleration in every phase. `engine`: "numba" runs a planar model's flow and press
+        compiled (controllers/kernels.py), "python" as written (controllers/flow.py, `_press`)."""
         if kind not in CONTROLLERS and plugin is None:
             raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)} or a plug-in; got {kind!r}")
         self.plugin = plugin
@@ -171,7 +172,7 @@ class TransitionController:
         self.t_contact: float | None = None
         self.depth_m = 0.0
         self._frame: PlaneFrame | None = None
-        self.engine = engine
+        self.engine = check_engine(engine)
         self._press_kernel = None  # engine "numba" on a 3-D plane model: the press compiled (controllers/kernels.py)
         if engine == "numba" and isinstance(surface, Plane) and ds.target_m.size == 3:
             from iiwa_wipe.controllers.kernels import plane_press  # numba: optional, imported where asked for

@@ -12,12 +12,14 @@ their scale apart (docs/performance.md lists each case's worst). Every metric ag
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from iiwa_wipe.controllers.engines import ENGINES
 from iiwa_wipe.experiments.campaign import load_campaign
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.loop import run_trial
@@ -70,7 +72,7 @@ def records(result) -> dict[str, np.ndarray]:
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_the_compiled_engine_agrees_with_the_python_tick(case):
-    results = {e: run_trial(TrialConfig(**{**SHORT, **CASES[case], "engine": e})) for e in ("python", "numba")}
+    results = {e: run_trial(TrialConfig(**{**SHORT, **CASES[case], "engine": e})) for e in ENGINES}
     ref, new = results["python"], results["numba"]
     ref_rec, new_rec = records(ref), records(new)
     assert ref_rec.keys() == new_rec.keys()
@@ -119,3 +121,28 @@ def test_where_the_engines_count_a_bouncing_trial_differently_so_does_the_refere
     assert [new[k] for k in counts] != [ref[k] for k in counts], "the engines now agree here: pick another run"
     assert [moved[k] for k in counts] != [ref[k] for k in counts], "the reference is not moved by a picometre"
     assert ref["impacts_strict"] >= 5 and not (ref["stable"] or new["stable"] or moved["stable"])
+
+
+@pytest.mark.timeout(300)
+def test_the_engine_option_wins_over_the_file_in_wipe_run_and_wipe_campaign(tmp_path):
+    from typer.testing import CliRunner
+
+    from iiwa_wipe.experiments.cli import app
+
+    runner = CliRunner()
+    trial_file = tmp_path / "short.json"
+    trial_file.write_text(json.dumps({**SHORT, "engine": "python"}))
+    r = runner.invoke(app, ["run", "--config", str(trial_file), "--engine", "numba", "--out", str(tmp_path / "run"),
+                            "--no-mcap"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["engine"] == "numba"
+    campaign = tmp_path / "c.toml"
+    campaign.write_text(
+        'name = "c"\ntrials = 1\nsinks = []\n[defaults]\nengine = "python"\nwipe = { duration_s = 0.3 }\n'
+        '[setups.plate]\nscene = "plate"\nengine = "python"\n'
+    )
+    out = tmp_path / "c"
+    r = runner.invoke(app, ["campaign", str(campaign), "--out", str(out), "--engine", "numba", "--workers", "1"])
+    assert r.exit_code == 0, r.output
+    (config,) = (out / "trials").glob("*/*/config.json")
+    assert json.loads(config.read_text())["engine"] == "numba"

@@ -13,6 +13,7 @@ from typing import Annotated
 
 import typer
 
+from iiwa_wipe.controllers.engines import ENGINES
 from iiwa_wipe.controllers.plugin import check_controller
 from iiwa_wipe.controllers.transition import CONTROLLERS
 from iiwa_wipe.experiments.configs import ConfigError
@@ -94,7 +95,7 @@ def fail(message: str) -> None:
 
 
 ROBOT_HELP = "The arm (robots/): " + ", ".join(ROBOTS) + "."
-EngineName = StrEnum("EngineName", {"python": "python", "numba": "numba"})
+EngineName = _choices("EngineName", ENGINES)
 ENGINE_HELP = (
     "What computes the tick: python, the reference; numba, the IK step, a planar model's flow and the "
     "press compiled (needs the 'numba' extra; agrees to 1e-9, docs/performance.md)."

@@ -10,6 +10,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from iiwa_wipe.controllers.engines import Engine
 from iiwa_wipe.controllers.plugin import is_plugin_name
 from iiwa_wipe.controllers.transition import CONTROLLERS
 from iiwa_wipe.robots import DEFAULT as ROBOT_DEFAULT
@@ -89,10 +90,10 @@ class TrialConfig(Strict):
     sheet: SheetConfig = SheetConfig()
     joints: JointsConfig = JointsConfig()
     servo: ServoConfig = ServoConfig()  # the joint servo's model (robots/<arm>/spec.py servo_models)
-    # What computes the 200 Hz tick's arithmetic (docs/performance.md, issue 31): "python", the reference
-    # as written; "numba", the DLS IK's step and a planar model's flow compiled (controllers/kernels.py),
-    # held to the reference at 1e-9 relative in every record and metric (tests/test_engines.py).
-    engine: Literal["python", "numba"] = "python"
+    # What computes the 200 Hz tick's arithmetic (controllers/engines.py, docs/performance.md): "python",
+    # the reference as written; "numba", the DLS IK's step, a planar model's flow and the press compiled
+    # (controllers/kernels.py), held to the reference at 1e-9 in every record and metric (tests/test_engines.py).
+    engine: Engine = "python"
 
     @field_validator("controller")
     @classmethod
