@@ -2,14 +2,14 @@
 where a trial's time goes (the control loop against everything else a worker does for it).
 
 Runs, from one process: (1) the first 20 trials of each Table I set-up with 1 worker (a watched worker
-process, as every campaign runs), (2) the same 40 trials with all workers, (3) the full 120-trial
-Table I with all workers, MCAP on. Each into a fresh temporary directory; the wall time includes the
-worker pool's start-up and the summary. With `--engines python numba`, (1) and (2) run on each engine
-(`engine`, docs/performance.md) and print its trials per second per core; (3) runs on the first. With
-`--ray`, (2) also runs on a Ray cluster of two local nodes of one CPU each (ray.cluster_utils), per engine.
-`overhead_outside_loop_ratio`: per trial, the worker's time outside the control loop (set-up, metrics,
-trial.mcap, the JSON files) over the loop's, averaged over (3); `peak_rss_mb_worker`: the largest
-worker's peak resident memory in (3).
+process, as every campaign runs), (2) the same 40 trials with all workers, (3) the full 120-trial Table
+I with all workers, MCAP on. Each into a fresh temporary directory; the wall time includes the worker
+pool's start-up and the summary. With `--engines` (default: python, the default engine, then numba), (1)
+and (2) run on each engine (`engine`, docs/performance.md) and print its trials per second per core; (3)
+runs on the first. With `--ray`, (2) also runs on a Ray cluster of two local nodes of one CPU each
+(ray.cluster_utils), per engine. `overhead_outside_loop_ratio`: per trial, the worker's time outside the
+control loop (set-up, metrics, trial.mcap, the JSON files) over the loop's, averaged over (3);
+`peak_rss_mb_worker`: the largest worker's peak resident memory in (3).
 
 Run: python bench/campaign.py [--sample N] [--workers N] [--repeats N] [--engines python numba] [--ray]
 """
@@ -57,7 +57,7 @@ def main() -> None:
     parser.add_argument("--sample", type=int, default=20, help="trials per set-up for the 1-vs-all comparison")
     parser.add_argument("--workers", type=int, default=default_workers())
     parser.add_argument("--repeats", type=int, default=1, help="runs of the whole measurement (min and median)")
-    parser.add_argument("--engines", nargs="+", default=["python"], choices=ENGINES)
+    parser.add_argument("--engines", nargs="+", default=["python", "numba"], choices=ENGINES)
     parser.add_argument("--ray", action="store_true", help="also the sample on a two-node local Ray cluster")
     args = parser.parse_args()
     table1 = load_campaign(TABLE1)

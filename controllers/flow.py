@@ -129,7 +129,7 @@ class PlaneFrame:
         self.o = tuple(self.origin.tolist())
         self.step = None  # compiled: controllers/kernels.py's plane_rk4 takes the RK4 step
         if compiled:
-            from iiwa_wipe.controllers import kernels  # numba: an optional dependency, imported where asked for
+            from iiwa_wipe.controllers import kernels  # numba: loaded by the compiled engine only
 
             self.step, self._vector, self._tick = kernels.plane_rk4, kernels.modulation_vector, kernels.plane_tick
             self._r, self._o = np.array(self.r), np.array(self.o)

@@ -81,7 +81,7 @@ class DampedLeastSquaresIK:
         # engine "numba": `velocity` runs controllers/kernels.py's dls_velocity (the same arithmetic compiled)
         self._kernel = None
         if check_engine(engine) == "numba":
-            from iiwa_wipe.controllers.kernels import dls_velocity  # numba: optional, imported where asked for
+            from iiwa_wipe.controllers.kernels import dls_velocity  # numba: loaded by the compiled engine only
 
             self._kernel = dls_velocity
             p = self.params

@@ -175,7 +175,7 @@ class TransitionController:
         self.engine = check_engine(engine)
         self._press_kernel = None  # engine "numba" on a 3-D plane model: the press compiled (controllers/kernels.py)
         if engine == "numba" and isinstance(surface, Plane) and ds.target_m.size == 3:
-            from iiwa_wipe.controllers.kernels import plane_press  # numba: optional, imported where asked for
+            from iiwa_wipe.controllers.kernels import plane_press  # numba: loaded by the compiled engine only
 
             self._press_kernel = plane_press
         # what this controller does in each phase: one peer a family, the phases shared (`step`)

@@ -24,7 +24,7 @@ from iiwa_wipe.experiments.campaign import load_campaign
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.loop import run_trial
 
-pytest.importorskip("numba")
+pytest.importorskip("numba")  # the optional extra (in dev): without it, nothing here can run
 
 SHORT = {"start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.09},
          "wipe": {"duration_s": 0.3}, "contact": {"settle_s": 0.1}}  # fmt: skip
@@ -113,11 +113,11 @@ def test_where_the_engines_count_a_bouncing_trial_differently_so_does_the_refere
     them count differently. No threshold is near: the trial is chaotic. Its counts move as much when the
     reference's own DS target moves by 1e-12 m, so a bouncing trial's impact count is one draw, to be
     read over a run's trials; its verdict (not stable) holds on all three."""
-    cfg = load_campaign(ROBUSTNESS).trial_config(BOUNCING_RUN, 0)
+    cfg = load_campaign(ROBUSTNESS).trial_config(BOUNCING_RUN, 0).model_dump()
     counts = ("impacts", "impacts_strict", "contact_onsets")
-    ref = run_trial(cfg).metrics
-    new = run_trial(cfg.model_copy(update={"engine": "numba"})).metrics
-    moved = run_trial(TrialConfig(**{**cfg.model_dump(), "target_lateral_m": (1e-12, 0.0)})).metrics
+    ref = run_trial(TrialConfig(**{**cfg, "engine": "python"})).metrics
+    new = run_trial(TrialConfig(**{**cfg, "engine": "numba"})).metrics
+    moved = run_trial(TrialConfig(**{**cfg, "engine": "python", "target_lateral_m": (1e-12, 0.0)})).metrics
     assert [new[k] for k in counts] != [ref[k] for k in counts], "the engines now agree here: pick another run"
     assert [moved[k] for k in counts] != [ref[k] for k in counts], "the reference is not moved by a picometre"
     assert ref["impacts_strict"] >= 5 and not (ref["stable"] or new["stable"] or moved["stable"])

@@ -152,7 +152,7 @@ def test_semi_implicit_reproduces_the_loop_before_the_exact_flow_bit_for_bit():
     (tests/golden/make_semi_implicit.py at commit 3851584), one per CPU it was run on: on those CPUs the
     records are the same bits; on another, whose vector paths differ in the last bits, every record
     array's sum and sum of magnitudes agree to 1e-9 relative. The metrics, made on the first CPU, agree to
-    1e-9 relative, the discrete ones exactly."""
+    1e-9 relative, the discrete ones exactly. On the Python tick, the reference (issue 31)."""
     import sys
 
     sys.path.insert(0, str(ROOT / "tests" / "golden"))
@@ -163,7 +163,7 @@ def test_semi_implicit_reproduces_the_loop_before_the_exact_flow_bit_for_bit():
     for name in CASES:
         cfg = config(name)
         cfg["modulation"] = {**cfg.get("modulation", {}), "integrator": "semi_implicit"}
-        r = run_trial(TrialConfig.model_validate(cfg))
+        r = run_trial(TrialConfig.model_validate({**cfg, "engine": "python"}))
         # the golden was made when the plate was called "plane" (now its alias, issue 21): the label only
         want = {**golden[name]["metrics"], "scene": canonical_surface(golden[name]["metrics"]["scene"])}
         got = json.loads(json.dumps(r.metrics))  # made on the first CPU: the others' last bits differ

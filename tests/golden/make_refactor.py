@@ -3,7 +3,8 @@ commit to. Made before the restructuring of issue 22 (at ef976f6); made again at
 move on purpose (the measured and visible counts in every record, modulation.state = "measured" as the
 authors' CoDs realises it) and which adds its options' paths (the reset, the speed bound, the two KUKA
 servo models); and at issue 28, whose records say `mcap` (the trial wrote its trial.mcap) and whose
-`wipe replay` of the stored, pre-seal MCAP file warns that its config cannot be verified.
+`wipe replay` of the stored, pre-seal MCAP file warns that its config cannot be verified. Since issue 31 every
+entry names `engine = "python"`, the reference tick, which the compiled engine only agrees with.
 
 Through the command line only (the Python paths are what moves): a 4-trial campaign's summary.json and
 metrics, `wipe run --seed 3`'s metrics.json and the messages of its trial.mcap, `wipe replay` of a stored
@@ -24,8 +25,10 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+# The golden holds the Python tick, the reference (engine = "python", named whatever the default): the
+# compiled engine of issue 31 agrees with it to 1e-9, not to the byte (tests/test_engines.py).
 SHORT = {"start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.09},
-         "wipe": {"duration_s": 0.3}, "contact": {"settle_s": 0.1}}  # fmt: skip
+         "wipe": {"duration_s": 0.3}, "contact": {"settle_s": 0.1}, "engine": "python"}  # fmt: skip
 PATHS = {
     "modulated-plate": {},
     "modulated-fender": {"scene": "fender", "tool": "plastic", "controller_surface": "tangent_plane"},
@@ -58,6 +61,7 @@ name = "golden"
 trials = 2
 base_seed = 0
 [defaults]
+engine = "python"
 wipe = { duration_s = 0.3 }
 contact = { settle_s = 0.1 }
 [defaults.start]
@@ -116,7 +120,7 @@ def entries(tmp: Path) -> dict[str, dict]:
     for path in sorted((tmp / "campaign" / "trials").glob("*/*/metrics.json")):
         name = f"campaign-{path.parent.parent.name}-{path.parent.name}"
         out[name] = {"value": result_part(json.loads(path.read_text()))}
-    wipe("run", "--seed", "3", "--out", str(tmp / "seed3"))
+    wipe("run", "--seed", "3", "--engine", "python", "--out", str(tmp / "seed3"))
     out["run-seed3-metrics"] = {"value": result_part(json.loads((tmp / "seed3" / "metrics.json").read_text()))}
     digest, counts = mcap_messages(tmp / "seed3" / "trial.mcap")
     out["run-seed3-mcap"] = {"value": counts, "sha256": digest}
