@@ -1,5 +1,5 @@
 """The compiled engine against the reference (issue 31, item 2): every controller kind on both Table I
-set-ups, and the cell's options, run on `engine = "python"` and on `engine = "numba"`.
+set-ups, the cell's options and the other arms, run on `engine = "python"` and on `engine = "numba"`.
 
 Agreement, not identity: the compiled kernels round differently (controllers/kernels.py). Every record
 array must agree to 1e-9 of its own scale (its largest magnitude), differences below 1e-12 counting as
@@ -8,7 +8,9 @@ The forces that MuJoCo's iterative constraint solver returns (the contact force,
 torque) are held to the solver's own tolerance (`opt.tolerance`, 1e-8) of their scale instead: it stops
 when its cost improves by less than that, so two states 1e-15 apart get forces up to a few 1e-9 of
 their scale apart (docs/performance.md lists each case's worst). Every metric agrees to 1e-9 relative
-(1e-12 absolute), every count and flag exactly; where a count differs, the test names the metric."""
+(1e-12 absolute), every count and flag exactly; where a count differs, the test names the metric. A
+trial that bounces so hard that a picometre of its DS target moves its records more (SENSITIVE) has
+each array held to that picometre's difference instead."""
 
 from __future__ import annotations
 
@@ -46,7 +48,13 @@ OPTIONS = {
     "sensor-detection": {"contact_detection": "sensor"},
     "switched-wrist": {"controller": "switched", "tool": "metal_wrist"},
     "hysteresis-designed": {"controller": "hysteresis", "baselines": {"hysteresis": {"approach": "modulated"}}},
+    "panda": {"robot": "panda"},  # the IK kernel on the other arms: 7 joints of other limits, and 6
+    "ur5": {"robot": "ur5"},
 }
+# Cases whose trial bounces hard enough that its records move more under a picometre than the engines
+# differ: the Panda's (10 strict impacts, 1.2 kN) moves by 4e-4 of its forces' scale when the DS target
+# moves by 1e-12 m, and the engines differ by 2e-8. There every array is held to that picometre instead.
+SENSITIVE = {"panda"}
 CASES = {f"{k}-{s}": {**SETUPS[s], "controller": k} for k in KINDS for s in SETUPS} | OPTIONS
 SOLVER = ("physics.contact_force_n", "physics.wrist_force_n", "physics.wrist_torque_nm")  # the solver's output
 
@@ -78,7 +86,11 @@ def test_the_compiled_engine_agrees_with_the_python_tick(case):
     assert ref_rec.keys() == new_rec.keys()
     solver_tol = ref.scene.model.opt.tolerance
     worst = {key: agree(ref_rec[key], new_rec[key]) for key in ref_rec}
-    off = {key: f"{v:.3g}" for key, v in worst.items() if v > (solver_tol if key in SOLVER else 1e-9)}
+    tolerance = {key: solver_tol if key in SOLVER else 1e-9 for key in ref_rec}
+    if case in SENSITIVE:
+        moved = run_trial(TrialConfig(**{**SHORT, **CASES[case], "engine": "python", "target_lateral_m": (1e-12, 0.0)}))
+        tolerance = {key: max(tolerance[key], agree(ref_rec[key], v)) for key, v in records(moved).items()}
+    off = {key: f"{v:.3g}" for key, v in worst.items() if v > tolerance[key]}
     assert not off, f"{case}: record arrays beyond their tolerance of their scale: {off}"
     close(new.metrics, ref.metrics, f"{case}: metrics")
     close(new.info, ref.info, f"{case}: info")  # the entry state, omega, the approach's diagnostics
