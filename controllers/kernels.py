@@ -1,9 +1,11 @@
 """The 200 Hz tick's arithmetic compiled with numba (`engine = "numba"`, issue 31): the DLS IK's velocity
-step and one RK4 step of a planar surface model's law in its frame. Each kernel is the same arithmetic
-as its Python reference (`DampedLeastSquaresIK.velocity`, `PlaneFrame.advance`'s `step`), written on
-scalars: the Python engine stays the reference, and tests/test_engines.py holds every record and metric
-of the two to 1e-9 relative. The rounding differs (a hand-written Cholesky in place of LAPACK's, sums in
-another order), so the results agree, not to the byte.
+step, a planar surface model's law over a tick (into its frame, one RK4 step, back), the RK4 step alone
+(for a tick split at the entry), and the press on a plane. Each kernel is the same arithmetic as its
+Python reference (`DampedLeastSquaresIK.velocity`, `PlaneFrame.advance`, `DSPeer.step`'s press), written
+on scalars: the Python engine stays the reference, and tests/test_engines.py holds every record of the
+two to 1e-9 of its scale (the solver's forces to its tolerance) and every metric to 1e-9 relative. The
+rounding differs (a hand-written Cholesky in place of LAPACK's, sums in another order), so the results
+agree, not to the byte.
 
 Compiled on first use and cached on disk (numba's `cache=True`, beside this file or in
 NUMBA_CACHE_DIR); a worker forked from a parent that has compiled them inherits them.
