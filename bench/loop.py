@@ -134,7 +134,7 @@ def main() -> None:
             f"exact_minus_semi_implicit[{engine}]: {q2:+.2f} (median of the rounds' differences; "
             f"quartiles {q1:+.2f} {q3:+.2f})"
         )
-    if len(args.engines) == 2:
+    if {"python", "numba"} <= set(args.engines):
         t = times["exact", "python"]["full"], times["exact", "numba"]["full"]
         speedup = float(np.median([p / n for p, n in zip(*t, strict=True)]))
         print(f"numba_loop_speedup: {speedup:.2f} (the python loop's time over numba's, exact; median of the rounds)")

@@ -173,8 +173,9 @@ class TransitionController:
         self.depth_m = 0.0
         self._frame: PlaneFrame | None = None
         self.engine = check_engine(engine)
+        self._planar = isinstance(surface, Plane) and ds.target_m.size == 3  # the float and compiled paths' case
         self._press_kernel = None  # engine "numba" on a 3-D plane model: the press compiled (controllers/kernels.py)
-        if engine == "numba" and isinstance(surface, Plane) and ds.target_m.size == 3:
+        if engine == "numba" and self._planar:
             from iiwa_wipe.controllers.kernels import plane_press  # numba: loaded by the compiled engine only
 
             self._press_kernel = plane_press
@@ -223,7 +224,7 @@ class TransitionController:
 
     def _plane_frame(self) -> PlaneFrame | None:
         """The float path's frame of a planar surface model (controllers/flow.py), made once a trial."""
-        if self._frame is None and isinstance(self.surface, Plane) and self.ds.target_m.size == 3:
+        if self._frame is None and self._planar:
             self._frame = PlaneFrame(self.surface, self.ds, compiled=self.engine == "numba")
         return self._frame
 
@@ -304,12 +305,13 @@ class TransitionController:
         )
 
     def _imposed(
-        self, f: np.ndarray, n_accel: float, gamma: float, vn: float, q1: np.ndarray, omega: float
+        self, f: np.ndarray, n_accel: float, gamma: float, vn: float, q1: np.ndarray, omega: float, accel=None
     ) -> ModulationState:
         """The state of f with its normal component replaced by n_accel (weight 1): the press, or a
-        baseline's normal law; omega, the normal regulation's rate where it has one (else 0)."""
+        baseline's normal law; omega, the normal regulation's rate where it has one (else 0). `accel`:
+        that acceleration where a compiled kernel has made it (None: made here)."""
         return ModulationState(
-            accel=modulated_acceleration(q1, f, n_accel, 1.0),
+            accel=modulated_acceleration(q1, f, n_accel, 1.0) if accel is None else accel,
             gamma=gamma,
             vn=vn,
             region=region_of(gamma, self.modulation.rho_m),
@@ -354,10 +356,7 @@ class DSPeer:
             f, accel, gamma, vn, n_accel = c._press_kernel(
                 x, v, c._offset, c.ds.target_m, c.ds.damping, c.ds.stiffness, plane.point_m, plane.normal, w, c.depth_m
             )
-            s = ModulationState(
-                accel=accel, gamma=gamma, vn=vn, region=region_of(gamma, c.modulation.rho_m), weight=1.0, omega=w,
-                n_accel=n_accel, q1=plane.normal,
-            )  # fmt: skip
+            s = c._imposed(f, n_accel, gamma, vn, plane.normal, omega=w, accel=accel)
             return ControlOutput(state=s, f=f, phase=c.phase, depth_m=c.depth_m)
         f = c.ds(x - c._offset, v)
         return ControlOutput(state=c._press(x, v, f), f=f, phase=c.phase, depth_m=c.depth_m)
