@@ -12,12 +12,12 @@ import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from mcap.writer import CompressionType, IndexType, Writer
 from mcap_protobuf.schema import register_schema
 
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import _clean, atomic_open
 from iiwa_wipe.sim.metrics import normal_force, normal_velocity
+from iiwa_wipe.sim.record.mcap_bulk import BulkWriter
 from iiwa_wipe.sim.record.poses import body_poses, body_tree, frame_id, relative_poses
 from iiwa_wipe.sim.record.protobuf import PackedBlocks, TickMessages
 from iiwa_wipe.sim.record.schemas import (
@@ -41,6 +41,12 @@ def package_versions() -> dict[str, str]:
         except importlib_metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+# 256 kB chunks: a truncated file loses only its last chunk (about 0.3 s of a trial). LZ4: see
+# docs/performance.md (the writer's comparison) for the codecs measured.
+CHUNK_BYTES = 256 * 1024
+COMPRESSION = "lz4"
 
 
 def _ns(t: float) -> int:
@@ -116,7 +122,7 @@ def _joint_states_template(joint_names) -> tuple[JointStates, list]:
     return js, joints
 
 
-def _register_channels(writer: Writer) -> dict[str, int]:
+def _register_channels(writer: BulkWriter) -> dict[str, int]:
     """Every channel of a trial's file, by topic: JSON for the tip, the contacts and the impacts;
     Foxglove's protobuf schemas (each registered once) for the scene, the frames and the joints; ours for
     the physics samples and the control ticks."""
@@ -171,15 +177,7 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
     cfg, phys, ctrl, scene = result.config, result.physics, result.control, result.scene
     path = Path(path)
     with atomic_open(path) as fh:
-        # 256 kB chunks: a truncated file loses only its last chunk (about 0.3 s of a trial).
-        # No per-message index records (chunk, attachment and metadata indexes are kept): readers seek by
-        # chunk, and the message indexes cost about a tenth of the writing time.
-        writer = Writer(
-            fh,
-            compression=CompressionType.LZ4,
-            chunk_size=256 * 1024,
-            index_types=IndexType.CHUNK | IndexType.ATTACHMENT | IndexType.METADATA,
-        )
+        writer = BulkWriter(fh, chunk_size=CHUNK_BYTES, compression=COMPRESSION)
         writer.start(profile="", library="iiwa-wipe")
         # Metadata first, so that a truncated file still says what trial it holds.
         # Sealed (sim/record/seal.py): no CRC covers a metadata record.
@@ -195,10 +193,18 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
             ),
         )
         ids = _register_channels(writer)
-        put = writer.add_message
+        # Every message, in file order: its channel, log time (ns) and payload; written in one call.
+        channels: list[int] = []
+        times: list[int] = []
+        payloads: list = []
+
+        def put(topic: str, ns: int, data) -> None:
+            channels.append(ids[topic])
+            times.append(ns)
+            payloads.append(data)
 
         t0 = _ns(float(ctrl.time_s[0]))
-        put(ids["/scene"], t0, _scene_update(scene, cfg).SerializeToString(), t0)
+        put("/scene", t0, _scene_update(scene, cfg).SerializeToString())
         n_sub = cfg.substeps
         _, world_pos, world_quat, tip_quat = body_poses(scene, ctrl.q_meas[::BLOCK_TICKS])  # row k // BLOCK_TICKS
         # /tf is the kinematic tree, link to link: each body in its parent's frame, every block (a viewer
@@ -252,6 +258,7 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
         contact_times, contacts = _contact_messages(cfg, phys, surface)
         onsets = result.impact_onsets
         next_contact = next_impact = 0
+        tick_ns = np.rint(ctrl.time_s * 1e9).astype(np.int64).tolist()  # _ns of every tick's time
 
         # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps
         # every channel up to the damage.
@@ -264,38 +271,37 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
                 stamp.seconds, stamp.nanos = sec, nanos
                 tr.x, tr.y, tr.z = pos_rows[row][b]
                 rot.w, rot.x, rot.y, rot.z = quat_rows[row][b]
-            put(ids["/tf"], ns, tfs.SerializeToString(), ns)
+            put("/tf", ns, tfs.SerializeToString())
             joints_measured.timestamp.seconds, joints_measured.timestamp.nanos = sec, nanos
             for joint, value in zip(joints_meas, q_meas[k], strict=True):
                 joint.position = value
-            put(ids["/joints/measured"], ns, joints_measured.SerializeToString(), ns)
+            put("/joints/measured", ns, joints_measured.SerializeToString())
             joints_commanded.timestamp.seconds, joints_commanded.timestamp.nanos = sec, nanos
             for joint, value, rate in zip(joints_cmd, q_cmd[k], qd_cmd[k], strict=True):
                 joint.position, joint.velocity = value, rate
-            put(ids["/joints/commanded"], ns, joints_commanded.SerializeToString(), ns)
-            put(ids["/tool/tip"], ns, tips[row], ns)
-            for j in range(k, min(k + BLOCK_TICKS, ctrl.time_s.size)):  # one message a tick, at its own time
-                tj = _ns(float(ctrl.time_s[j]))
-                put(ids["/control/tick"], tj, control.message(j), tj)
+            put("/joints/commanded", ns, joints_commanded.SerializeToString())
+            put("/tool/tip", ns, tips[row])
+            ticks = control.messages(k, k + BLOCK_TICKS)  # one message a tick, at its own time
+            channels += [ids["/control/tick"]] * len(ticks)
+            times += tick_ns[k : k + BLOCK_TICKS]
+            payloads += ticks
             s0, s1 = k * n_sub, (k + BLOCK_TICKS) * n_sub
-            first = _ns(float(phys.time_s[s0]))
-            put(ids["/physics/samples"], first, physics.message(s0, s1), first)
+            put("/physics/samples", _ns(float(phys.time_s[s0])), physics.message(s0, s1))
             end = float(phys.time_s[min(s1, phys.time_s.size) - 1])
             while next_contact < len(contacts) and contact_times[next_contact] <= end:
-                tc = _ns(contact_times[next_contact])
-                put(ids["/contact"], tc, contacts[next_contact], tc)
+                put("/contact", _ns(contact_times[next_contact]), contacts[next_contact])
                 next_contact += 1
             while next_impact < len(onsets) and phys.time_s[onsets[next_impact]] <= end:
                 i = onsets[next_impact]
                 ti = float(phys.time_s[i])
                 vn = float(normal_velocity(surface, phys.tip_pos_m[i], phys.tip_vel_mps[i]))
                 put(
-                    ids["/events/impact"],
+                    "/events/impact",
                     _ns(ti),
                     json.dumps({"t": ti, "onset": next_impact, "normal_velocity_mps": vn}).encode(),
-                    _ns(ti),
                 )
                 next_impact += 1
+        writer.add_messages(np.array(channels), np.array(times), payloads)
         # The trial's metrics as it computed them, last and sealed: `wipe replay` recomputes them from
         # the signals above and names any difference.
         metrics = getattr(result, "metrics", None)

@@ -68,23 +68,29 @@ class PackedBlocks:
 
 class TickMessages:
     """One message a row of the same arrays (iiwa_wipe.ControlTick): a width-1 field is a plain double
-    (wire type 1, 8 bytes), a wider one a packed repeated double; each array's bytes are made once."""
+    (wire type 1, 8 bytes), a wider one a packed repeated double. Every row has the same layout, so all
+    the messages are made at once, as the rows of one byte table (a field's key and length, then its
+    row's doubles, field after field)."""
 
     def __init__(self, arrays: list[np.ndarray]) -> None:
-        self.fields = []
+        n = len(arrays[0])
+        columns = []
         for number, a in enumerate(arrays, start=1):
-            a = np.ascontiguousarray(a, dtype="<f8")
-            width = a.shape[1] if a.ndim > 1 else 1
-            scalar = a.ndim == 1
-            key = _varint((number << 3) | (1 if scalar else 2))
-            self.fields.append((key, memoryview(a.tobytes()), 8 * width, None if scalar else _varint(8 * width)))
+            scalar = np.ndim(a) == 1
+            a = np.ascontiguousarray(a, dtype="<f8").reshape(n, -1)
+            prefix = _varint((number << 3) | (1 if scalar else 2)) + (b"" if scalar else _varint(8 * a.shape[1]))
+            columns += [np.broadcast_to(np.frombuffer(prefix, dtype=np.uint8), (n, len(prefix))), a.view(np.uint8)]
+        table = np.concatenate(columns, axis=1)
+        self.row_bytes = table.shape[1]
+        self.raw = memoryview(table.tobytes())
 
-    def message(self, row: int) -> bytes:
-        parts = []
-        for key, raw, row_bytes, length in self.fields:
-            piece = raw[row * row_bytes : (row + 1) * row_bytes]
-            parts += (key, piece) if length is None else (key, length, piece)
-        return b"".join(parts)
+    def message(self, row: int) -> memoryview:
+        return self.raw[row * self.row_bytes : (row + 1) * self.row_bytes]
+
+    def messages(self, start: int, stop: int) -> list[memoryview]:
+        """Rows [start, stop)'s messages (the rows that exist)."""
+        size, raw = self.row_bytes, self.raw
+        return [raw[i : i + size] for i in range(start * size, min(stop * size, len(raw)), size)]
 
 
 def decode_packed(data: bytes, fields: tuple) -> dict[str, np.ndarray]:
