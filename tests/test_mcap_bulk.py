@@ -78,3 +78,74 @@ def test_bulk_writer_rejects_what_it_cannot_write():
     w = BulkWriter(io.BytesIO(), chunk_size=1)
     with pytest.raises(ValueError, match="2 payloads need 2 channel ids and 2 log times"):
         w.add_messages(np.array([1]), np.array([0, 1]), [b"a", b"b"])
+
+
+def _frame_transforms_by_field(times_ns, pos, quat, parents, children):
+    """The writer before issue 31: one FrameTransforms refilled field by field, a row at a time."""
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+    msg = FrameTransforms()
+    slots = [msg.transforms.add(parent_frame_id=p, child_frame_id=c) for p, c in zip(parents, children, strict=True)]
+    out = []
+    for k, ns in enumerate(times_ns.tolist()):
+        sec, nanos = divmod(ns, 1_000_000_000)
+        for b, tf in enumerate(slots):
+            tf.timestamp.seconds, tf.timestamp.nanos = sec, nanos
+            tf.translation.x, tf.translation.y, tf.translation.z = pos[k, b].tolist()
+            tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = quat[k, b].tolist()
+        out.append(msg.SerializeToString())
+    return out
+
+
+def _joint_states_by_field(times_ns, joints, position, velocity):
+    from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
+
+    msg = JointStates()
+    slots = [msg.joints.add(name=name) for name in joints]
+    out = []
+    for k, ns in enumerate(times_ns.tolist()):
+        msg.timestamp.seconds, msg.timestamp.nanos = divmod(ns, 1_000_000_000)
+        for j, joint in enumerate(slots):
+            joint.position = float(position[k, j])
+            if velocity is not None:
+                joint.velocity = float(velocity[k, j])
+        out.append(msg.SerializeToString())
+    return out
+
+
+def _poses_with_edges(rng, k, b):
+    """Random values with the cases a layout must not miss: +0.0 (left out), -0.0 (written), NaN,
+    and times at 0, on whole seconds, below 128 ns and past 2^28 ns (every varint length)."""
+    values = rng.normal(size=(k, b, 7))
+    values[rng.random((k, b, 7)) < 0.02] = 0.0
+    values[rng.random((k, b, 7)) < 0.02] = -0.0
+    values[rng.random((k, b, 7)) < 0.01] = np.nan
+    times = np.sort(rng.integers(0, 3 * 10**9, k))
+    times[:4] = [0, 5, 10**9, 2 * 10**9 + 300_000_000]
+    return np.sort(times), values
+
+
+def test_frame_transforms_messages_are_protobufs():
+    from iiwa_wipe.sim.record.protobuf import frame_transforms_messages
+
+    rng = np.random.default_rng(7)
+    times, values = _poses_with_edges(rng, 300, 5)
+    parents, children = (
+        ["world", "a", "a", "b/c", "x" * 200],
+        ["a", "a/b", "b/c", "d", "e"],
+    )  # a long id: 2-byte lengths
+    pos, quat = values[..., :3], values[..., 3:]
+    ours = frame_transforms_messages(times, pos, quat, parents, children)
+    assert ours == _frame_transforms_by_field(times, pos, quat, parents, children)
+
+
+@pytest.mark.parametrize("with_velocity", [False, True])
+def test_joint_states_messages_are_protobufs(with_velocity):
+    from iiwa_wipe.sim.record.protobuf import joint_states_messages
+
+    rng = np.random.default_rng(8)
+    times, values = _poses_with_edges(rng, 300, 7)
+    joints = [f"iiwa/joint_{j}" for j in range(7)]
+    velocity = values[..., 1] if with_velocity else None
+    ours = joint_states_messages(times, joints, values[..., 0], velocity)
+    assert ours == _joint_states_by_field(times, joints, values[..., 0], velocity)

@@ -19,7 +19,12 @@ from iiwa_wipe.sim.io import _clean, atomic_open
 from iiwa_wipe.sim.metrics import normal_force, normal_velocity
 from iiwa_wipe.sim.record.mcap_bulk import BulkWriter
 from iiwa_wipe.sim.record.poses import body_poses, body_tree, frame_id, relative_poses
-from iiwa_wipe.sim.record.protobuf import PackedBlocks, TickMessages
+from iiwa_wipe.sim.record.protobuf import (
+    PackedBlocks,
+    TickMessages,
+    frame_transforms_messages,
+    joint_states_messages,
+)
 from iiwa_wipe.sim.record.schemas import (
     BLOCK_TICKS,
     CONTACT_WINDOW_S,
@@ -116,12 +121,6 @@ def _json_rows(template: str, keys: tuple[str, ...], columns: list[np.ndarray]) 
     return out
 
 
-def _joint_states_template(joint_names) -> tuple[JointStates, list]:
-    js = JointStates()
-    joints = [js.joints.add(name=name) for name in joint_names]
-    return js, joints
-
-
 def _register_channels(writer: BulkWriter) -> dict[str, int]:
     """Every channel of a trial's file, by topic: JSON for the tip, the contacts and the impacts;
     Foxglove's protobuf schemas (each registered once) for the scene, the frames and the joints; ours for
@@ -211,16 +210,14 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
         # that joins late, or reads a file from the middle, finds every frame)
         names, parents, parent_index = body_tree(scene)
         pos, quat = relative_poses(world_pos, world_quat, parent_index)
-        # One message of each protobuf kind, refilled block by block (a fresh message per block costs
-        # twice as much); every field is set in every block, so each serialises as a fresh one would.
-        tfs = FrameTransforms()
-        slots = [
-            (tfs.transforms.add(parent_frame_id=parents[b], child_frame_id=names[b]), b) for b in range(len(names))
-        ]
-        joints_measured, joints_meas = _joint_states_template(scene.robot.joints)
-        joints_commanded, joints_cmd = _joint_states_template(scene.robot.joints)
-        q_meas, q_cmd, qd_cmd = ctrl.q_meas.tolist(), ctrl.q_cmd.tolist(), ctrl.qd_cmd.tolist()
-        pos_rows, quat_rows = pos.tolist(), quat.tolist()
+        block_ns = np.rint(ctrl.time_s[::BLOCK_TICKS] * 1e9).astype(np.int64)  # _ns of every block's time
+        # Every block's /tf and /joints/* message at once (sim/record/protobuf.py: protobuf's bytes).
+        tfs = frame_transforms_messages(block_ns, pos, quat, parents, names)
+        joints = scene.robot.joints
+        joints_measured = joint_states_messages(block_ns, joints, ctrl.q_meas[::BLOCK_TICKS])
+        joints_commanded = joint_states_messages(
+            block_ns, joints, ctrl.q_cmd[::BLOCK_TICKS], ctrl.qd_cmd[::BLOCK_TICKS]
+        )
         tip_rows = phys.time_s[:: n_sub * BLOCK_TICKS].size
         tips = _json_rows(
             _TIP_JSON,
@@ -263,23 +260,10 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
         # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps
         # every channel up to the damage.
         for row, k in enumerate(range(0, ctrl.time_s.size, BLOCK_TICKS)):
-            t = float(ctrl.time_s[k])
-            ns = _ns(t)
-            sec, nanos = divmod(ns, 1_000_000_000)
-            for tf, b in slots:
-                stamp, tr, rot = tf.timestamp, tf.translation, tf.rotation
-                stamp.seconds, stamp.nanos = sec, nanos
-                tr.x, tr.y, tr.z = pos_rows[row][b]
-                rot.w, rot.x, rot.y, rot.z = quat_rows[row][b]
-            put("/tf", ns, tfs.SerializeToString())
-            joints_measured.timestamp.seconds, joints_measured.timestamp.nanos = sec, nanos
-            for joint, value in zip(joints_meas, q_meas[k], strict=True):
-                joint.position = value
-            put("/joints/measured", ns, joints_measured.SerializeToString())
-            joints_commanded.timestamp.seconds, joints_commanded.timestamp.nanos = sec, nanos
-            for joint, value, rate in zip(joints_cmd, q_cmd[k], qd_cmd[k], strict=True):
-                joint.position, joint.velocity = value, rate
-            put("/joints/commanded", ns, joints_commanded.SerializeToString())
+            ns = tick_ns[k]
+            put("/tf", ns, tfs[row])
+            put("/joints/measured", ns, joints_measured[row])
+            put("/joints/commanded", ns, joints_commanded[row])
             put("/tool/tip", ns, tips[row])
             ticks = control.messages(k, k + BLOCK_TICKS)  # one message a tick, at its own time
             channels += [ids["/control/tick"]] * len(ticks)
