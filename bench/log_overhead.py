@@ -1,11 +1,11 @@
 """Logging overhead: a trial with MCAP logging on against off, and with Rerun saving on against off.
 
 One process, the same trial (plate, metal tool, seed 0, scene built once) on each engine
-(`--engines`, default python then numba). A round times, back to back, the trial alone ("off":
-`run_trial`), the trial and its trial.mcap ("MCAP on") and the trial and its trial.rrd ("Rerun on"),
-both to a temporary directory, so that a drift of a shared machine's speed hits a ratio's terms alike.
-Each ratio is the median of the rounds' own, printed with its range; the best of each is printed
-beside it.
+(`--engines`, default python then numba). A round runs the trial ("off": `run_trial`), then writes its
+trial.mcap, then saves its trial.rrd (both to a temporary directory), each timed: "MCAP on" is the
+trial and its trial.mcap, "Rerun on" the trial and its trial.rrd, so that both ratios of a round share
+the one trial's time and a drift of a shared machine's speed between trials does not enter them. Each
+ratio is the median of the rounds' own, printed with its range; the best of each is printed beside it.
 
 Run: python bench/log_overhead.py [--repeats N] [--engines python numba]
 """
@@ -39,14 +39,15 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             for _ in range(args.repeats):
                 t0 = time.perf_counter()
-                run_trial(cfg, scene)
-                times["off"].append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                write_trial_mcap(Path(tmp) / "trial.mcap", run_trial(cfg, scene))
-                times["mcap"].append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                record_trial(RerunTarget("save", str(Path(tmp) / "trial.rrd")), run_trial(cfg, scene))
-                times["rerun"].append(time.perf_counter() - t0)
+                result = run_trial(cfg, scene)
+                t1 = time.perf_counter()
+                write_trial_mcap(Path(tmp) / "trial.mcap", result)
+                t2 = time.perf_counter()
+                record_trial(RerunTarget("save", str(Path(tmp) / "trial.rrd")), result)
+                t3 = time.perf_counter()
+                times["off"].append(t1 - t0)
+                times["mcap"].append(t2 - t0)
+                times["rerun"].append(t1 - t0 + t3 - t2)
         for key, label in (("off", "logging off"), ("mcap", "MCAP on"), ("rerun", "Rerun save on")):
             print(f"{engine}: {label:14s} {min(times[key]) * 1e3:7.1f} ms per trial (best of {args.repeats})")
         for key in ("mcap", "rerun"):

@@ -1,5 +1,6 @@
-"""The trial's records: the MCAP log (`mcap_write`, `mcap_read`, with its layouts in `schemas` and its
-packed messages in `protobuf`), the Rerun recording (`rerun`) and the body poses both use (`poses`);
+"""The trial's records: the MCAP log (`mcap_write`, `mcap_read`, with its layouts in `schemas`, its
+packed and Foxglove protobuf messages encoded column-wise in `protobuf`, and its records written in bulk
+by `mcap_bulk`), the Rerun recording (`rerun`) and the body poses both use (`poses`);
 the sinks that write them for a trial (`sinks`), and `wipe replay`'s metrics from an MCAP file alone
 (`replay`).
 
