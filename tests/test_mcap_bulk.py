@@ -26,37 +26,37 @@ def _calls(seed: int, n: int):
     return batches
 
 
-def _library(batches, chunk_size, codec) -> bytes:
-    out = io.BytesIO()
-    w = Writer(out, chunk_size=chunk_size, compression=CODECS[codec],
-               index_types=IndexType.CHUNK | IndexType.ATTACHMENT | IndexType.METADATA)  # fmt: skip
+def _write(w, batches, add_batch) -> None:
+    """The same calls on either writer: `add_batch(channels, times, payloads)` adds a batch its way."""
     w.start(profile="", library="test")
     w.add_metadata("first", {"a": "1"})
     for k in range(2):
         w.register_schema(f"s{k}", "jsonschema", b"{}" * (k + 1))
     for k in range(3):
         w.register_channel(f"/c{k}", "json", 1 + k % 2)
-    for b, (channels, times, payloads) in enumerate(batches):
-        for c, t, p in zip(channels.tolist(), times.tolist(), payloads, strict=True):
-            w.add_message(c, t, p, t)
+    for b, batch in enumerate(batches):
+        add_batch(*batch)
         w.add_metadata(f"after {b}", {"b": str(b)})
     w.finish()
+
+
+def _library(batches, chunk_size, codec) -> bytes:
+    out = io.BytesIO()
+    w = Writer(out, chunk_size=chunk_size, compression=CODECS[codec],
+               index_types=IndexType.CHUNK | IndexType.ATTACHMENT | IndexType.METADATA)  # fmt: skip
+
+    def one_at_a_time(channels, times, payloads):
+        for c, t, p in zip(channels.tolist(), times.tolist(), payloads, strict=True):
+            w.add_message(c, t, p, t)
+
+    _write(w, batches, one_at_a_time)
     return out.getvalue()
 
 
 def _bulk(batches, chunk_size, codec) -> bytes:
     out = io.BytesIO()
     w = BulkWriter(out, chunk_size=chunk_size, compression=codec)
-    w.start(profile="", library="test")
-    w.add_metadata("first", {"a": "1"})
-    for k in range(2):
-        w.register_schema(f"s{k}", "jsonschema", b"{}" * (k + 1))
-    for k in range(3):
-        w.register_channel(f"/c{k}", "json", 1 + k % 2)
-    for b, (channels, times, payloads) in enumerate(batches):
-        w.add_messages(channels, times, payloads)
-        w.add_metadata(f"after {b}", {"b": str(b)})
-    w.finish()
+    _write(w, batches, w.add_messages)
     return out.getvalue()
 
 
