@@ -56,7 +56,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sample", type=int, default=20, help="trials per set-up for the 1-vs-all comparison")
     parser.add_argument("--workers", type=int, default=default_workers())
-    parser.add_argument("--repeats", type=int, default=1, help="runs of the whole measurement (min and median)")
+    parser.add_argument("--repeats", type=int, default=1, help="runs of the whole measurement (median and range)")
     parser.add_argument("--engines", nargs="+", default=["python", "numba"], choices=ENGINES)
     parser.add_argument("--ray", action="store_true", help="also the sample on a two-node local Ray cluster")
     args = parser.parse_args()
@@ -101,7 +101,8 @@ def main() -> None:
         cluster.shutdown()
     if args.repeats > 1:
         for key, values in figures.items():
-            print(f"{key} over {args.repeats} runs: min {min(values):.2f}, median {statistics.median(values):.2f}")
+            median, low, high = statistics.median(values), min(values), max(values)
+            print(f"{key} over {args.repeats} runs: median {median:.2f}, range {low:.2f}-{high:.2f}")
     last = {key: values[-1] for key, values in figures.items()}
     print(f"overhead_outside_loop_ratio: {last['overhead_outside_loop_ratio']:.2f}")
     print(f"peak_rss_mb_worker: {last['peak_rss_mb_worker']:.0f}")
