@@ -64,9 +64,9 @@ class Capture(BulkWriter):
         self.calls.append(("channel", topic, message_encoding, schema_id))
         return super().register_channel(topic, message_encoding, schema_id)
 
-    def add_messages(self, channel_ids, log_times, payloads, publish_times=None):
+    def add_messages(self, channel_ids, log_times, payloads):
         self.calls.append(("messages", channel_ids.tolist(), log_times.tolist(), [bytes(p) for p in payloads]))
-        super().add_messages(channel_ids, log_times, payloads, publish_times)
+        super().add_messages(channel_ids, log_times, payloads)
 
 
 def with_library(calls) -> bytes:

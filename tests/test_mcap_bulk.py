@@ -149,3 +149,17 @@ def test_joint_states_messages_are_protobufs(with_velocity):
     velocity = values[..., 1] if with_velocity else None
     ours = joint_states_messages(times, joints, values[..., 0], velocity)
     assert ours == _joint_states_by_field(times, joints, values[..., 0], velocity)
+
+
+def test_the_encoders_refuse_what_they_would_write_wrong():
+    from iiwa_wipe.sim.record.protobuf import frame_transforms_messages, joint_states_messages
+
+    pos, quat = np.ones((1, 1, 3)), np.ones((1, 1, 4))
+    with pytest.raises(ValueError, match="a negative log time"):
+        frame_transforms_messages(np.array([-1]), pos, quat, ["world"], ["a"])
+    with pytest.raises(ValueError, match="an empty frame id"):
+        frame_transforms_messages(np.array([0]), pos, quat, ["world"], [""])
+    with pytest.raises(ValueError, match="frame ids this long are not written"):
+        frame_transforms_messages(np.array([0]), pos, quat, ["world"], ["x" * 20_000])
+    with pytest.raises(ValueError, match="an empty joint name"):
+        joint_states_messages(np.array([0]), [""], np.ones((1, 1)))

@@ -121,10 +121,9 @@ class BulkWriter:
         channel_ids: np.ndarray,
         log_times: np.ndarray,
         payloads: Sequence[bytes | memoryview],
-        publish_times: np.ndarray | None = None,
     ) -> None:
         """Messages in file order: `channel_ids[i]`, `log_times[i]` (ns) and `payloads[i]` are the i-th's;
-        publish times default to the log times; sequence numbers are 0."""
+        each one's publish time is its log time and its sequence number 0 (as a trial's file has them)."""
         n = len(payloads)
         if n == 0:
             return
@@ -138,7 +137,7 @@ class BulkWriter:
         header["length"] = 22 + sizes
         header["channel"] = channel_ids
         header["log_time"] = log_times
-        header["publish_time"] = log_times if publish_times is None else publish_times
+        header["publish_time"] = log_times
         rows = memoryview(header.tobytes())
         parts: list = [None] * (2 * n)
         parts[0::2] = [rows[i : i + _HEADER_BYTES] for i in range(0, n * _HEADER_BYTES, _HEADER_BYTES)]

@@ -210,7 +210,8 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
         # that joins late, or reads a file from the middle, finds every frame)
         names, parents, parent_index = body_tree(scene)
         pos, quat = relative_poses(world_pos, world_quat, parent_index)
-        block_ns = np.rint(ctrl.time_s[::BLOCK_TICKS] * 1e9).astype(np.int64)  # _ns of every block's time
+        tick_ns = np.rint(ctrl.time_s * 1e9).astype(np.int64)  # _ns of every tick's time
+        block_ns = tick_ns[::BLOCK_TICKS]
         # Every block's /tf and /joints/* message at once (sim/record/protobuf.py: protobuf's bytes).
         tfs = frame_transforms_messages(block_ns, pos, quat, parents, names)
         joints = scene.robot.joints
@@ -255,19 +256,19 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
         contact_times, contacts = _contact_messages(cfg, phys, surface)
         onsets = result.impact_onsets
         next_contact = next_impact = 0
-        tick_ns = np.rint(ctrl.time_s * 1e9).astype(np.int64).tolist()  # _ns of every tick's time
+        tick_times = tick_ns.tolist()
 
         # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps
         # every channel up to the damage.
         for row, k in enumerate(range(0, ctrl.time_s.size, BLOCK_TICKS)):
-            ns = tick_ns[k]
+            ns = tick_times[k]
             put("/tf", ns, tfs[row])
             put("/joints/measured", ns, joints_measured[row])
             put("/joints/commanded", ns, joints_commanded[row])
             put("/tool/tip", ns, tips[row])
             ticks = control.messages(k, k + BLOCK_TICKS)  # one message a tick, at its own time
             channels += [ids["/control/tick"]] * len(ticks)
-            times += tick_ns[k : k + BLOCK_TICKS]
+            times += tick_times[k : k + BLOCK_TICKS]
             payloads += ticks
             s0, s1 = k * n_sub, (k + BLOCK_TICKS) * n_sub
             put("/physics/samples", _ns(float(phys.time_s[s0])), physics.message(s0, s1))

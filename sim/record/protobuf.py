@@ -117,7 +117,10 @@ def decode_packed(data: bytes, fields: tuple) -> dict[str, np.ndarray]:
 
 def _timestamps(times_ns: np.ndarray) -> list[bytes]:
     """Each time's google.protobuf.Timestamp message body: seconds (field 1) and nanos (field 2) as
-    varints, a zero left out (proto3)."""
+    varints, a zero left out (proto3). A trial's times are never negative (an int64 below zero is a
+    10-byte varint, which this does not write)."""
+    if times_ns.size and times_ns.min() < 0:
+        raise ValueError(f"a negative log time ({int(times_ns.min())} ns) in a trial's file")
     out = []
     for ns in times_ns.tolist():
         sec, nanos = divmod(ns, 1_000_000_000)
@@ -162,6 +165,8 @@ def _doubles(values: np.ndarray, tags: bytes) -> tuple[np.ndarray, np.ndarray]:
 def _length_varint(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Lengths below 2^14 as 2-byte varint cells (K, B, 2) and the mask keeping the second byte only
     where the length needs it."""
+    if n.size and n.max() >= 1 << 14:
+        raise ValueError(f"a /tf entry of {int(n.max())} bytes: frame ids this long are not written")
     cells = np.stack([(n & 0x7F) | np.where(n >= 0x80, 0x80, 0), n >> 7], axis=-1).astype(np.uint8)
     keep = np.stack([np.ones_like(n, dtype=bool), n >= 0x80], axis=-1)
     return cells, keep
@@ -230,6 +235,8 @@ def joint_states_messages(times_ns, joints: list[str], position, velocity=None) 
     numbers, _ = _doubles(values, tags)  # (K, joints, 9 or 18), every one written (explicit presence)
     heads = []
     for name in joints:
+        if not name:
+            raise ValueError("an empty joint name in /joints")
         field = b"\x0a" + _varint(len(name.encode())) + name.encode()
         heads.append(b"\x12" + _varint(len(field) + numbers.shape[2]) + field)
 
