@@ -202,15 +202,14 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
             times.append(ns)
             payloads.append(data)
 
-        t0 = _ns(float(ctrl.time_s[0]))
-        put("/scene", t0, _scene_update(scene, cfg).SerializeToString())
+        tick_ns = np.rint(ctrl.time_s * 1e9).astype(np.int64)  # _ns of every tick's time
+        put("/scene", int(tick_ns[0]), _scene_update(scene, cfg).SerializeToString())
         n_sub = cfg.substeps
         _, world_pos, world_quat, tip_quat = body_poses(scene, ctrl.q_meas[::BLOCK_TICKS])  # row k // BLOCK_TICKS
         # /tf is the kinematic tree, link to link: each body in its parent's frame, every block (a viewer
         # that joins late, or reads a file from the middle, finds every frame)
         names, parents, parent_index = body_tree(scene)
         pos, quat = relative_poses(world_pos, world_quat, parent_index)
-        tick_ns = np.rint(ctrl.time_s * 1e9).astype(np.int64)  # _ns of every tick's time
         block_ns = tick_ns[::BLOCK_TICKS]
         # Every block's /tf and /joints/* message at once (sim/record/protobuf.py: protobuf's bytes).
         tfs = frame_transforms_messages(block_ns, pos, quat, parents, names)

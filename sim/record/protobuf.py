@@ -35,6 +35,11 @@ def _read_varint(data: bytes, i: int) -> tuple[int, int]:
         shift += 7
 
 
+def _constant(data: bytes, *rows: int) -> np.ndarray:
+    """The same bytes in every row: `data` broadcast to (*rows, len(data)), a read-only view."""
+    return np.broadcast_to(np.frombuffer(data, dtype=np.uint8), (*rows, len(data)))
+
+
 def encode_packed(arrays: list[np.ndarray]) -> bytes:
     parts = []
     for number, a in enumerate(arrays, start=1):
@@ -79,13 +84,10 @@ class TickMessages:
             scalar = np.ndim(a) == 1
             a = np.ascontiguousarray(a, dtype="<f8").reshape(n, -1)
             prefix = _varint((number << 3) | (1 if scalar else 2)) + (b"" if scalar else _varint(8 * a.shape[1]))
-            columns += [np.broadcast_to(np.frombuffer(prefix, dtype=np.uint8), (n, len(prefix))), a.view(np.uint8)]
+            columns += [_constant(prefix, n), a.view(np.uint8)]
         table = np.concatenate(columns, axis=1)
         self.row_bytes = table.shape[1]
         self.raw = memoryview(table.tobytes())
-
-    def message(self, row: int) -> memoryview:
-        return self.raw[row * self.row_bytes : (row + 1) * self.row_bytes]
 
     def messages(self, start: int, stop: int) -> list[memoryview]:
         """Rows [start, stop)'s messages (the rows that exist)."""
@@ -145,10 +147,6 @@ def _rows_by_stamp(stamps: list[bytes], build) -> list[bytes]:
     return out
 
 
-def _constant(data: bytes, n: int) -> np.ndarray:
-    return np.broadcast_to(np.frombuffer(data, dtype=np.uint8), (n, len(data)))
-
-
 def _doubles(values: np.ndarray, tags: bytes) -> tuple[np.ndarray, np.ndarray]:
     """(K, ..., n) implicit-presence doubles as (K, ..., 9n) bytes, each one's key (`tags[i]`, wire type
     1) and its 8 bytes, and the (K, ..., 9n) mask that leaves out a +0.0 (proto3's default)."""
@@ -199,19 +197,18 @@ def frame_transforms_messages(times_ns, pos, quat, parents: list[str], children:
 
     def build(length: int, group: np.ndarray, ts: np.ndarray):
         n, bodies = group.size, len(ids)
-
-        def const(data: bytes) -> np.ndarray:
-            return np.broadcast_to(np.frombuffer(data, dtype=np.uint8), (n, bodies, len(data)))
-
         v_len, r_len = vec_len[group], rot_len[group]
         body = 2 + length + id_len + 2 + v_len + 2 + r_len  # a FrameTransform's length
         head, head_keep = _length_varint(body)
         parts = [  # a FrameTransform entry, (rows, bodies, bytes) each, with its mask (None: every byte)
-            (const(b"\x0a"), None), (head, head_keep), (const(b"\x0a" + _varint(length)), None),
+            (_constant(b"\x0a", n, bodies), None), (head, head_keep),
+            (_constant(b"\x0a" + _varint(length), n, bodies), None),
             (np.broadcast_to(ts[:, None, :], (n, bodies, length)), None),
             (np.broadcast_to(id_cells, (n, bodies, width)), np.broadcast_to(id_keep, (n, bodies, width))),
-            (const(b"\x22"), None), (v_len[..., None].astype(np.uint8), None), (vec[group], vec_keep[group]),
-            (const(b"\x2a"), None), (r_len[..., None].astype(np.uint8), None), (rot[group], rot_keep[group]),
+            (_constant(b"\x22", n, bodies), None), (v_len[..., None].astype(np.uint8), None),
+            (vec[group], vec_keep[group]),
+            (_constant(b"\x2a", n, bodies), None), (r_len[..., None].astype(np.uint8), None),
+            (rot[group], rot_keep[group]),
         ]  # fmt: skip
         table = np.concatenate([cells for cells, _ in parts], axis=2).reshape(n, -1)
         keep = np.concatenate([np.ones(c.shape, dtype=bool) if k is None else k for c, k in parts], axis=2)
