@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from iiwa_wipe.experiments.cli import app
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.record.mcap_read import McapDamaged, read_trial_mcap
-from iiwa_wipe.sim.record.mcap_write import _json_rows, contact_sample_indices, write_trial_mcap
+from iiwa_wipe.sim.record.mcap_write import contact_sample_indices, write_trial_mcap
 from iiwa_wipe.sim.record.protobuf import PackedBlocks, decode_packed, encode_packed
 from iiwa_wipe.sim.record.rerun import RerunTarget, record, record_trial
 from iiwa_wipe.sim.record.schemas import BLOCK_TICKS, PACKED
@@ -165,32 +165,40 @@ def test_packed_blocks_are_encode_packed_of_the_slices():
     blocks = PackedBlocks(arrays)
     for start, stop in ((0, 4), (4, 8), (8, 12), (10, 14)):  # the last two run past the end
         assert blocks.message(start, stop) == encode_packed([a[start:stop] for a in arrays])
+    for rows in (1, 3, 4, 10, 11):  # every range at once: the full ones as a table, a short last one
+        assert blocks.messages(rows) == [blocks.message(i, i + rows) for i in range(0, 10, rows)]
+    with pytest.raises(ValueError, match="field 2 has 9 rows"):
+        PackedBlocks([arrays[0], arrays[1][:9]])
     back = decode_packed(blocks.message(2, 5), (("a", 1), ("b", 3), ("c", 7)))
     np.testing.assert_array_equal(back["c"], arrays[2][2:5])
 
 
-def test_json_messages_are_what_json_dumps_writes():
-    columns = [np.array([0.1, 1e-300]), np.array([[1.0, -2.5, 3.0], [np.pi, 0.0, -0.0]])]
-    rows = _json_rows('{"t": %r, "v": [%r, %r, %r]}', ("t", "v"), columns)
-    assert rows == [
-        json.dumps({"t": 0.1, "v": [1.0, -2.5, 3.0]}).encode(),
-        json.dumps({"t": 1e-300, "v": [np.pi, 0.0, -0.0]}).encode(),
-    ]
-    columns[1][0, 1] = np.nan  # not finite: json.dumps's own spelling
-    assert _json_rows("unused %r %r %r %r", ("t", "v"), columns)[0] == b'{"t": 0.1, "v": [1.0, NaN, 3.0]}'
+def test_the_tip_and_contact_channels_hold_the_recorded_values(trials):
+    """/contact and /tool/tip as a stock decoder reads them (mcap_protobuf, from the file's own schema):
+    every sample's values, bit for bit (JSON until issue 31: the same fields)."""
+    from mcap_protobuf.decoder import DecoderFactory
 
-
-def test_the_json_channels_hold_the_recorded_values(trials):
     _, result, _, path = trials["modulated"]
-    _, msgs, _ = _messages(path)
     phys = result.physics
-    contact = [json.loads(data) for topic, _, _, data in msgs if topic == "/contact"]
+    decoded = {"/contact": [], "/tool/tip": []}
+    with open(path, "rb") as fh:
+        reader = mcap.reader.make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _, channel, message, proto in reader.iter_decoded_messages(topics=list(decoded)):
+            decoded[channel.topic].append((message.log_time, proto))
     idx = contact_sample_indices(phys.contact_count > 0, 20, 40)
-    assert [c["t"] for c in contact] == phys.time_s[idx].tolist()
-    assert [c["force_n"] for c in contact] == phys.contact_force_n[idx].tolist()
-    tips = [json.loads(data) for topic, _, _, data in msgs if topic == "/tool/tip"]
-    assert [t["position_m"] for t in tips] == phys.tip_pos_m[:: 20 * BLOCK_TICKS].tolist()
-    assert [t["t"] for t in tips] == result.control.time_s[::BLOCK_TICKS].tolist()
+    contact = [proto for _, proto in decoded["/contact"]]
+    assert [c.t for c in contact] == phys.time_s[idx].tolist()
+    assert [t for t, _ in decoded["/contact"]] == np.rint(phys.time_s[idx] * 1e9).astype(int).tolist()
+    assert [c.count for c in contact] == phys.contact_count[idx].tolist()
+    assert [list(c.force_n) for c in contact] == phys.contact_force_n[idx].tolist()
+    touching = [c for c in contact if c.count > 0]
+    assert touching and all(c.normal_force_n >= 0 and list(c.normal) == [0.0, 0.0, 1.0] for c in touching)
+    assert all(abs(c.point_m[2] - contact[0].point_m[2]) < 1e-12 for c in contact)  # on the plate's plane
+    tips = [proto for _, proto in decoded["/tool/tip"]]
+    assert [list(t.position_m) for t in tips] == phys.tip_pos_m[:: 20 * BLOCK_TICKS].tolist()
+    assert [list(t.velocity_mps) for t in tips] == phys.tip_vel_mps[:: 20 * BLOCK_TICKS].tolist()
+    assert [t.t for t in tips] == result.control.time_s[::BLOCK_TICKS].tolist()
+    assert all(abs(np.linalg.norm(t.orientation_wxyz) - 1.0) < 1e-12 for t in tips)
 
 
 def test_rerun_mcap_loader_finds_the_transforms(trials):
@@ -205,6 +213,24 @@ def test_rerun_mcap_loader_finds_the_transforms(trials):
                     frames.update(value if isinstance(value, list) else [value])
     assert rows > 0
     assert {"iiwa14/link1", "iiwa14/link7", "iiwa14/tool/tool"} <= frames
+
+
+def test_rerun_mcap_loader_decodes_the_contact_and_tip_channels(trials):
+    """Rerun reads /contact and /tool/tip field by field from the file's protobuf schemas (as JSON they
+    were a column of raw bytes to it)."""
+    _, result, _, path = trials["modulated"]
+    rows = {"/contact": [], "/tool/tip": []}
+    for chunk in McapReader(path, timeline_type="duration_ns").stream():
+        if chunk.entity_path in rows:
+            batch = chunk.to_record_batch()
+            for name in batch.schema.names:
+                if name.endswith(":message"):
+                    rows[chunk.entity_path] += [row for cell in batch.column(name).to_pylist() for row in cell]
+    idx = contact_sample_indices(result.physics.contact_count > 0, 20, 40)
+    assert sorted(r["t"] for r in rows["/contact"]) == result.physics.time_s[idx].tolist()
+    assert max(r["normal_force_n"] for r in rows["/contact"]) == pytest.approx(result.metrics["peak_contact_force"])
+    assert len(rows["/tool/tip"]) == -(-result.control.time_s.size // BLOCK_TICKS)
+    assert all(len(r["orientation_wxyz"]) == 4 for r in rows["/tool/tip"])
 
 
 @pytest.mark.parametrize("name", ["modulated", "nominal"])
@@ -246,20 +272,25 @@ def test_truncated_and_corrupt_files(trials, tmp_path):
 
 
 def test_a_crash_while_writing_leaves_no_file(trials, tmp_path, monkeypatch):
+    """A crash after some chunks are in the partial file (the writer fails on its third chunk)."""
+    from iiwa_wipe.sim.record.mcap_bulk import BulkWriter
+
     _, result, scene, _ = trials["modulated"]
     calls = {"n": 0}
-    real = PackedBlocks.message
+    real = BulkWriter._close_chunk
 
-    def failing(self, start, stop):
+    def failing(self):
         calls["n"] += 1
-        if calls["n"] > 20:
+        if calls["n"] > 2:
+            assert (tmp_path / "trial.mcap.partial").stat().st_size > 0  # two chunks written
             raise RuntimeError("simulated crash")
-        return real(self, start, stop)
+        return real(self)
 
-    monkeypatch.setattr(PackedBlocks, "message", failing)
+    monkeypatch.setattr(BulkWriter, "_close_chunk", failing)
     target = tmp_path / "trial.mcap"
     with pytest.raises(RuntimeError, match="simulated crash"):
         write_trial_mcap(target, result)
+    assert calls["n"] == 3
     assert not target.exists() and not (tmp_path / "trial.mcap.partial").exists()  # nothing torn, nothing left
 
 

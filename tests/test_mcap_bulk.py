@@ -115,13 +115,13 @@ def _joint_states_by_field(times_ns, joints, position, velocity):
 
 def _poses_with_edges(rng, k, b):
     """Random values with the cases a layout must not miss: +0.0 (left out), -0.0 (written), NaN,
-    and times at 0, on whole seconds, below 128 ns and past 2^28 ns (every varint length)."""
+    and times at 0, on whole seconds, below 128 ns past 2^28 ns (every nanos varint length) and at 300 s."""
     values = rng.normal(size=(k, b, 7))
     values[rng.random((k, b, 7)) < 0.02] = 0.0
     values[rng.random((k, b, 7)) < 0.02] = -0.0
     values[rng.random((k, b, 7)) < 0.01] = np.nan
     times = np.sort(rng.integers(0, 3 * 10**9, k))
-    times[:4] = [0, 5, 10**9, 2 * 10**9 + 300_000_000]
+    times[:5] = [0, 5, 10**9, 2 * 10**9 + 300_000_000, 300 * 10**9 + 1]  # 300 s: a 2-byte varint
     return np.sort(times), values
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from mcap_protobuf.schema import register_schema
+from mcap_protobuf.schema import build_file_descriptor_set
 
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.io import _clean, atomic_open
@@ -21,7 +21,7 @@ from iiwa_wipe.sim.record.mcap_bulk import BulkWriter
 from iiwa_wipe.sim.record.poses import body_poses, body_tree, frame_id, relative_poses
 from iiwa_wipe.sim.record.protobuf import (
     PackedBlocks,
-    TickMessages,
+    RowMessages,
     frame_transforms_messages,
     joint_states_messages,
 )
@@ -52,10 +52,6 @@ def package_versions() -> dict[str, str]:
 # docs/performance.md (the writer's comparison) for the codecs measured.
 CHUNK_BYTES = 256 * 1024
 COMPRESSION = "lz4"
-
-
-def _ns(t: float) -> int:
-    return int(round(t * 1e9))
 
 
 def _scene_update(scene, cfg: TrialConfig) -> SceneUpdate:
@@ -95,45 +91,28 @@ def contact_sample_indices(contact: np.ndarray, n_sub: int, window: int) -> np.n
     return np.flatnonzero(keep)
 
 
-# The JSON messages, formatted as json.dumps writes them (floats by repr), without a dict per message.
-_TIP_JSON = '{"t": %r, "position_m": [%r, %r, %r], "orientation_wxyz": [%r, %r, %r, %r], "velocity_mps": [%r, %r, %r]}'
-_CONTACT_JSON = (
-    '{"t": %r, "count": %r, "normal_force_n": %r, "force_n": [%r, %r, %r], "normal": [%r, %r, %r], '
-    '"point_m": [%r, %r, %r]}'
-)
+@functools.cache
+def _foxglove_schema(message_class) -> tuple[str, bytes]:
+    """A Foxglove message's schema name and FileDescriptorSet, as mcap_protobuf registers it."""
+    return message_class.DESCRIPTOR.full_name, build_file_descriptor_set(message_class).SerializeToString()
 
 
-def _json_rows(template: str, keys: tuple[str, ...], columns: list[np.ndarray]) -> list[bytes]:
-    """One JSON object per row of the column-stacked `columns`: the template where every value is
-    finite, json.dumps of the same object where one is not (NaN, Infinity)."""
-    table = np.column_stack([np.asarray(c, dtype=float).reshape(len(c), -1) for c in columns])
-    rows = table.tolist()
-    if np.isfinite(table).all():
-        return [(template % tuple(row)).encode() for row in rows]
-    widths = [int(np.asarray(c).reshape(len(c), -1).shape[1]) for c in columns]
-    out = []
-    for row in rows:
-        obj, i = {}, 0
-        for key, w in zip(keys, widths, strict=True):
-            obj[key] = row[i] if w == 1 else row[i : i + w]
-            i += w
-        out.append(json.dumps(obj).encode())
-    return out
+@functools.cache
+def _impact_schema() -> bytes:
+    return json.dumps(SCHEMAS["iiwa_wipe.Impact"]).encode()
 
 
 def _register_channels(writer: BulkWriter) -> dict[str, int]:
-    """Every channel of a trial's file, by topic: JSON for the tip, the contacts and the impacts;
-    Foxglove's protobuf schemas (each registered once) for the scene, the frames and the joints; ours for
-    the physics samples and the control ticks."""
+    """Every channel of a trial's file, by topic: JSON for the impacts; Foxglove's protobuf schemas (each
+    registered once) for the scene, the frames and the joints; ours for the tip, the contacts, the physics
+    samples and the control ticks."""
     ids = {}
-    for topic, schema in (
-        ("/tool/tip", "iiwa_wipe.ToolTip"),
-        ("/contact", "iiwa_wipe.Contact"),
-        ("/events/impact", "iiwa_wipe.Impact"),
-    ):
-        sid = writer.register_schema(schema, "jsonschema", json.dumps(SCHEMAS[schema]).encode())
-        ids[topic] = writer.register_channel(topic, "json", sid)
-    schemas = {t: register_schema(writer, t) for t in (SceneUpdate, FrameTransforms, JointStates)}  # once each
+    sid = writer.register_schema("iiwa_wipe.Impact", "jsonschema", _impact_schema())
+    ids["/events/impact"] = writer.register_channel("/events/impact", "json", sid)
+    schemas = {}
+    for msg_type in (SceneUpdate, FrameTransforms, JointStates):  # each schema once
+        name, data = _foxglove_schema(msg_type)
+        schemas[msg_type] = writer.register_schema(name, "protobuf", data)
     for topic, msg_type in (
         ("/scene", SceneUpdate),
         ("/tf", FrameTransforms),
@@ -142,6 +121,8 @@ def _register_channels(writer: BulkWriter) -> dict[str, int]:
     ):
         ids[topic] = writer.register_channel(topic, "protobuf", schemas[msg_type])
     for topic, name in (
+        ("/tool/tip", "iiwa_wipe.ToolTip"),
+        ("/contact", "iiwa_wipe.Contact"),
         ("/physics/samples", "iiwa_wipe.PhysicsSamples"),
         ("/control/tick", "iiwa_wipe.ControlTick"),
     ):
@@ -150,8 +131,8 @@ def _register_channels(writer: BulkWriter) -> dict[str, int]:
     return ids
 
 
-def _contact_messages(cfg, phys, surface) -> tuple[list[float], list[bytes]]:
-    """The /contact messages' times and JSON payloads: the physics steps in and around contact
+def _contact_messages(cfg, phys, surface) -> tuple[np.ndarray, list[memoryview]]:
+    """The /contact messages' physics-step indices and payloads: the steps in and around contact
     (`contact_sample_indices`), each with the normal force, the contact force, the surface's normal and
     the contact point on it."""
     contact = phys.contact_count > 0
@@ -159,12 +140,8 @@ def _contact_messages(cfg, phys, surface) -> tuple[list[float], list[bytes]]:
     normals = surface.gradient(phys.tip_pos_m[idx])
     force = np.where(contact[idx], normal_force(surface, phys.tip_pos_m[idx], phys.contact_force_n[idx]), 0.0)
     points = phys.tip_pos_m[idx] - surface.gamma(phys.tip_pos_m[idx])[:, None] * normals
-    rows = _json_rows(
-        _CONTACT_JSON,
-        ("t", "count", "normal_force_n", "force_n", "normal", "point_m"),
-        [phys.time_s[idx], phys.contact_count[idx], force, phys.contact_force_n[idx], normals, points],
-    )
-    return phys.time_s[idx].tolist(), rows
+    columns = [phys.time_s[idx], phys.contact_count[idx], force, phys.contact_force_n[idx], normals, points]
+    return idx, RowMessages(columns).messages()
 
 
 def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None) -> Path:
@@ -192,51 +169,23 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
             ),
         )
         ids = _register_channels(writer)
-        # Every message, in file order: its channel, log time (ns) and payload; written in one call.
-        channels: list[int] = []
-        times: list[int] = []
-        payloads: list = []
-
-        def put(topic: str, ns: int, data) -> None:
-            channels.append(ids[topic])
-            times.append(ns)
-            payloads.append(data)
-
-        tick_ns = np.rint(ctrl.time_s * 1e9).astype(np.int64)  # _ns of every tick's time
-        put("/scene", int(tick_ns[0]), _scene_update(scene, cfg).SerializeToString())
-        n_sub = cfg.substeps
+        tick_ns = np.rint(ctrl.time_s * 1e9).astype(np.int64)  # every tick's log time
+        n_sub, n_ticks, last = cfg.substeps, ctrl.time_s.size, phys.time_s.size - 1
+        step_ns = np.rint(phys.time_s * 1e9).astype(np.int64)  # every physics step's
         _, world_pos, world_quat, tip_quat = body_poses(scene, ctrl.q_meas[::BLOCK_TICKS])  # row k // BLOCK_TICKS
         # /tf is the kinematic tree, link to link: each body in its parent's frame, every block (a viewer
         # that joins late, or reads a file from the middle, finds every frame)
         names, parents, parent_index = body_tree(scene)
         pos, quat = relative_poses(world_pos, world_quat, parent_index)
         block_ns = tick_ns[::BLOCK_TICKS]
-        # Every block's /tf and /joints/* message at once (sim/record/protobuf.py: protobuf's bytes).
-        tfs = frame_transforms_messages(block_ns, pos, quat, parents, names)
+        blocks = block_ns.size
         joints = scene.robot.joints
-        joints_measured = joint_states_messages(block_ns, joints, ctrl.q_meas[::BLOCK_TICKS])
-        joints_commanded = joint_states_messages(
-            block_ns, joints, ctrl.q_cmd[::BLOCK_TICKS], ctrl.qd_cmd[::BLOCK_TICKS]
-        )
-        tip_rows = phys.time_s[:: n_sub * BLOCK_TICKS].size
-        tips = _json_rows(
-            _TIP_JSON,
-            ("t", "position_m", "orientation_wxyz", "velocity_mps"),
-            [
-                ctrl.time_s[::BLOCK_TICKS][:tip_rows],
-                phys.tip_pos_m[:: n_sub * BLOCK_TICKS],
-                tip_quat[:tip_rows],
-                phys.tip_vel_mps[:: n_sub * BLOCK_TICKS],
-            ],
-        )
         lam = ctrl.lam_rows()
         true_surface, model_surface = result.surfaces  # as the trial set them up
-        last = phys.time_s.size - 1
-        ends = np.minimum((np.arange(ctrl.time_s.size) + 1) * n_sub - 1, last)  # each tick's last step
+        ends = np.minimum((np.arange(n_ticks) + 1) * n_sub - 1, last)  # each tick's last step
         vn_meas = normal_velocity(model_surface, phys.tip_pos_m[ends], phys.tip_vel_mps[ends])
-        delta = np.full(ctrl.time_s.size, cfg.modulation.delta_mps)
+        delta = np.full(n_ticks, cfg.modulation.delta_mps)
         columns = {"t": ctrl.time_s, "lambda_row": lam, "delta_mps": delta, "vn_meas": vn_meas}
-        control = TickMessages([columns[name] if name in columns else getattr(ctrl, name) for name, _ in TICK_FIELDS])
         physics = PackedBlocks(
             [
                 phys.time_s,
@@ -250,42 +199,52 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
                 phys.surface_offset_m,
             ]
         )
-
-        surface = true_surface
-        contact_times, contacts = _contact_messages(cfg, phys, surface)
-        onsets = result.impact_onsets
-        next_contact = next_impact = 0
-        tick_times = tick_ns.tolist()
-
-        # Block by block of BLOCK_TICKS control ticks, in time order, so that a truncated file keeps
-        # every channel up to the damage.
-        for row, k in enumerate(range(0, ctrl.time_s.size, BLOCK_TICKS)):
-            ns = tick_times[k]
-            put("/tf", ns, tfs[row])
-            put("/joints/measured", ns, joints_measured[row])
-            put("/joints/commanded", ns, joints_commanded[row])
-            put("/tool/tip", ns, tips[row])
-            ticks = control.messages(k, k + BLOCK_TICKS)  # one message a tick, at its own time
-            channels += [ids["/control/tick"]] * len(ticks)
-            times += tick_times[k : k + BLOCK_TICKS]
-            payloads += ticks
-            s0, s1 = k * n_sub, (k + BLOCK_TICKS) * n_sub
-            put("/physics/samples", _ns(float(phys.time_s[s0])), physics.message(s0, s1))
-            end = float(phys.time_s[min(s1, phys.time_s.size) - 1])
-            while next_contact < len(contacts) and contact_times[next_contact] <= end:
-                put("/contact", _ns(contact_times[next_contact]), contacts[next_contact])
-                next_contact += 1
-            while next_impact < len(onsets) and phys.time_s[onsets[next_impact]] <= end:
-                i = onsets[next_impact]
-                ti = float(phys.time_s[i])
-                vn = float(normal_velocity(surface, phys.tip_pos_m[i], phys.tip_vel_mps[i]))
-                put(
-                    "/events/impact",
-                    _ns(ti),
-                    json.dumps({"t": ti, "onset": next_impact, "normal_velocity_mps": vn}).encode(),
-                )
-                next_impact += 1
-        writer.add_messages(np.array(channels), np.array(times), payloads)
+        block_steps = np.arange(blocks) * BLOCK_TICKS * n_sub  # each block's first physics step
+        block_last = np.minimum(block_steps + BLOCK_TICKS * n_sub, last + 1) - 1  # and its last
+        contact_steps, contacts = _contact_messages(cfg, phys, true_surface)
+        onsets = np.asarray(result.impact_onsets, dtype=np.int64)
+        impact_vn = normal_velocity(true_surface, phys.tip_pos_m[onsets], phys.tip_vel_mps[onsets]).tolist()
+        impacts = [
+            json.dumps({"t": float(phys.time_s[i]), "onset": n, "normal_velocity_mps": vn}).encode()
+            for n, (i, vn) in enumerate(zip(onsets.tolist(), impact_vn, strict=True))
+        ]
+        # Every channel's messages: (topic, block, log times, payloads). Block by block of BLOCK_TICKS
+        # control ticks, in time order (a truncated file keeps every channel up to the damage), and
+        # within a block in this order; a contact sample or an impact goes to the block that holds its
+        # physics step.
+        streams = [
+            ("/tf", frame_transforms_messages(block_ns, pos, quat, parents, names)),
+            ("/joints/measured", joint_states_messages(block_ns, joints, ctrl.q_meas[::BLOCK_TICKS])),
+            (
+                "/joints/commanded",
+                joint_states_messages(block_ns, joints, ctrl.q_cmd[::BLOCK_TICKS], ctrl.qd_cmd[::BLOCK_TICKS]),
+            ),
+            (
+                "/tool/tip",
+                RowMessages(
+                    [ctrl.time_s[::BLOCK_TICKS], phys.tip_pos_m[block_steps], tip_quat, phys.tip_vel_mps[block_steps]]
+                ).messages(),
+            ),
+        ]
+        order = [(ids[topic], np.arange(blocks), block_ns, data) for topic, data in streams]
+        ticks = RowMessages([columns[name] if name in columns else getattr(ctrl, name) for name, _ in TICK_FIELDS])
+        order.append((ids["/control/tick"], np.arange(n_ticks) // BLOCK_TICKS, tick_ns, ticks.messages()))
+        physics_messages = physics.messages(BLOCK_TICKS * n_sub)
+        order.append((ids["/physics/samples"], np.arange(blocks), step_ns[block_steps], physics_messages))
+        for topic, steps, data in (("/contact", contact_steps, contacts), ("/events/impact", onsets, impacts)):
+            order.append((ids[topic], np.searchsorted(block_last, steps), step_ns[steps], data))
+        # One stable sort by block (the streams are in file order within a block), then one write.
+        channels = np.concatenate([np.full(len(data), cid) for cid, _, _, data in order])
+        block = np.concatenate([b for _, b, _, _ in order])
+        times = np.concatenate([t for _, _, t, _ in order])
+        payloads = [p for *_, data in order for p in data]
+        first = np.argsort(block, kind="stable")
+        scene_payload = _scene_update(scene, cfg).SerializeToString()
+        writer.add_messages(
+            np.concatenate([[ids["/scene"]], channels[first]]),
+            np.concatenate([tick_ns[:1], times[first]]),
+            [scene_payload, *map(payloads.__getitem__, first.tolist())],
+        )
         # The trial's metrics as it computed them, last and sealed: `wipe replay` recomputes them from
         # the signals above and names any difference.
         metrics = getattr(result, "metrics", None)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from iiwa_wipe.rotations import matrix_quat_wxyz, quat_conjugate, quat_multiply
+from iiwa_wipe.rotations import quat_conjugate, quat_multiply
 
 
 def frame_id(body_name: str) -> str:
@@ -59,13 +59,16 @@ def body_poses(scene, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray,
     bodies = robot_bodies(scene)
     names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in bodies]
     tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, tool_prefix(scene.robot) + "tip")
-    pos = np.empty((q.shape[0], len(bodies), 3))
-    quat = np.empty((q.shape[0], len(bodies), 4))
+    # Every body's pose at each row, copied whole (the robot's bodies are picked out after the loop).
+    xpos = np.empty((q.shape[0], m.nbody, 3))
+    xquat = np.empty((q.shape[0], m.nbody, 4))
+    tip_mat = np.empty((q.shape[0], 9))
+    adr = scene.joint_qpos_adr
+    for k, row in enumerate(q):
+        d.qpos[adr] = row
+        mujoco.mj_kinematics(m, d)
+        xpos[k], xquat[k], tip_mat[k] = d.xpos, d.xquat, d.site_xmat[tip]
     tip_quat = np.empty((q.shape[0], 4))
     for k in range(q.shape[0]):
-        d.qpos[scene.joint_qpos_adr] = q[k]
-        mujoco.mj_kinematics(m, d)
-        pos[k] = d.xpos[bodies]
-        quat[k] = d.xquat[bodies]
-        matrix_quat_wxyz(d.site_xmat[tip], out=tip_quat[k])
-    return names, pos, quat, tip_quat
+        mujoco.mju_mat2Quat(tip_quat[k], tip_mat[k])  # matrix_quat_wxyz, without its checks in the loop
+    return names, xpos[:, bodies], xquat[:, bodies], tip_quat

@@ -49,19 +49,24 @@ def encode_packed(arrays: list[np.ndarray]) -> bytes:
 
 
 class PackedBlocks:
-    """`encode_packed` of row ranges of the same arrays, one message per range: each array's bytes are
-    made once, and a message joins slices of them (the same bytes as encode_packed of the slices)."""
+    """`encode_packed` of row ranges of the same arrays, one message per range: a message joins slices of
+    the arrays' bytes (the same bytes as encode_packed of the slices). It reads the arrays themselves
+    where they are contiguous float64: do not change them while it is in use."""
 
     def __init__(self, arrays: list[np.ndarray | None]) -> None:
-        """`arrays` in field order; a None is a field this message leaves out (an optional signal: its
-        number is kept, so that the fields after it keep theirs)."""
+        """`arrays` in field order, the same number of rows each; a None is a field this message leaves
+        out (an optional signal: its number is kept, so that the fields after it keep theirs)."""
         self.fields = []
+        self.rows = 0
         for number, a in enumerate(arrays, start=1):
             if a is None:
                 continue
             a = np.ascontiguousarray(a, dtype="<f8")
+            if self.fields and len(a) != self.rows:
+                raise ValueError(f"field {number} has {len(a)} rows, the fields before it {self.rows}")
+            self.rows = len(a)
             row_bytes = 8 * (a.shape[1] if a.ndim > 1 else 1)
-            self.fields.append((_varint((number << 3) | 2), memoryview(a.tobytes()), row_bytes))
+            self.fields.append((_varint((number << 3) | 2), memoryview(a).cast("B"), row_bytes))
 
     def message(self, start: int, stop: int) -> bytes:
         parts = []
@@ -70,12 +75,31 @@ class PackedBlocks:
             parts += (key, _varint(len(piece)), piece)
         return b"".join(parts)
 
+    def messages(self, rows: int) -> list:
+        """`message` of rows [0, rows), [rows, 2 rows), ... to the end (the last range shorter where the
+        rows run out): every full range's at once, as the rows of one byte table."""
+        full = self.rows // rows
+        columns = []
+        for key, raw, row_bytes in self.fields:
+            piece = rows * row_bytes
+            values = np.frombuffer(raw, dtype=np.uint8)[: full * piece].reshape(full, piece)
+            columns += [_constant(key + _varint(piece), full), values]
+        out = []
+        if full and columns:
+            table = np.concatenate(columns, axis=1)
+            raw, size = memoryview(table.reshape(-1)), table.shape[1]
+            out = [raw[i : i + size] for i in range(0, full * size, size)]
+        if full * rows < self.rows:
+            out.append(self.message(full * rows, self.rows))
+        return out
 
-class TickMessages:
-    """One message a row of the same arrays (iiwa_wipe.ControlTick): a width-1 field is a plain double
-    (wire type 1, 8 bytes), a wider one a packed repeated double. Every row has the same layout, so all
-    the messages are made at once, as the rows of one byte table (a field's key and length, then its
-    row's doubles, field after field)."""
+
+class RowMessages:
+    """One message a row of the same arrays (schemas.SCALAR_MESSAGES: iiwa_wipe.ControlTick, ToolTip,
+    Contact): a width-1 field is a plain double (wire type 1, 8 bytes, written at 0.0 too, which every
+    decoder reads as proto3's default), a wider one a packed repeated double. Every row has the same
+    layout, so all the messages are made at once, as the rows of one byte table (a field's key and
+    length, then its row's doubles, field after field)."""
 
     def __init__(self, arrays: list[np.ndarray]) -> None:
         n = len(arrays[0])
@@ -87,10 +111,11 @@ class TickMessages:
             columns += [_constant(prefix, n), a.view(np.uint8)]
         table = np.concatenate(columns, axis=1)
         self.row_bytes = table.shape[1]
-        self.raw = memoryview(table.tobytes())
+        self.raw = memoryview(table.reshape(-1))
 
-    def messages(self, start: int, stop: int) -> list[memoryview]:
-        """Rows [start, stop)'s messages (the rows that exist)."""
+    def messages(self, start: int = 0, stop: int | None = None) -> list[memoryview]:
+        """Rows [start, stop)'s messages (the rows that exist; every row without `stop`)."""
+        stop = len(self.raw) // self.row_bytes if stop is None else stop
         size, raw = self.row_bytes, self.raw
         return [raw[i : i + size] for i in range(start * size, min(stop * size, len(raw)), size)]
 
@@ -117,34 +142,37 @@ def decode_packed(data: bytes, fields: tuple) -> dict[str, np.ndarray]:
     return out
 
 
-def _timestamps(times_ns: np.ndarray) -> list[bytes]:
-    """Each time's google.protobuf.Timestamp message body: seconds (field 1) and nanos (field 2) as
-    varints, a zero left out (proto3). A trial's times are never negative (an int64 below zero is a
-    10-byte varint, which this does not write)."""
+def _varints(n: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Non-negative integers below 2^(7 width) as (..., width) varint cells and the mask of the bytes a
+    varint writes (the first always, a later one where the number needs it)."""
+    shifted = n[..., None] >> (7 * np.arange(width + 1))
+    more = shifted[..., 1:] != 0
+    cells = ((shifted[..., :-1] & 0x7F) | np.where(more, 0x80, 0)).astype(np.uint8)
+    keep = np.concatenate([np.ones((*n.shape, 1), dtype=bool), more[..., :-1]], axis=-1)
+    return cells, keep
+
+
+def _timestamps(times_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each time's google.protobuf.Timestamp message body as a (K, 17) row of byte cells and its mask:
+    seconds (field 1, at most 10 varint bytes) and nanos (field 2, at most 5), each with its key, a zero
+    left out (proto3). A trial's times are never negative (an int64 below zero is a 10-byte varint of its
+    two's complement, which this does not write)."""
     if times_ns.size and times_ns.min() < 0:
         raise ValueError(f"a negative log time ({int(times_ns.min())} ns) in a trial's file")
-    out = []
-    for ns in times_ns.tolist():
-        sec, nanos = divmod(ns, 1_000_000_000)
-        out.append((b"\x08" + _varint(sec) if sec else b"") + (b"\x10" + _varint(nanos) if nanos else b""))
-    return out
+    sec, nanos = np.divmod(times_ns, 1_000_000_000)
+    parts = []
+    for key, n, width in ((0x08, sec, 10), (0x10, nanos, 5)):
+        cells, keep = _varints(n, width)
+        written = (n != 0)[:, None]
+        parts += [(np.full((n.size, 1), key, dtype=np.uint8), written), (cells, keep & written)]
+    return np.concatenate([c for c, _ in parts], axis=1), np.concatenate([k for _, k in parts], axis=1)
 
 
-def _rows_by_stamp(stamps: list[bytes], build) -> list[bytes]:
-    """One message a row: `build(stamp_length, row_indices, stamp_bytes)` makes, for the rows whose
-    Timestamp has the same length, a (rows, width) byte table and its (rows, width) mask of the bytes
-    that are written (a proto3 field at its default is left out); a row's message is its kept bytes."""
-    out: list = [None] * len(stamps)
-    lengths = np.fromiter(map(len, stamps), dtype=np.int64, count=len(stamps))
-    for length in np.unique(lengths).tolist():
-        group = np.flatnonzero(lengths == length)
-        ts = np.frombuffer(b"".join(stamps[i] for i in group.tolist()), dtype=np.uint8).reshape(group.size, length)
-        table, keep = build(length, group, ts)
-        raw = table[keep].tobytes()
-        ends = np.cumsum(keep.sum(axis=1)).tolist()
-        for i, start, end in zip(group.tolist(), [0, *ends[:-1]], ends, strict=True):
-            out[i] = raw[start:end]
-    return out
+def _rows(table: np.ndarray, keep: np.ndarray) -> list[memoryview]:
+    """One message a row of the (rows, width) byte table: the row's kept bytes."""
+    raw = memoryview(table[keep])
+    ends = np.cumsum(keep.sum(axis=1)).tolist()
+    return [raw[start:end] for start, end in zip([0, *ends[:-1]], ends, strict=True)]
 
 
 def _doubles(values: np.ndarray, tags: bytes) -> tuple[np.ndarray, np.ndarray]:
@@ -160,24 +188,14 @@ def _doubles(values: np.ndarray, tags: bytes) -> tuple[np.ndarray, np.ndarray]:
     return out.reshape(*shape[:-1], 9 * shape[-1]), keep.reshape(*shape[:-1], 9 * shape[-1])
 
 
-def _length_varint(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Lengths below 2^14 as 2-byte varint cells (K, B, 2) and the mask keeping the second byte only
-    where the length needs it."""
-    if n.size and n.max() >= 1 << 14:
-        raise ValueError(f"a /tf entry of {int(n.max())} bytes: frame ids this long are not written")
-    cells = np.stack([(n & 0x7F) | np.where(n >= 0x80, 0x80, 0), n >> 7], axis=-1).astype(np.uint8)
-    keep = np.stack([np.ones_like(n, dtype=bool), n >= 0x80], axis=-1)
-    return cells, keep
-
-
-def frame_transforms_messages(times_ns, pos, quat, parents: list[str], children: list[str]) -> list[bytes]:
+def frame_transforms_messages(times_ns, pos, quat, parents: list[str], children: list[str]) -> list[memoryview]:
     """foxglove.FrameTransforms, serialised, one a row: row k holds a FrameTransform per body b (its
     timestamp times_ns[k], parent and child frame ids, translation pos[k, b], rotation quat[k, b] wxyz).
     The same bytes as protobuf's SerializeToString of the message filled field by field: its
     submessages are all set, so all written; a double at +0.0 and an integer at 0 are left out (proto3's
     implicit presence); a frame id is never empty (body_tree names the root's parent 'world')."""
     times_ns = np.asarray(times_ns, dtype=np.int64)
-    stamps = _timestamps(times_ns)
+    stamp, stamp_keep = _timestamps(times_ns)  # (K, 17)
     ids = []
     for parent, child in zip(parents, children, strict=True):
         if not parent or not child:
@@ -194,55 +212,52 @@ def frame_transforms_messages(times_ns, pos, quat, parents: list[str], children:
     vec, vec_keep = _doubles(pos, b"\x09\x11\x19")  # Vector3 x y z
     rot, rot_keep = _doubles(np.concatenate([quat[..., 1:], quat[..., :1]], axis=-1), b"\x09\x11\x19\x21")  # x y z w
     vec_len, rot_len = vec_keep.sum(axis=-1), rot_keep.sum(axis=-1)  # (K, B): at most 27 and 36, one byte each
+    n, bodies = times_ns.size, len(ids)
+    length = stamp_keep.sum(axis=1)[:, None]  # (K, 1): a Timestamp's length, at most 17 (one byte)
+    body = 2 + length + id_len + 2 + vec_len + 2 + rot_len  # (K, B): a FrameTransform's length
+    if body.size and body.max() >= 1 << 14:
+        raise ValueError(f"a /tf entry of {int(body.max())} bytes: frame ids this long are not written")
+    head, head_keep = _varints(body, 2)
 
-    def build(length: int, group: np.ndarray, ts: np.ndarray):
-        n, bodies = group.size, len(ids)
-        v_len, r_len = vec_len[group], rot_len[group]
-        body = 2 + length + id_len + 2 + v_len + 2 + r_len  # a FrameTransform's length
-        head, head_keep = _length_varint(body)
-        parts = [  # a FrameTransform entry, (rows, bodies, bytes) each, with its mask (None: every byte)
-            (_constant(b"\x0a", n, bodies), None), (head, head_keep),
-            (_constant(b"\x0a" + _varint(length), n, bodies), None),
-            (np.broadcast_to(ts[:, None, :], (n, bodies, length)), None),
-            (np.broadcast_to(id_cells, (n, bodies, width)), np.broadcast_to(id_keep, (n, bodies, width))),
-            (_constant(b"\x22", n, bodies), None), (v_len[..., None].astype(np.uint8), None),
-            (vec[group], vec_keep[group]),
-            (_constant(b"\x2a", n, bodies), None), (r_len[..., None].astype(np.uint8), None),
-            (rot[group], rot_keep[group]),
-        ]  # fmt: skip
-        table = np.concatenate([cells for cells, _ in parts], axis=2).reshape(n, -1)
-        keep = np.concatenate([np.ones(c.shape, dtype=bool) if k is None else k for c, k in parts], axis=2)
-        return table, keep.reshape(n, -1)
+    def every(cells: np.ndarray, keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        cells = np.broadcast_to(cells, (n, bodies, cells.shape[-1]))
+        return cells, np.ones(cells.shape, dtype=bool) if keep is None else np.broadcast_to(keep, cells.shape)
 
-    return _rows_by_stamp(stamps, build)
+    parts = [  # a FrameTransform entry, (rows, bodies, bytes) each, with its mask
+        every(_constant(b"\x0a", 1)), (head, head_keep),
+        every(_constant(b"\x0a", 1)), every(length[..., None].astype(np.uint8)),
+        every(stamp[:, None, :], stamp_keep[:, None, :]),
+        every(id_cells, id_keep),
+        every(_constant(b"\x22", 1)), every(vec_len[..., None].astype(np.uint8)), (vec, vec_keep),
+        every(_constant(b"\x2a", 1)), every(rot_len[..., None].astype(np.uint8)), (rot, rot_keep),
+    ]  # fmt: skip
+    table = np.concatenate([cells for cells, _ in parts], axis=2).reshape(n, -1)
+    keep = np.concatenate([keep for _, keep in parts], axis=2).reshape(n, -1)
+    return _rows(table, keep)
 
 
-def joint_states_messages(times_ns, joints: list[str], position, velocity=None) -> list[bytes]:
+def joint_states_messages(times_ns, joints: list[str], position, velocity=None) -> list[memoryview]:
     """foxglove.JointStates, serialised, one a row: its timestamp, and a JointState per joint with its
     position (and velocity, where given) set. The same bytes as protobuf's SerializeToString of the
     message filled field by field: position and velocity are optional fields, written whenever set
-    (0.0 included), so every row's layout is fixed but for its Timestamp's length."""
+    (0.0 included), so every row's layout is fixed but for its Timestamp's."""
     times_ns = np.asarray(times_ns, dtype=np.int64)
-    stamps = _timestamps(times_ns)
+    stamp, stamp_keep = _timestamps(times_ns)
     values = np.asarray(position, dtype=float)[..., None]
     tags = b"\x11"
     if velocity is not None:
         values = np.concatenate([values, np.asarray(velocity, dtype=float)[..., None]], axis=-1)
         tags += b"\x19"
     numbers, _ = _doubles(values, tags)  # (K, joints, 9 or 18), every one written (explicit presence)
-    heads = []
-    for name in joints:
+    n = times_ns.size
+    length = stamp_keep.sum(axis=1)[:, None].astype(np.uint8)  # at most 17: one byte
+    blocks = [_constant(b"\x0a", n), length, stamp]
+    for j, name in enumerate(joints):
         if not name:
             raise ValueError("an empty joint name in /joints")
         field = b"\x0a" + _varint(len(name.encode())) + name.encode()
-        heads.append(b"\x12" + _varint(len(field) + numbers.shape[2]) + field)
-
-    def build(length: int, group: np.ndarray, ts: np.ndarray):
-        n = group.size
-        blocks = [_constant(b"\x0a" + _varint(length), n), ts]
-        for j, head in enumerate(heads):
-            blocks += [_constant(head, n), numbers[group, j]]
-        table = np.concatenate(blocks, axis=1)
-        return table, np.ones(table.shape, dtype=bool)
-
-    return _rows_by_stamp(stamps, build)
+        blocks += [_constant(b"\x12" + _varint(len(field) + numbers.shape[2]) + field, n), numbers[:, j]]
+    table = np.concatenate(blocks, axis=1)
+    keep = np.ones(table.shape, dtype=bool)
+    keep[:, 2 : 2 + stamp.shape[1]] = stamp_keep
+    return _rows(table, keep)

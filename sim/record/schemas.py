@@ -1,7 +1,9 @@
-"""The MCAP trial log's message layouts: the JSON Schemas of the JSON channels and the fields of the
-packed protobuf messages (sim/record/__init__.py lists the channels)."""
+"""The MCAP trial log's message layouts: the JSON Schema of the one JSON channel (the impacts) and the
+fields of our protobuf messages (sim/record/__init__.py lists the channels)."""
 
 from __future__ import annotations
+
+import functools
 
 from iiwa_wipe.sim.result import SCALAR_SIGNALS, VEC_SIGNALS, signal_widths
 
@@ -20,18 +22,8 @@ def _obj(props: dict, required: list[str] | None = None, title: str = "") -> dic
     }
 
 
-_VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
 _NUM = {"type": "number"}
-_ARR = {"type": "array", "items": {"type": "number"}}
 SCHEMAS: dict[str, dict] = {
-    "iiwa_wipe.ToolTip": _obj(
-        {"t": _NUM, "position_m": _VEC3, "orientation_wxyz": _ARR, "velocity_mps": _VEC3},
-        title="Measured tool tip (world frame)",
-    ),
-    "iiwa_wipe.Contact": _obj(
-        {"t": _NUM, "count": _NUM, "normal_force_n": _NUM, "force_n": _VEC3, "normal": _VEC3, "point_m": _VEC3},
-        title="Tool-surface contact (true surface)",
-    ),
     "iiwa_wipe.Impact": _obj(
         {"t": _NUM, "onset": {"type": "integer"}, "normal_velocity_mps": _NUM},
         title="An impact: a contact onset after a loss of contact (sim/metrics.py)",
@@ -71,14 +63,23 @@ CONTROL_FIELDS = (
 # normal velocity against the controller's surface model at the tick's end. Files before it hold
 # /control/ticks (iiwa_wipe.ControlTicks, 4 ticks a packed message), which the reader still decodes.
 TICK_FIELDS = (*CONTROL_FIELDS, ("delta_mps", 1), ("vn_meas", 1))
+# /tool/tip, iiwa_wipe.ToolTip (50 Hz) and /contact, iiwa_wipe.Contact (`contact_sample_indices`): one
+# sample a message, like /control/tick. JSON until issue 31 (the same fields; its floats' repr cost more
+# than the rest of the writer's messages together: docs/performance.md).
+TIP_FIELDS = (("t", 1), ("position_m", 3), ("orientation_wxyz", 4), ("velocity_mps", 3))
+CONTACT_FIELDS = (("t", 1), ("count", 1), ("normal_force_n", 1), ("force_n", 3), ("normal", 3), ("point_m", 3))
 PACKED = {
     "iiwa_wipe.PhysicsSamples": PHYSICS_FIELDS,
     "iiwa_wipe.ControlTicks": CONTROL_FIELDS,
     "iiwa_wipe.ControlTick": TICK_FIELDS,
+    "iiwa_wipe.ToolTip": TIP_FIELDS,
+    "iiwa_wipe.Contact": CONTACT_FIELDS,
 }
-SCALAR_MESSAGES = {"iiwa_wipe.ControlTick"}  # one row a message: width-1 fields are plain doubles
+# One row a message (protobuf.RowMessages): width-1 fields are plain doubles, the wider ones repeated.
+SCALAR_MESSAGES = {"iiwa_wipe.ControlTick", "iiwa_wipe.ToolTip", "iiwa_wipe.Contact"}
 
 
+@functools.cache
 def packed_descriptor(name: str) -> bytes:
     """FileDescriptorSet of one PACKED message, so Foxglove and Rerun can decode the channel."""
     # protobuf's descriptors, only when the packed schema is built

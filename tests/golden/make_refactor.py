@@ -4,7 +4,10 @@ move on purpose (the measured and visible counts in every record, modulation.sta
 authors' CoDs realises it) and which adds its options' paths (the reset, the speed bound, the two KUKA
 servo models); and at issue 28, whose records say `mcap` (the trial wrote its trial.mcap) and whose
 `wipe replay` of the stored, pre-seal MCAP file warns that its config cannot be verified. Since issue 31 every
-entry names `engine = "python"`, the reference tick, which the compiled engine only agrees with.
+entry names `engine = "python"`, the reference tick, which the compiled engine only agrees with; and
+at issue 31 `/contact` and `/tool/tip` became protobuf (the same fields and values), so the
+`run-seed3-mcap` digest was made again (its counts per topic did not move; the digest before was
+not this machine's file either).
 
 Through the command line only (the Python paths are what moves): a 4-trial campaign's summary.json and
 metrics, `wipe run --seed 3`'s metrics.json and the messages of its trial.mcap, `wipe replay` of a stored
