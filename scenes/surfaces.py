@@ -117,16 +117,12 @@ def _fender_mesh(spec: SurfaceSpec, offset_m: float, n: int) -> tuple[np.ndarray
     rot = spec.rotation
     fender = spec.distance_function()
     r = fender.radius_m + offset_m
-    angles = np.linspace(-fender.half_angle_rad, fender.half_angle_rad, n)
-    verts = []
-    for y in (-fender.half_length_m, fender.half_length_m):
-        for a in angles:
-            radial = np.cos(a) * rot[:, 2] + np.sin(a) * rot[:, 0]
-            verts.append(fender.point_m + r * radial + y * fender.axis)
-    tris = []
-    for i in range(n - 1):
-        tris += [[i, i + 1, n + i + 1], [i, n + i + 1, n + i]]
-    return np.array(verts), np.array(tris)
+    angles = np.linspace(-fender.half_angle_rad, fender.half_angle_rad, n)[:, None]
+    radial = np.cos(angles) * rot[:, 2] + np.sin(angles) * rot[:, 0]  # (n, 3)
+    verts = [fender.point_m + r * radial + y * fender.axis for y in (-fender.half_length_m, fender.half_length_m)]
+    i = np.arange(n - 1)[:, None]
+    tris = np.concatenate([i, i + 1, n + i + 1, i, n + i + 1, n + i], axis=1).reshape(-1, 3)
+    return np.concatenate(verts), tris
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -151,6 +151,28 @@ def test_joint_states_messages_are_protobufs(with_velocity):
     assert ours == _joint_states_by_field(times, joints, values[..., 0], velocity)
 
 
+def test_repeated_points_merge_as_the_points_filled_one_by_one():
+    """/scene's triangle meshes: the points merged from repeated_points' bytes serialise as protobuf's
+    fill point by point (the writer before), +0.0 left out and -0.0 and NaN kept."""
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+    from iiwa_wipe.sim.record.protobuf import repeated_points
+
+    rng = np.random.default_rng(9)
+    _, values = _poses_with_edges(rng, 200, 3)
+    points = values[..., :3].reshape(-1, 3)
+    by_point, merged = SceneUpdate(), SceneUpdate()
+    for update in (by_point, merged):
+        tri = update.entities.add(id="mesh").triangles.add()
+        tri.pose.position.x, tri.color.r = 1.5, 0.25  # fields before and after the points
+    for p in points:
+        q = by_point.entities[0].triangles[0].points.add()
+        q.x, q.y, q.z = map(float, p)
+    merged.entities[0].triangles[0].MergeFromString(repeated_points(2, points))
+    assert merged.SerializeToString() == by_point.SerializeToString()
+    assert len(merged.entities[0].triangles[0].points) == len(points)
+
+
 def test_the_encoders_refuse_what_they_would_write_wrong():
     from iiwa_wipe.sim.record.protobuf import frame_transforms_messages, joint_states_messages
 

@@ -24,6 +24,7 @@ from iiwa_wipe.sim.record.protobuf import (
     RowMessages,
     frame_transforms_messages,
     joint_states_messages,
+    repeated_points,
 )
 from iiwa_wipe.sim.record.schemas import (
     BLOCK_TICKS,
@@ -65,9 +66,7 @@ def _scene_update(scene, cfg: TrialConfig) -> SceneUpdate:
             tri.pose.position.x, tri.pose.position.y, tri.pose.position.z = map(float, item.pos)
             w, x, y, z = map(float, item.quat)
             tri.pose.orientation.w, tri.pose.orientation.x, tri.pose.orientation.y, tri.pose.orientation.z = w, x, y, z
-            for v in item.vertices[item.triangles.reshape(-1)]:
-                p = tri.points.add()
-                p.x, p.y, p.z = map(float, v)
+            tri.MergeFromString(repeated_points(2, item.vertices[item.triangles.reshape(-1)]))  # its points, field 2
             tri.color.r, tri.color.g, tri.color.b, tri.color.a = item.rgba
             continue
         prim = kind[item.kind].add()
