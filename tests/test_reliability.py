@@ -855,6 +855,21 @@ def _burn(cpu_s: float) -> None:
         pass
 
 
+def test_a_workers_set_up_freezes_what_it_loaded():
+    """The real runner's prepare() leaves the worker's modules to the collector's permanent generation
+    (a full pass then skips them); in a process of its own, as a worker's."""
+    script = (
+        "import gc\n"
+        "from iiwa_wipe.experiments.campaign import worker\n"
+        "before = gc.get_freeze_count()\n"
+        "worker.RealTrial().prepare()\n"
+        "print(before, gc.get_freeze_count())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True)
+    before, after = map(int, out.stdout.split())
+    assert before == 0 and after > 50_000
+
+
 def test_a_workers_set_up_is_not_on_its_first_trials_clock(tmp_path, monkeypatch):
     # the runner's prepare() (MuJoCo's import, for the real one) runs before the trial's limit of CPU
     # time starts: a set-up that burns more than the limit does not time the trial out, a trial that

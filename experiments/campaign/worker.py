@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import gc
 import io
 import json
 import os
@@ -176,6 +177,12 @@ class RealTrial:
         infrastructure failure, pool.py), not the trial's."""
         # MuJoCo in the worker only: the campaign's own process plans and summarises without it
         import iiwa_wipe.sim.trial.loop  # noqa: F401
+
+        # What is loaded now (about 100 000 objects: the modules) lives as long as the worker. Frozen,
+        # the collector's full passes, which come every 10-20 trials, skip it: on this 2-core VM a pass
+        # took 40-50 ms with it and 4-5 ms without, 2.5 ms a trial (docs/performance.md). No result
+        # depends on when the collector runs.
+        gc.freeze()
 
     def __call__(self, cfg: TrialConfig):
         # loaded by prepare(), before the clock; imported here for the names

@@ -13,9 +13,11 @@ Channels (log time = simulated time in ns; encoding, schema, rate: content):
   (all bodies in the first message), from the measured joints;
 - /joints/measured, /joints/commanded (protobuf foxglove.JointStates, 50 Hz): positions; commanded
   also velocities;
-- /tool/tip (json iiwa_wipe.ToolTip, 50 Hz): measured tip position, orientation (wxyz), velocity;
-- /contact (json iiwa_wipe.Contact, physics rate within 10 ms of every contact change, control rate
-  otherwise): contact count, normal force, force vector, surface normal, contact point;
+- /tool/tip (protobuf iiwa_wipe.ToolTip, 50 Hz, one sample a message): measured tip position,
+  orientation (wxyz), velocity;
+- /contact (protobuf iiwa_wipe.Contact, one sample a message, physics rate within 10 ms of every contact
+  change, control rate otherwise): contact count, normal force, force vector, surface normal, contact
+  point; both were JSON before issue 31 (the same fields);
 - /events/impact (json iiwa_wipe.Impact, one per impact): onset time and normal velocity;
 - /control/tick (protobuf iiwa_wipe.ControlTick, one message every control tick, scalars as plain
   doubles: a plot of `/control/tick.vn_ref` is a 200 Hz series): the whole control record of sim/result.py
@@ -26,7 +28,7 @@ Channels (log time = simulated time in ns; encoding, schema, rate: content):
   recorded sensors, from which `wipe replay` recomputes the metrics.
 Metadata `trial`: the trial's config (JSON), set-up, trial index, seed and package versions, written
 first so that a truncated file still says what it holds, and metadata `metrics` last, both sealed
-(`seal`). JSON Schemas are in `schemas.SCHEMAS`, the packed protobuf messages' fields in
-`schemas.PACKED`; Rerun's and Foxglove's MCAP loaders read the foxglove channels
-as a 3-D scene and transforms.
+(`seal`). The impacts' JSON Schema is in `schemas.SCHEMAS`, our protobuf messages' fields in
+`schemas.PACKED`; Rerun's and Foxglove's MCAP loaders read the foxglove channels as a 3-D scene and
+transforms, and ours field by field from the file's own protobuf schemas.
 """
