@@ -95,10 +95,13 @@ def open_regular(path: str | os.PathLike, flags: int, mode: int = 0o644) -> int:
         except OSError:
             raise exc from None
         raise UnsafePath(path, what) from None
-    kind = os.fstat(fd).st_mode
-    if not stat.S_ISREG(kind):
+    try:
+        kind = os.fstat(fd).st_mode
+        if not stat.S_ISREG(kind):
+            raise UnsafePath(path, _kind(kind))
+    except BaseException:  # a signal included: the descriptor is not handed out, so it is closed here
         os.close(fd)
-        raise UnsafePath(path, _kind(kind))
+        raise
     return fd
 
 
@@ -118,7 +121,15 @@ def atomic_open(path: str | os.PathLike):
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(path.name + ".partial")
     check_regular(path)
-    fd = open_regular(partial, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+    try:
+        fd = open_regular(partial, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+    except OSError:
+        raise  # nothing opened, or what is there refused and left as it is
+    except BaseException:  # a signal as the partial file was made: it is there, empty, and ours
+        with contextlib.suppress(OSError):
+            if check_regular(partial):
+                partial.unlink()
+        raise
     try:
         with os.fdopen(fd, "wb") as fh:
             yield fh

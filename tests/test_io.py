@@ -18,6 +18,26 @@ def test_an_interrupted_write_leaves_the_old_file_and_no_partial(tmp_path):
     assert json.loads(path.read_text()) == {"v": 1} and not list(tmp_path.glob("*.partial"))
 
 
+def test_a_signal_as_the_partial_file_is_made_leaves_no_partial(tmp_path, monkeypatch):
+    """A Ctrl-C between the partial file's open and the write that follows it (once the campaign's
+    summary was written, a clean-clone run left perf.json.partial behind that way)."""
+    import os
+
+    real_fstat = os.fstat
+    closed = []
+    real_close = os.close
+
+    def interrupted(fd):
+        monkeypatch.setattr(os, "fstat", real_fstat)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "fstat", interrupted)
+    monkeypatch.setattr(os, "close", lambda fd: (closed.append(fd), real_close(fd)))
+    with pytest.raises(KeyboardInterrupt):
+        write_json(tmp_path / "perf.json", {"v": 1})
+    assert not list(tmp_path.iterdir()) and len(closed) == 1  # no file, and its descriptor closed
+
+
 def test_json_is_written_valid_whatever_the_values(tmp_path):
     path = write_json(tmp_path / "m.json", {"a": np.float64(1.5), "b": float("nan"), "c": [np.int64(2), float("inf")]})
     assert json.loads(path.read_text()) == {"a": 1.5, "b": None, "c": [2, None]}

@@ -171,6 +171,10 @@ def test_repeated_points_merge_as_the_points_filled_one_by_one():
     merged.entities[0].triangles[0].MergeFromString(repeated_points(2, points))
     assert merged.SerializeToString() == by_point.SerializeToString()
     assert len(merged.entities[0].triangles[0].points) == len(points)
+    # a field number past 15 takes a 2-byte key: key, length, then the point's fields
+    assert repeated_points(16, np.array([[1.0, 0.0, 2.0]])) == b"\x82\x01\x12\x09" + np.float64(1.0).tobytes() + (
+        b"\x19" + np.float64(2.0).tobytes()
+    )
 
 
 def test_the_encoders_refuse_what_they_would_write_wrong():

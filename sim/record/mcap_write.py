@@ -146,9 +146,9 @@ def _contact_messages(cfg, phys, surface) -> tuple[np.ndarray, list[memoryview]]
 def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None) -> Path:
     """Write the trial to `path` atomically (`path.partial` until it is finished).
 
-    Long because the file is written in one pass, block by block of BLOCK_TICKS ticks in time order (a
-    truncated file keeps every channel up to the damage), from arrays prepared once above the loop;
-    the loop body is the one place that knows every channel's order within a block."""
+    Long because every channel's messages are made at once, from the record's arrays, and then put in
+    file order in one place (`order`): block by block of BLOCK_TICKS ticks in time order, so that a
+    truncated file keeps every channel up to the damage, and within a block channel by channel."""
     cfg, phys, ctrl, scene = result.config, result.physics, result.control, result.scene
     path = Path(path)
     with atomic_open(path) as fh:
@@ -179,12 +179,14 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
         block_ns = tick_ns[::BLOCK_TICKS]
         blocks = block_ns.size
         joints = scene.robot.joints
-        lam = ctrl.lam_rows()
         true_surface, model_surface = result.surfaces  # as the trial set them up
-        ends = np.minimum((np.arange(n_ticks) + 1) * n_sub - 1, last)  # each tick's last step
+        # /control/tick: the control record, Lambda's first row, delta and the measured normal velocity
+        # against the controller's surface model at each tick's last physics step
+        ends = np.minimum((np.arange(n_ticks) + 1) * n_sub - 1, last)
         vn_meas = normal_velocity(model_surface, phys.tip_pos_m[ends], phys.tip_vel_mps[ends])
         delta = np.full(n_ticks, cfg.modulation.delta_mps)
-        columns = {"t": ctrl.time_s, "lambda_row": lam, "delta_mps": delta, "vn_meas": vn_meas}
+        columns = {"t": ctrl.time_s, "lambda_row": ctrl.lam_rows(), "delta_mps": delta, "vn_meas": vn_meas}
+        ticks = RowMessages([columns[name] if name in columns else getattr(ctrl, name) for name, _ in TICK_FIELDS])
         physics = PackedBlocks(
             [
                 phys.time_s,
@@ -225,14 +227,14 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
                 ).messages(),
             ),
         ]
+        # (channel, each message's block, log times, payloads), in their order within a block
         order = [(ids[topic], np.arange(blocks), block_ns, data) for topic, data in streams]
-        ticks = RowMessages([columns[name] if name in columns else getattr(ctrl, name) for name, _ in TICK_FIELDS])
         order.append((ids["/control/tick"], np.arange(n_ticks) // BLOCK_TICKS, tick_ns, ticks.messages()))
         physics_messages = physics.messages(BLOCK_TICKS * n_sub)
         order.append((ids["/physics/samples"], np.arange(blocks), step_ns[block_steps], physics_messages))
         for topic, steps, data in (("/contact", contact_steps, contacts), ("/events/impact", onsets, impacts)):
             order.append((ids[topic], np.searchsorted(block_last, steps), step_ns[steps], data))
-        # One stable sort by block (the streams are in file order within a block), then one write.
+        # One stable sort by block (each channel is in time order), /scene first, then one write.
         channels = np.concatenate([np.full(len(data), cid) for cid, _, _, data in order])
         block = np.concatenate([b for _, b, _, _ in order])
         times = np.concatenate([t for _, _, t, _ in order])
@@ -241,7 +243,7 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
         scene_payload = _scene_update(scene, cfg).SerializeToString()
         writer.add_messages(
             np.concatenate([[ids["/scene"]], channels[first]]),
-            np.concatenate([tick_ns[:1], times[first]]),
+            np.concatenate([tick_ns[:1], times[first]]),  # /scene at the first tick's time
             [scene_payload, *map(payloads.__getitem__, first.tolist())],
         )
         # The trial's metrics as it computed them, last and sealed: `wipe replay` recomputes them from

@@ -192,10 +192,10 @@ def repeated_points(number: int, points: np.ndarray) -> bytes:
     """A repeated foxglove.Point3 field `number` holding `points` (N, 3), serialised as protobuf does
     (a coordinate at +0.0 left out): bytes that `MergeFromString` adds to a message in one call."""
     values, keep = _doubles(np.asarray(points, dtype=float).reshape(-1, 3), b"\x09\x11\x19")
-    n = values.shape[0]
+    n, key = values.shape[0], _varint((number << 3) | 2)
     length = keep.sum(axis=1)[:, None]  # at most 27: one byte
-    table = np.concatenate([_constant(_varint((number << 3) | 2), n), length.astype(np.uint8), values], axis=1)
-    return table[np.concatenate([np.ones((n, 2), dtype=bool), keep], axis=1)].tobytes()
+    table = np.concatenate([_constant(key, n), length.astype(np.uint8), values], axis=1)
+    return table[np.concatenate([np.ones((n, len(key) + 1), dtype=bool), keep], axis=1)].tobytes()
 
 
 def frame_transforms_messages(times_ns, pos, quat, parents: list[str], children: list[str]) -> list[memoryview]:

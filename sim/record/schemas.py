@@ -30,10 +30,11 @@ SCHEMAS: dict[str, dict] = {
     ),
 }
 
-# Two channels carry whole records as protobuf messages of packed repeated doubles (3-vectors and joint
-# vectors row-major), several samples per message. They are encoded and decoded by hand (a packed
-# repeated double is one length-delimited field of little-endian float64s), so the full-rate record
-# costs a numpy tobytes per field instead of a Python float per value.
+# Our protobuf messages hold doubles only: a packed repeated double (3-vectors and joint vectors
+# row-major) is one length-delimited field of little-endian float64s, a plain one 8 bytes after its key.
+# They are encoded (sim/record/protobuf.py) and decoded by hand, so that a channel costs numpy's bytes of
+# its arrays, not a Python float per value. /physics/samples holds several samples a message; the
+# others (SCALAR_MESSAGES, below) one.
 # /physics/samples, iiwa_wipe.PhysicsSamples: every physics step.
 PHYSICS_FIELDS = (
     ("t", 1),
