@@ -180,8 +180,8 @@ class RealTrial:
 
         # What is loaded now (about 100 000 objects: the modules) lives as long as the worker. Frozen,
         # the collector's full passes, which come every 10-20 trials, skip it: on this 2-core VM a pass
-        # took 40-50 ms with it and 4-5 ms without, 2.5 ms a trial (docs/performance.md). No result
-        # depends on when the collector runs.
+        # took 33-77 ms with it and 4-5 ms without, about 2.5 ms a trial (docs/performance.md). No
+        # result depends on when the collector runs.
         gc.freeze()
 
     def __call__(self, cfg: TrialConfig):
