@@ -91,14 +91,17 @@ def normal_force(surface: Surface, pos: np.ndarray, force_world: np.ndarray) -> 
     return -np.sum(g * force_world, axis=-1) / np.linalg.norm(g, axis=-1)
 
 
+def contact_force(surface: Surface, rec: PhysicsRecord) -> tuple[np.ndarray, np.ndarray]:
+    """Per physics step: in contact, and the normal contact force against `surface` (0 out of contact)."""
+    contact = rec.contact_count > 0
+    return contact, np.where(contact, normal_force(surface, rec.tip_pos_m, rec.contact_force_n), 0.0)
+
+
 def contact_signals(surface: Surface, rec: PhysicsRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per physics step: in contact, Gamma of the tip, its normal velocity, and the normal contact force
     (0 out of contact), all against `surface`."""
-    contact = rec.contact_count > 0
-    gap = surface.gamma(rec.tip_pos_m)
-    vn = normal_velocity(surface, rec.tip_pos_m, rec.tip_vel_mps)
-    force = np.where(contact, normal_force(surface, rec.tip_pos_m, rec.contact_force_n), 0.0)
-    return contact, gap, vn, force
+    contact, force = contact_force(surface, rec)
+    return contact, surface.gamma(rec.tip_pos_m), normal_velocity(surface, rec.tip_pos_m, rec.tip_vel_mps), force
 
 
 def tip_clearance(
@@ -173,7 +176,7 @@ class TrialSignals:
 
     def __post_init__(self) -> None:
         rec = self.rec
-        self.contact, _, _, self.force = contact_signals(self.true_surface, rec)
+        self.contact, self.force = contact_force(self.true_surface, rec)
         gap = tip_clearance(self.true_surface, self.controller_surface, rec.tip_pos_m, self.tip_radius_m)
         if rec.surface_offset_m is not None:  # a compliant sheet: the gap to the sheet where it is now
             gap = gap - rec.surface_offset_m
