@@ -9,7 +9,11 @@ and (2) run on each engine (`engine`, docs/performance.md) and print its trials 
 runs on the first. With `--ray`, (2) also runs on a Ray cluster of two local nodes of one CPU each
 (ray.cluster_utils), per engine. `overhead_outside_loop_ratio`: per trial, the worker's time outside the
 control loop (set-up, metrics, trial.mcap, the JSON files) over the loop's, averaged over (3);
-`peak_rss_mb_worker`: the largest worker's peak resident memory in (3).
+`peak_rss_mb_worker`: the largest worker's peak resident memory in (3). `worker_speedup`'s two factors
+for (1) and (2): `workers_busy_share`, the share of the workers' wall time their trials' jobs filled (the
+rest is the pool: start-up, hand-offs, the summary), and `job_cpu_ratio`, a trial's CPU time with all
+workers over its CPU time with one (above 1: the trials slow each other down on the machine's shared
+cores and caches, which no pool can help).
 
 Run: python bench/campaign.py [--sample N] [--workers N] [--repeats N] [--engines python numba] [--ray]
 """
@@ -52,6 +56,32 @@ def two_node_cluster():
     return cluster
 
 
+def sample(engine: str, cfg, args, figures: dict[str, list[float]]) -> tuple[float, float]:
+    """The 40-trial sample on 1 worker and on all: each one's rate (trials/s), printed and noted in
+    `figures` with the speed-up's two factors: how much of the workers' time the jobs filled, and how much
+    slower a job ran beside the others (its CPU time: the machine's doing, not the pool's)."""
+    wall_1, n_1, _, perf_1 = timed(cfg, args.sample, 1)
+    wall_n, n_n, _, perf_n = timed(cfg, args.sample, args.workers)
+    rate_1, rate_n = n_1 / wall_1, n_n / wall_n
+    print(f"{engine}: 1 worker:  {n_1} trials in {wall_1:.1f} s, {rate_1:.2f} trials/s")
+    print(f"{engine}: {args.workers} workers: {n_n} trials in {wall_n:.1f} s, {rate_n:.2f} trials/s")
+    cpu_1, cpu_n = perf_1["job_cpu_ms_per_trial"], perf_n["job_cpu_ms_per_trial"]
+    print(
+        f"{engine}: a trial's job {perf_1['job_ms_per_trial']:.0f} ms ({cpu_1:.0f} ms of CPU) on 1 worker, "
+        f"{perf_n['job_ms_per_trial']:.0f} ms ({cpu_n:.0f} ms of CPU) on {args.workers}; the jobs filled "
+        f"{perf_1['workers_busy_share']:.0%} and {perf_n['workers_busy_share']:.0%} of the workers' time"
+    )
+    figures.setdefault(f"job_cpu_ratio[{engine}, {args.workers} workers over 1]", []).append(cpu_n / cpu_1)
+    for workers, perf in ((1, perf_1), (args.workers, perf_n)):
+        key = f"{engine}, {workers} worker{'s' if workers > 1 else ''}"
+        figures.setdefault(f"workers_busy_share[{key}]", []).append(perf["workers_busy_share"])
+    figures.setdefault(f"trials_per_s_per_core[{engine}, 1 worker]", []).append(rate_1)
+    figures.setdefault(f"trials_per_s_per_core[{engine}, {args.workers} workers]", []).append(
+        rate_n / min(args.workers, os.cpu_count() or 1)
+    )
+    return rate_1, rate_n
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sample", type=int, default=20, help="trials per set-up for the 1-vs-all comparison")
@@ -68,15 +98,7 @@ def main() -> None:
     figures: dict[str, list[float]] = {}
     for _ in range(args.repeats):
         for engine, engine_cfg in configs.items():
-            wall_1, n_1, _, _ = timed(engine_cfg, args.sample, 1)
-            wall_n, n_n, _, _ = timed(engine_cfg, args.sample, args.workers)
-            rate_1, rate_n = n_1 / wall_1, n_n / wall_n
-            print(f"{engine}: 1 worker:  {n_1} trials in {wall_1:.1f} s, {rate_1:.2f} trials/s")
-            print(f"{engine}: {args.workers} workers: {n_n} trials in {wall_n:.1f} s, {rate_n:.2f} trials/s")
-            figures.setdefault(f"trials_per_s_per_core[{engine}, 1 worker]", []).append(rate_1)
-            figures.setdefault(f"trials_per_s_per_core[{engine}, {args.workers} workers]", []).append(
-                rate_n / min(args.workers, os.cpu_count() or 1)
-            )
+            rate_1, rate_n = sample(engine, engine_cfg, args, figures)
             if engine == args.engines[0]:
                 speedup = rate_n / rate_1
             if cluster is not None:

@@ -542,6 +542,10 @@ def test_the_campaign_reports_its_throughput_and_memory_apart_from_the_results(t
     perf = json.loads((out / "perf.json").read_text())
     assert perf["trials"] == 4 and perf["trials_per_s"] > 0 and perf["workers"] == 2
     assert 0 < perf["outside_loop_ms_per_trial"] and 0 < perf["loop_ms_per_trial"] < 1e4
+    # a job's wall time holds its loop and the rest; its CPU time is the worker's own, at most its wall
+    job, cpu = perf["job_ms_per_trial"], perf["job_cpu_ms_per_trial"]
+    assert job == pytest.approx(perf["loop_ms_per_trial"] + perf["outside_loop_ms_per_trial"])
+    assert 0 < cpu <= job * 1.01 and 0 < perf["workers_busy_share"] <= 1.0
     assert perf["worker_processes"] == 2 and perf["peak_rss_mb_worker"] > 10 and perf["peak_rss_mb_parent"] > 10
     for path in out.rglob("*.json"):  # no timing leaks into a result file
         if path.name != "perf.json":

@@ -52,6 +52,7 @@ class Throughput:
     trials: int = 0
     loop_s: float = 0.0
     job_s: float = 0.0
+    cpu_s: float = 0.0
     timed: int = 0  # trials that ran their loop (a failed trial has none)
     worker_rss_mb: dict = field(default_factory=dict)  # peak RSS by worker, "host:pid"
 
@@ -61,6 +62,7 @@ class Throughput:
             self.timed += 1
             self.loop_s += perf["loop_s"]
             self.job_s += perf["job_s"]
+            self.cpu_s += perf.get("cpu_s", 0.0)
         if "pid" in perf:
             key = f"{perf.get('node', '')}:{perf['pid']}"
             self.worker_rss_mb[key] = max(self.worker_rss_mb.get(key, 0.0), perf["peak_rss_mb"])
@@ -78,6 +80,11 @@ class Throughput:
             "loop_ms_per_trial": None if loop is None else 1e3 * loop,
             "outside_loop_ms_per_trial": None if outside is None else 1e3 * outside,
             "overhead_outside_loop_ratio": None if not loop else outside / loop,
+            # a timed trial's job, wall and CPU (the worker's); and the share of the workers' time the
+            # timed jobs filled (the rest: start-up, the pool's hand-offs, failed trials)
+            "job_ms_per_trial": 1e3 * self.job_s / self.timed if self.timed else None,
+            "job_cpu_ms_per_trial": 1e3 * self.cpu_s / self.timed if self.timed else None,
+            "workers_busy_share": self.job_s / (self.workers * wall) if self.timed and wall > 0 else None,
             "nodes": len({key.rsplit(":", 1)[0] for key in self.worker_rss_mb}),
             "worker_processes": len(self.worker_rss_mb),
             "peak_rss_mb_worker": max(self.worker_rss_mb.values(), default=None),

@@ -114,10 +114,16 @@ def run_job(job: Job) -> dict:
     be written (both are records). The record it returns is metrics.json's plus PERF_KEY: where the
     time went and the worker's peak memory (in no file of the trial: timings differ from run to run,
     results must not)."""
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     record = _run_job(job)
     perf = record.pop(PERF_KEY, {})
-    perf.update(job_s=time.perf_counter() - start, node=node_name(), pid=os.getpid(), peak_rss_mb=peak_rss_mb())
+    perf.update(
+        job_s=time.perf_counter() - start,
+        cpu_s=time.process_time() - start_cpu,  # the worker's CPU time in the job: below job_s, it waited
+        node=node_name(),
+        pid=os.getpid(),
+        peak_rss_mb=peak_rss_mb(),
+    )
     return {**record, PERF_KEY: perf}
 
 
