@@ -21,10 +21,10 @@ from iiwa_wipe.sim.record.mcap_bulk import BulkWriter
 from iiwa_wipe.sim.record.poses import body_poses, body_tree, frame_id, relative_poses
 from iiwa_wipe.sim.record.protobuf import (
     PackedBlocks,
-    RowMessages,
     frame_transforms_messages,
     joint_states_messages,
     repeated_points,
+    row_messages,
 )
 from iiwa_wipe.sim.record.schemas import (
     BLOCK_TICKS,
@@ -140,7 +140,7 @@ def _contact_messages(cfg, phys, surface) -> tuple[np.ndarray, list[memoryview]]
     force = np.where(contact[idx], normal_force(surface, phys.tip_pos_m[idx], phys.contact_force_n[idx]), 0.0)
     points = phys.tip_pos_m[idx] - surface.gamma(phys.tip_pos_m[idx])[:, None] * normals
     columns = [phys.time_s[idx], phys.contact_count[idx], force, phys.contact_force_n[idx], normals, points]
-    return idx, RowMessages(columns).messages()
+    return idx, row_messages(columns)
 
 
 def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None) -> Path:
@@ -186,7 +186,7 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
         vn_meas = normal_velocity(model_surface, phys.tip_pos_m[ends], phys.tip_vel_mps[ends])
         delta = np.full(n_ticks, cfg.modulation.delta_mps)
         columns = {"t": ctrl.time_s, "lambda_row": ctrl.lam_rows(), "delta_mps": delta, "vn_meas": vn_meas}
-        ticks = RowMessages([columns[name] if name in columns else getattr(ctrl, name) for name, _ in TICK_FIELDS])
+        ticks = row_messages([columns[name] if name in columns else getattr(ctrl, name) for name, _ in TICK_FIELDS])
         physics = PackedBlocks(
             [
                 phys.time_s,
@@ -222,14 +222,14 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
             ),
             (
                 "/tool/tip",
-                RowMessages(
+                row_messages(
                     [ctrl.time_s[::BLOCK_TICKS], phys.tip_pos_m[block_steps], tip_quat, phys.tip_vel_mps[block_steps]]
-                ).messages(),
+                ),
             ),
         ]
         # (channel, each message's block, log times, payloads), in their order within a block
         order = [(ids[topic], np.arange(blocks), block_ns, data) for topic, data in streams]
-        order.append((ids["/control/tick"], np.arange(n_ticks) // BLOCK_TICKS, tick_ns, ticks.messages()))
+        order.append((ids["/control/tick"], np.arange(n_ticks) // BLOCK_TICKS, tick_ns, ticks))
         physics_messages = physics.messages(BLOCK_TICKS * n_sub)
         order.append((ids["/physics/samples"], np.arange(blocks), step_ns[block_steps], physics_messages))
         for topic, steps, data in (("/contact", contact_steps, contacts), ("/events/impact", onsets, impacts)):

@@ -62,13 +62,11 @@ def body_poses(scene, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray,
     # Every body's pose at each row, copied whole (the robot's bodies are picked out after the loop).
     xpos = np.empty((q.shape[0], m.nbody, 3))
     xquat = np.empty((q.shape[0], m.nbody, 4))
-    tip_mat = np.empty((q.shape[0], 9))
+    tip_quat = np.empty((q.shape[0], 4))
     adr = scene.joint_qpos_adr
     for k, row in enumerate(q):
         d.qpos[adr] = row
         mujoco.mj_kinematics(m, d)
-        xpos[k], xquat[k], tip_mat[k] = d.xpos, d.xquat, d.site_xmat[tip]
-    tip_quat = np.empty((q.shape[0], 4))
-    for k in range(q.shape[0]):
-        mujoco.mju_mat2Quat(tip_quat[k], tip_mat[k])  # matrix_quat_wxyz, without its checks in the loop
+        xpos[k], xquat[k] = d.xpos, d.xquat
+        mujoco.mju_mat2Quat(tip_quat[k], d.site_xmat[tip])  # matrix_quat_wxyz, without its checks in the loop
     return names, xpos[:, bodies], xquat[:, bodies], tip_quat

@@ -40,6 +40,12 @@ def _constant(data: bytes, *rows: int) -> np.ndarray:
     return np.broadcast_to(np.frombuffer(data, dtype=np.uint8), (*rows, len(data)))
 
 
+def _table_rows(table: np.ndarray) -> list[memoryview]:
+    """The rows of a fresh (rows, width) byte table, one message each: views of the table's memory."""
+    raw, size = memoryview(table.reshape(-1)), table.shape[1]
+    return [raw[i : i + size] for i in range(0, len(raw), size)]
+
+
 def encode_packed(arrays: list[np.ndarray]) -> bytes:
     parts = []
     for number, a in enumerate(arrays, start=1):
@@ -84,40 +90,26 @@ class PackedBlocks:
             piece = rows * row_bytes
             values = np.frombuffer(raw, dtype=np.uint8)[: full * piece].reshape(full, piece)
             columns += [_constant(key + _varint(piece), full), values]
-        out = []
-        if full and columns:
-            table = np.concatenate(columns, axis=1)
-            raw, size = memoryview(table.reshape(-1)), table.shape[1]
-            out = [raw[i : i + size] for i in range(0, full * size, size)]
+        out = _table_rows(np.concatenate(columns, axis=1)) if full and columns else []
         if full * rows < self.rows:
             out.append(self.message(full * rows, self.rows))
         return out
 
 
-class RowMessages:
+def row_messages(arrays: list[np.ndarray]) -> list[memoryview]:
     """One message a row of the same arrays (schemas.SCALAR_MESSAGES: iiwa_wipe.ControlTick, ToolTip,
     Contact): a width-1 field is a plain double (wire type 1, 8 bytes, written at 0.0 too, which every
     decoder reads as proto3's default), a wider one a packed repeated double. Every row has the same
     layout, so all the messages are made at once, as the rows of one byte table (a field's key and
     length, then its row's doubles, field after field)."""
-
-    def __init__(self, arrays: list[np.ndarray]) -> None:
-        n = len(arrays[0])
-        columns = []
-        for number, a in enumerate(arrays, start=1):
-            scalar = np.ndim(a) == 1
-            a = np.ascontiguousarray(a, dtype="<f8").reshape(n, -1)
-            prefix = _varint((number << 3) | (1 if scalar else 2)) + (b"" if scalar else _varint(8 * a.shape[1]))
-            columns += [_constant(prefix, n), a.view(np.uint8)]
-        table = np.concatenate(columns, axis=1)
-        self.row_bytes = table.shape[1]
-        self.raw = memoryview(table.reshape(-1))
-
-    def messages(self, start: int = 0, stop: int | None = None) -> list[memoryview]:
-        """Rows [start, stop)'s messages (the rows that exist; every row without `stop`)."""
-        stop = len(self.raw) // self.row_bytes if stop is None else stop
-        size, raw = self.row_bytes, self.raw
-        return [raw[i : i + size] for i in range(start * size, min(stop * size, len(raw)), size)]
+    n = len(arrays[0])
+    columns = []
+    for number, a in enumerate(arrays, start=1):
+        scalar = np.ndim(a) == 1
+        a = np.ascontiguousarray(a, dtype="<f8").reshape(n, -1)
+        prefix = _varint((number << 3) | (1 if scalar else 2)) + (b"" if scalar else _varint(8 * a.shape[1]))
+        columns += [_constant(prefix, n), a.view(np.uint8)]
+    return _table_rows(np.concatenate(columns, axis=1))
 
 
 def decode_packed(data: bytes, fields: tuple) -> dict[str, np.ndarray]:
@@ -168,7 +160,7 @@ def _timestamps(times_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([c for c, _ in parts], axis=1), np.concatenate([k for _, k in parts], axis=1)
 
 
-def _rows(table: np.ndarray, keep: np.ndarray) -> list[memoryview]:
+def _masked_rows(table: np.ndarray, keep: np.ndarray) -> list[memoryview]:
     """One message a row of the (rows, width) byte table: the row's kept bytes."""
     raw = memoryview(table[keep])
     ends = np.cumsum(keep.sum(axis=1)).tolist()
@@ -243,7 +235,7 @@ def frame_transforms_messages(times_ns, pos, quat, parents: list[str], children:
     ]  # fmt: skip
     table = np.concatenate([cells for cells, _ in parts], axis=2).reshape(n, -1)
     keep = np.concatenate([keep for _, keep in parts], axis=2).reshape(n, -1)
-    return _rows(table, keep)
+    return _masked_rows(table, keep)
 
 
 def joint_states_messages(times_ns, joints: list[str], position, velocity=None) -> list[memoryview]:
@@ -270,4 +262,4 @@ def joint_states_messages(times_ns, joints: list[str], position, velocity=None) 
     table = np.concatenate(blocks, axis=1)
     keep = np.ones(table.shape, dtype=bool)
     keep[:, 2 : 2 + stamp.shape[1]] = stamp_keep
-    return _rows(table, keep)
+    return _masked_rows(table, keep)

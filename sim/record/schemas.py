@@ -76,7 +76,7 @@ PACKED = {
     "iiwa_wipe.ToolTip": TIP_FIELDS,
     "iiwa_wipe.Contact": CONTACT_FIELDS,
 }
-# One row a message (protobuf.RowMessages): width-1 fields are plain doubles, the wider ones repeated.
+# One row a message (protobuf.row_messages): width-1 fields are plain doubles, the wider ones repeated.
 SCALAR_MESSAGES = {"iiwa_wipe.ControlTick", "iiwa_wipe.ToolTip", "iiwa_wipe.Contact"}
 
 
