@@ -4,7 +4,8 @@ where a trial's time goes (the control loop against everything else a worker doe
 Runs, from one process: (1) the first 20 trials of each Table I set-up with 1 worker (a watched worker
 process, as every campaign runs), (2) the same 40 trials with all workers, (3) the full 120-trial Table
 I with all workers, MCAP on. Each into a fresh temporary directory; the wall time includes the worker
-pool's start-up and the summary. With `--engines` (default: python, the default engine, then numba), (1)
+pool's start-up (its forks: the trial's machinery is loaded in this process before anything is timed,
+`load_machinery`) and the summary. With `--engines` (default: numba, the default engine, then python), (1)
 and (2) run on each engine (`engine`, docs/performance.md) and print its trials per second per core; (3)
 runs on the first. With `--ray`, (2) also runs on a Ray cluster of two local nodes of one CPU each
 (ray.cluster_utils), per engine. `overhead_outside_loop_ratio`: per trial, the worker's time outside the
@@ -28,7 +29,7 @@ import time
 from pathlib import Path
 
 from iiwa_wipe.controllers.engines import ENGINES
-from iiwa_wipe.experiments.campaign import default_workers, load_campaign, plan, run_jobs, with_default
+from iiwa_wipe.experiments.campaign import default_workers, load_campaign, plan, run_jobs, with_default, worker
 from iiwa_wipe.experiments.campaign.summary import write_summary
 
 TABLE1 = Path(__file__).resolve().parents[1] / "experiments" / "campaigns" / "table1.toml"
@@ -82,18 +83,30 @@ def sample(engine: str, cfg, args, figures: dict[str, list[float]]) -> tuple[flo
     return rate_1, rate_n
 
 
+def load_machinery(configs: dict) -> None:
+    """Load the trial's machinery (MuJoCo, the loop, each engine's kernels) in this process before
+    anything is timed. A pool that forks its workers loads it in its own process, once
+    (experiments/campaign/pool.py), so that each measurement here pays only its pool's forks: without
+    this the first one would also pay the loading (0.6-1.5 s on this machine), which a campaign from
+    the CLI pays once, and the others not."""
+    with tempfile.TemporaryDirectory() as tmp:
+        for cfg in configs.values():
+            worker.trial_runner.prepare(next(iter(plan(cfg, Path(tmp), 1).jobs())))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sample", type=int, default=20, help="trials per set-up for the 1-vs-all comparison")
     parser.add_argument("--workers", type=int, default=default_workers())
     parser.add_argument("--repeats", type=int, default=1, help="runs of the whole measurement (median and range)")
-    parser.add_argument("--engines", nargs="+", default=["python", "numba"], choices=ENGINES)
+    parser.add_argument("--engines", nargs="+", default=["numba", "python"], choices=ENGINES)
     parser.add_argument("--ray", action="store_true", help="also the sample on a two-node local Ray cluster")
     args = parser.parse_args()
     table1 = load_campaign(TABLE1)
     configs = {engine: with_default(table1, "engine", engine) for engine in args.engines}
     cfg = configs[args.engines[0]]
     cluster = two_node_cluster() if args.ray else None
+    load_machinery(configs)
 
     figures: dict[str, list[float]] = {}
     for _ in range(args.repeats):

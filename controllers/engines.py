@@ -1,6 +1,7 @@
-"""What computes the 200 Hz tick's arithmetic (a trial config's `engine`): "python", the reference as
-written; "numba", the DLS IK's step, a planar model's flow and the press compiled (controllers/kernels.py,
-the optional `numba` extra). The two agree to 1e-9 (tests/test_engines.py, docs/performance.md)."""
+"""What computes the 200 Hz tick's arithmetic (a trial config's `engine`): "numba", the default, compiled
+(controllers/kernels.py: a DS controller's whole tick on a plane model in one call, controllers/compiled.py;
+elsewhere the DLS IK's step, a planar model's flow and the press); "python", the reference as written. The
+two agree to 1e-9 (tests/test_engines.py, docs/performance.md)."""
 
 from __future__ import annotations
 

@@ -137,6 +137,11 @@ class PlaneFrame:
             self._dk = np.array(self.d + self.k)
             self._mp: tuple | None = None  # (ModulationParams, its kernel vector), made at the first tick
 
+    def kernel_constants(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the compiled tick reads of the frame (compiled only): R row-major, the origin, and the DS's
+        damping and stiffness in the frame, row-major, one after the other."""
+        return self._r, self._o, self._dk
+
     def fits(self, law: TickLaw) -> bool:
         return law.surface is self.plane and law.ds.damping is self.damping and law.ds.stiffness is self.stiffness
 
@@ -149,7 +154,7 @@ class PlaneFrame:
                 x, v, law.ds.target_m if law.target_m is None else law.target_m, self._r, self._o, dt, self._dk,
                 self._kinds[law.kind], law.press_rate_per_s, law.press_depth_m,
                 math.nan if mod.omega is None else mod.omega,
-                math.nan if mod.branch_vn is None else mod.branch_vn, self._params_vector(mod.params),
+                math.nan if mod.branch_vn is None else mod.branch_vn, self.modulation_vector(mod.params),
             )  # fmt: skip
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = self.r
         o0, o1, o2 = self.o
@@ -187,7 +192,7 @@ class PlaneFrame:
         rk4, dk, mp, kind, t = (
             self.step,
             self._dk,
-            self._params_vector(mod.params),
+            self.modulation_vector(mod.params),
             self._kinds[law.kind],
             np.array(target),
         )
@@ -200,8 +205,9 @@ class PlaneFrame:
 
         return tuple(_split_at_entry(law, step, lambda s: (float(s[2]), float(s[5])), start, dt).tolist())
 
-    def _params_vector(self, params) -> np.ndarray:
-        """The modulation's parameters as the kernels read them, made again only where they change."""
+    def modulation_vector(self, params) -> np.ndarray:
+        """The modulation's parameters as the kernels read them (compiled only), made again only where
+        they change."""
         if self._mp is None or self._mp[0] is not params:
             self._mp = (params, self._vector(params))
         return self._mp[1]

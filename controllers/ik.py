@@ -87,11 +87,24 @@ class DampedLeastSquaresIK:
             p = self.params
             self._gains = np.array([p.damping, p.position_gain_hz, p.orientation_gain_hz, p.posture_gain_hz])
 
+    @property
+    def compiled(self) -> bool:
+        """Whether `velocity` runs the compiled step (engine "numba")."""
+        return self._kernel is not None
+
+    def kernel_constants(self) -> np.ndarray:
+        """What the compiled step reads besides the tick's state, in its order: the gains (damping,
+        position, orientation, posture), then the posture, 1 / qd_max and the position limits."""
+        p = self.params
+        gains = (p.damping, p.position_gain_hz, p.orientation_gain_hz, p.posture_gain_hz)
+        return np.concatenate([gains, self.q_posture, self._inv_qd_max, self.q_lo, self.q_hi])
+
     def kinematics(self, q: np.ndarray) -> KinematicState:
         pin.computeJointJacobians(self.model, self.data, q)
         t_world_tip = pin.updateFramePlacement(self.model, self.data, self.frame_id).homogeneous
         jac = pin.getFrameJacobian(self.model, self.data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        return KinematicState(t_world_tip[:3, 3], t_world_tip[:3, :3] @ self.tool_axis_local, jac)
+        # the tip's own contiguous copy: the compiled engine's kernels then take one version of it (kernels.warm)
+        return KinematicState(t_world_tip[:3, 3].copy(), t_world_tip[:3, :3] @ self.tool_axis_local, jac)
 
     def tip_position(self, q: np.ndarray) -> np.ndarray:
         """Tip position only (forward kinematics without the Jacobian)."""

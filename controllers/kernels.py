@@ -18,6 +18,8 @@ import math
 import numpy as np
 from numba import njit
 
+from iiwa_wipe.controllers.modulation import CONTACT, FREE, TRANSITION, ModulationParams
+
 # The modulation's parameters as the flow kernel reads them, in this order (`modulation_vector`).
 RHO, SIGMA, ELASTIC, DELTA, NU, SEARCH, ETA_BAR, OMEGA_FIXED, OMEGA_MIN = range(9)
 # The law's kinds as the flow kernel reads them.
@@ -120,25 +122,34 @@ def _normal(kind, y2, u2, f2, w, depth, omega, branch_vn, mp):
     weight = 1.0 if y2 <= rho else math.exp((rho - y2) / mp[SIGMA])
     if weight < 1e-12:
         return f2
-    if math.isnan(omega):  # not entered: Proposition 1's omega at the state, Gamma clamped to rho
-        g0 = max(y2, rho)
-        if not math.isnan(mp[OMEGA_FIXED]):
-            omega = mp[OMEGA_FIXED]
-        elif mp[ELASTIC] > 0.0:
-            omega = max(abs(u2) / max(g0, 1e-9), mp[OMEGA_MIN])
-        else:
-            omega = max((mp[DELTA] - u2) / max(g0 - mp[ETA_BAR], 1e-9), mp[OMEGA_MIN])
+    if math.isnan(omega):  # not entered: Proposition 1's omega at the state
+        omega = _omega_at(y2, u2, mp)
+    return f2 + weight * (_law_normal(y2, u2, omega, branch_vn, mp) - f2)
+
+
+@njit(cache=True)
+def _omega_at(y2, u2, mp):
+    """ModulationParams.omega_at_entry at Gamma = y2 clamped to rho, v_n = u2 (before the entry)."""
+    g0 = max(y2, mp[RHO])
+    if not math.isnan(mp[OMEGA_FIXED]):
+        return mp[OMEGA_FIXED]
+    if mp[ELASTIC] > 0.0:
+        return max(abs(u2) / max(g0, 1e-9), mp[OMEGA_MIN])
+    return max((mp[DELTA] - u2) / max(g0 - mp[ETA_BAR], 1e-9), mp[OMEGA_MIN])
+
+
+@njit(cache=True)
+def _law_normal(y2, u2, omega, branch_vn, mp):
+    """modulation.normal_acceleration on a plane (kappa = 0): N at Gamma = y2, v_n = u2."""
     vb = u2 if math.isnan(branch_vn) else branch_vn
     delta, nu = mp[DELTA], mp[NU]
     if mp[ELASTIC] > 0.0 or vb > 0.0:
-        n_accel = -0.0 - 2.0 * omega * u2 - omega * omega * y2
-    elif mp[SEARCH] > 0.0 and abs(y2) < mp[ETA_BAR]:
-        n_accel = -0.0 + omega * (delta - u2)
-    elif vb < delta:
-        n_accel = -0.0 + omega * (-u2 + delta + nu)
-    else:
-        n_accel = -0.0 + omega * ((nu / delta) * u2 - omega * (1.0 - u2 / delta) * y2)
-    return f2 + weight * (n_accel - f2)
+        return -0.0 - 2.0 * omega * u2 - omega * omega * y2
+    if mp[SEARCH] > 0.0 and abs(y2) < mp[ETA_BAR]:
+        return -0.0 + omega * (delta - u2)
+    if vb < delta:
+        return -0.0 + omega * (-u2 + delta + nu)
+    return -0.0 + omega * ((nu / delta) * u2 - omega * (1.0 - u2 / delta) * y2)
 
 
 @njit(cache=True)
@@ -185,6 +196,13 @@ def plane_rk4(s, h, t, dk, kind, w, depth, omega, branch_vn, mp):
 def plane_tick(x, v, target, r, o, h, dk, kind, w, depth, omega, branch_vn, mp):
     """One tick of a law that no entry changes (`TickLaw.entering` false): (x, v) into the plane's frame
     (rotation r, row-major, and origin o), one `plane_rk4` step of h, and back; returns (x, v)."""
+    y, t = _into_frame(x, v, target, r, o)
+    return _out_of_frame(plane_rk4(y, h, t, dk, kind, w, depth, omega, branch_vn, mp), r, o)
+
+
+@njit(cache=True)
+def _into_frame(x, v, target, r, o):
+    """(x, v) and the target in the plane's frame: (y, u) (6,) and t (3,)."""
     y, t = np.empty(6), np.empty(3)
     for i in range(3):
         a, b, c = x[0] - o[0], x[1] - o[1], x[2] - o[2]
@@ -192,7 +210,12 @@ def plane_tick(x, v, target, r, o, h, dk, kind, w, depth, omega, branch_vn, mp):
         y[3 + i] = r[i] * v[0] + r[3 + i] * v[1] + r[6 + i] * v[2]
         a, b, c = target[0] - o[0], target[1] - o[1], target[2] - o[2]
         t[i] = r[i] * a + r[3 + i] * b + r[6 + i] * c
-    s = plane_rk4(y, h, t, dk, kind, w, depth, omega, branch_vn, mp)
+    return y, t
+
+
+@njit(cache=True)
+def _out_of_frame(s, r, o):
+    """A state (y, u) in the plane's frame back in the world: (x, v)."""
     x_next, v_next = np.empty(3), np.empty(3)
     for i in range(3):
         x_next[i] = o[i] + r[3 * i] * s[0] + r[3 * i + 1] * s[1] + r[3 * i + 2] * s[2]
@@ -221,3 +244,150 @@ def plane_press(x, v, offset, target, damping, stiffness, point, normal, w, dept
     for i in range(3):
         accel[i] = f[i] + (n_accel - fn) * normal[i]
     return f, accel, gamma, vn, n_accel
+
+
+# Where the compiled ticks find each constant in their one vector (`tick_constants`): the DS's gains and target,
+# the plane, its frame (`PlaneFrame`'s r, o and dk), rho, then the IK's gains and its four joint vectors.
+_DAMP, _STIFF, _TARGET, _POINT, _NORMAL, _ROT, _ORIGIN, _DK, _RHO, _GAINS, _JOINTS = (
+    0, 9, 18, 21, 24, 27, 36, 39, 57, 58, 62,
+)  # fmt: skip
+
+
+@njit(cache=True)
+def press_tick(
+    x, v, offset, target, w, depth, phase, force_n, dt, jac, pos, axis, q, q_meas, consts, cols, qd, q_next, row
+):
+    """A DS controller's tick in a contact phase on a plane model, in one call: `plane_press` (the
+    press's law at the DS state), `plane_tick` (its flow over the tick) and `_command` (the IK's step
+    and the record), each the kernel the separate calls run, so that the bits are theirs. Returns (x, v)
+    after the tick and whether the IK scaled or clipped."""
+    damping = consts[_DAMP:_STIFF].reshape(3, 3)
+    stiffness = consts[_STIFF:_TARGET].reshape(3, 3)
+    normal = consts[_NORMAL:_ROT]
+    f, _, gamma, vn, n_accel = plane_press(
+        x, v, offset, consts[_TARGET:_POINT], damping, stiffness, consts[_POINT:_NORMAL], normal, w, depth
+    )
+    x_next, v_next = plane_tick(
+        x, v, target, consts[_ROT:_ORIGIN], consts[_ORIGIN:_DK], dt, consts[_DK:_RHO], KIND_PRESS, w, depth,
+        math.nan, math.nan, consts,
+    )  # fmt: skip
+    scalars = (gamma, vn, n_accel, phase, 1.0, w, depth, force_n)
+    clipped = _command(x, v, x_next, f, target, scalars, dt, jac, pos, axis, q, q_meas, consts, cols, qd, q_next, row)
+    return x_next, v_next, clipped
+
+
+@njit(cache=True)
+def approach_tick(
+    x, v, target, kind, omega, branch_vn, force_n, dt, jac, pos, axis, q, q_meas, consts, mp, cols, qd, q_next, row
+):
+    """A DS controller's tick in the approach on a plane model, in one call, where no entry into the
+    transition region can happen in it: the modulated (`KIND_MODULATED`, its omega fixed at the entry
+    or NaN before) or the nominal DS's state (`Modulator.__call__`, `TransitionController._plain`), its
+    flow over the tick (`plane_tick`), then `_command`. Returns (x, v after the tick, whether the IK
+    scaled or clipped, done); done is False, with nothing written, where the tick may enter (the state
+    inside the region, or its flow reaching Gamma = rho before the entry): the caller runs that tick
+    as the Python engine does (`_split_at_entry`), which makes the entry."""
+    rho, point, normal = consts[_RHO], consts[_POINT:_NORMAL], consts[_NORMAL:_ROT]
+    gamma = (x[0] - point[0]) * normal[0] + (x[1] - point[1]) * normal[1] + (x[2] - point[2]) * normal[2]
+    vn = normal[0] * v[0] + normal[1] * v[1] + normal[2] * v[2]
+    r, o = consts[_ROT:_ORIGIN], consts[_ORIGIN:_DK]
+    y, t = _into_frame(x, v, target, r, o)
+    entering = kind == KIND_MODULATED and math.isnan(omega)
+    if entering and (gamma <= rho or y[2] <= rho):
+        return x, v, False, False
+    s = plane_rk4(y, dt, t, consts[_DK:_RHO], kind, 0.0, 0.0, omega, branch_vn, mp)
+    if entering and s[2] <= rho:
+        return x, v, False, False
+    x_next, v_next = _out_of_frame(s, r, o)
+    damping, stiffness, ds_target = consts[_DAMP:_STIFF], consts[_STIFF:_TARGET], consts[_TARGET:_POINT]
+    f = np.empty(3)
+    for i in range(3):
+        a, e = 0.0, 0.0
+        for j in range(3):
+            a -= damping[3 * i + j] * v[j]
+            e += stiffness[3 * i + j] * (x[j] - ds_target[j])
+        f[i] = a - e
+    if kind == KIND_MODULATED:
+        w_at = _omega_at(gamma, vn, mp) if math.isnan(omega) else omega
+        weight = 1.0 if gamma <= rho else math.exp((rho - gamma) / mp[SIGMA])
+        n_accel = _law_normal(gamma, vn, w_at, branch_vn, mp)
+    else:
+        w_at, weight = 0.0, 0.0
+        n_accel = normal[0] * f[0] + normal[1] * f[1] + normal[2] * f[2]
+    scalars = (gamma, vn, n_accel, 0.0, weight, w_at, 0.0, force_n)
+    clipped = _command(x, v, x_next, f, target, scalars, dt, jac, pos, axis, q, q_meas, consts, cols, qd, q_next, row)
+    return x_next, v_next, clipped, True
+
+
+@njit(cache=True)
+def _command(x, v, x_next, f, target, scalars, dt, jac, pos, axis, q, q_meas, consts, cols, qd, q_next, row):
+    """The end of a compiled tick: the tick's mean velocity from the commanded tip `pos` to the flow's
+    end, `dls_velocity` into qd (the tool along the plane's inward normal) and the next tick's joint
+    command q + qd dt into q_next (the loop's own sum, made here), and the tick's record row
+    but for the measured tip, its columns starting at `cols` (x_ref, v_ref, f, q1, target, then the ten
+    scalars: Gamma, v_n, N, region, phase, weight, omega, depth, the force, the mode; then q_meas, q_cmd
+    = q and qd). Returns whether the IK scaled or clipped."""
+    n = q.size
+    normal = consts[_NORMAL:_ROT]
+    v_cmd, axis_des = np.empty(3), np.empty(3)
+    for i in range(3):
+        v_cmd[i] = (x_next[i] - pos[i]) / dt
+        axis_des[i] = -normal[i]
+    j = _JOINTS
+    clipped = dls_velocity(
+        jac, pos, axis, v_cmd, pos, axis_des, q, consts[_GAINS:j], consts[j : j + n], consts[j + n : j + 2 * n],
+        consts[j + 2 * n : j + 3 * n], consts[j + 3 * n : j + 4 * n], dt, qd,
+    )  # fmt: skip
+    for i in range(3):
+        row[cols[0] + i] = x[i]
+        row[cols[1] + i] = v[i]
+        row[cols[2] + i] = f[i]
+        row[cols[3] + i] = normal[i]
+        row[cols[4] + i] = target[i]
+    for i in range(n):
+        q_next[i] = q[i] + qd[i] * dt
+        row[cols[6] + i] = q_meas[i]
+        row[cols[7] + i] = q[i]
+        row[cols[8] + i] = qd[i]
+    gamma, vn, n_accel, phase, weight, omega, depth, force_n = scalars
+    rho = consts[_RHO]
+    c = cols[5]
+    row[c], row[c + 1], row[c + 2] = gamma, vn, n_accel
+    row[c + 3] = CONTACT if gamma <= 0.0 else (TRANSITION if gamma <= rho else FREE)  # region_of
+    row[c + 4], row[c + 5], row[c + 6], row[c + 7], row[c + 8], row[c + 9] = phase, weight, omega, depth, force_n, 0.0
+    return clipped
+
+
+def tick_constants(ds, plane, frame, rho_m: float, ik) -> np.ndarray:
+    """`press_tick`'s and `approach_tick`'s constants, packed once a trial: the DS, the plane model, its
+    `PlaneFrame`, rho and the IK's `DampedLeastSquaresIK.kernel_constants`."""
+    parts = (
+        ds.damping.ravel(),
+        ds.stiffness.ravel(),
+        ds.target_m,
+        plane.point_m,
+        plane.normal,
+        *frame.kernel_constants(),
+    )
+    return np.concatenate([*parts, [rho_m], ik.kernel_constants()])
+
+
+def warm() -> None:
+    """Compile each kernel, or load it from numba's cache, for the types of argument the engine passes
+    it (numba makes one version per type: every array the engine passes is contiguous), on placeholder
+    values whose results are dropped. A process's first compiled trial otherwise pays it, about 0.3 s
+    with the cache, so a campaign's workers start with it done (experiments/campaign/worker.py
+    `RealTrial.prepare`); tests/test_engines.py checks that the trials after it add no version."""
+    n = 7
+    mp = modulation_vector(ModulationParams())
+    consts = np.ones(_JOINTS + 4 * n)
+    eye, jac, q = np.eye(3), np.ones((6, n)), np.zeros(n)
+    cols = np.arange(9, dtype=np.int64)
+    x, v, t = np.zeros(3), np.zeros(3), np.ones(3)
+    dls_velocity(jac, x, t, v, x, t, q, np.ones(4), q, np.ones(n), q - 1.0, q + 1.0, 0.005, np.empty(n))
+    plane_press(x, v, v, t, eye, eye, v, t, 15.0, 0.003)
+    plane_tick(x, v, t, consts[:9], v, 0.005, consts[:18], KIND_PRESS, 15.0, 0.003, 1.0, math.nan, mp)
+    rest = (np.empty(n), np.empty(n), np.zeros(40))
+    press_tick(x, v, v, t, 15.0, 0.003, 1, 0.0, 0.005, jac, x, t, q, q, consts, cols, *rest)
+    approach_tick(x, v, t, KIND_MODULATED, 1.0, math.nan, 0.0, 0.005, jac, x, t, q, q, consts, mp, cols, *rest)
+    plane_rk4(np.zeros(6), 0.005, np.ones(3), consts[:18], KIND_MODULATED, 0.0, 0.0, math.nan, math.nan, mp)

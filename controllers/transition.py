@@ -23,7 +23,7 @@ with the modulated DS (`axis.modulated_approach`) leaves the APPROACH phase to t
 takes over at the first contact.
 
 Every controller is a `TransitionController`: the phase logic above is one method for all of them
-(`_advance_phase`), and what each does in a phase is its peer's: `DSPeer` (modulated, nominal),
+(`advance_phase`), and what each does in a phase is its peer's: `DSPeer` (modulated, nominal),
 `AxisPeer` (a baseline's normal-axis law), `PluginPeer` (a user's controller). Each built-in is also
 called as a plug-in is (`controller(state)` with a `ControllerState`, controllers/plugin.py), so
 that one can stand, or be wrapped, wherever a plug-in does.
@@ -162,7 +162,7 @@ class TransitionController:
         self.kind = kind
         self.ds = ds
         self.target_m = ds.target_m.copy()  # where the DS pulls now: ds.target_m plus the wiping offset
-        self._offset = np.zeros_like(self.target_m)
+        self.offset_m = np.zeros_like(self.target_m)  # the wiping pattern's offset of the target now
         self.surface = surface
         self.modulation = modulation
         self.contact = contact or ContactParams()
@@ -189,9 +189,9 @@ class TransitionController:
     ) -> ControlOutput:
         """One control tick at DS state (x, v), time t_s; `contact` and `force_n` (normal force from
         the wrist sensor) are the loop's measurements; dt_s is the tick for the force integrator. The
-        phase logic is the same for every controller (`_advance_phase`); what each does in a phase is
+        phase logic is the same for every controller (`advance_phase`); what each does in a phase is
         its peer's (`DSPeer`, `AxisPeer`, `PluginPeer`)."""
-        self._advance_phase(contact, t_s)
+        self.advance_phase(contact, t_s)
         return self.peer.step(self, x, v, contact, t_s, force_n, dt_s)
 
     def __call__(self, state: ControllerState) -> np.ndarray:
@@ -207,7 +207,7 @@ class TransitionController:
             return int(self.axis.mode)
         return int(getattr(self.plugin, "mode", 0))
 
-    def _advance_phase(self, contact: bool, t_s: float) -> None:
+    def advance_phase(self, contact: bool, t_s: float) -> None:
         """The phases every controller shares: the first contact starts the press, `settle_s` later the
         wipe (if any), whose pattern then moves the DS target along the surface."""
         c = self.contact
@@ -219,11 +219,20 @@ class TransitionController:
                 self.phase = WIPE
             if self.phase == WIPE:
                 # f with the target moved by the offset is the DS at x - offset: no new DS per tick.
-                self._offset = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
-                self.target_m = self.ds.target_m + self._offset
+                self.offset_m = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
+                self.target_m = self.ds.target_m + self.offset_m
 
-    def _plane_frame(self) -> PlaneFrame | None:
-        """The float path's frame of a planar surface model (controllers/flow.py), made once a trial."""
+    def integrate_depth(self, force_n: float, dt_s: float) -> None:
+        """The press depth's tick in a contact phase: d integrates the normal-force error where a force
+        target is set."""
+        cp = self.contact
+        if cp.force_target_n is not None:
+            d = self.depth_m + dt_s * cp.force_gain_m_per_ns * (cp.force_target_n - force_n)
+            self.depth_m = min(max(d, -cp.depth_max_m), cp.depth_max_m)
+
+    def plane_frame(self) -> PlaneFrame | None:
+        """The float and compiled paths' frame of a planar surface model (controllers/flow.py), made once
+        a trial; None for a curved one."""
         if self._frame is None and self._planar:
             self._frame = PlaneFrame(self.surface, self.ds, compiled=self.engine == "numba")
         return self._frame
@@ -246,7 +255,7 @@ class TransitionController:
             modulator=self.modulator,
             press_rate_per_s=self.contact.press_omega_per_s if press else 0.0,
             press_depth_m=self.depth_m if press else 0.0,
-            frame=self._plane_frame(),
+            frame=self.plane_frame(),
             target_m=self.target_m if self.phase == WIPE else None,
         )
 
@@ -266,7 +275,7 @@ class TransitionController:
         return ControlOutput(state=s, f=f, phase=self.phase, depth_m=0.0, mode=self.mode)
 
     def _plugin(self, x: np.ndarray, v: np.ndarray, contact: bool, t_s: float, force_n: float, dt_s: float):
-        f = self.ds(x - self._offset, v)
+        f = self.ds(x - self.offset_m, v)
         gamma, q1, _ = self.surface.normal_frame(x)
         vn = float(q1 @ v)
         state = ControllerState(
@@ -347,18 +356,15 @@ class DSPeer:
             f = c.ds(x, v)
             s = c.modulator(x, v, f) if self.modulated else c._plain(x, v, f)
             return ControlOutput(state=s, f=f, phase=APPROACH, depth_m=0.0)
-        cp = c.contact
-        if cp.force_target_n is not None:
-            d = c.depth_m + dt_s * cp.force_gain_m_per_ns * (cp.force_target_n - force_n)
-            c.depth_m = min(max(d, -cp.depth_max_m), cp.depth_max_m)
+        c.integrate_depth(force_n, dt_s)
         if c._press_kernel is not None:
-            w, plane = cp.press_omega_per_s, c.surface
+            w, plane = c.contact.press_omega_per_s, c.surface
             f, accel, gamma, vn, n_accel = c._press_kernel(
-                x, v, c._offset, c.ds.target_m, c.ds.damping, c.ds.stiffness, plane.point_m, plane.normal, w, c.depth_m
+                x, v, c.offset_m, c.ds.target_m, c.ds.damping, c.ds.stiffness, plane.point_m, plane.normal, w, c.depth_m
             )
             s = c._imposed(f, n_accel, gamma, vn, plane.normal, omega=w, accel=accel)
             return ControlOutput(state=s, f=f, phase=c.phase, depth_m=c.depth_m)
-        f = c.ds(x - c._offset, v)
+        f = c.ds(x - c.offset_m, v)
         return ControlOutput(state=c._press(x, v, f), f=f, phase=c.phase, depth_m=c.depth_m)
 
     def tick_law(self, c: TransitionController) -> TickLaw:
@@ -372,7 +378,7 @@ class AxisPeer:
     tangential motion; a law designed to approach with the modulated DS takes over at the contact."""
 
     def step(self, c: TransitionController, x, v, contact, t_s, force_n, dt_s) -> ControlOutput:
-        f = c.ds(x - c._offset, v)
+        f = c.ds(x - c.offset_m, v)
         return c._baseline(x, v, f, force_n)
 
     def tick_law(self, c: TransitionController) -> TickLaw | None:

@@ -54,13 +54,7 @@ def test_config_files(tmp_path):
         load_mapping(good.rename(tmp_path / "t.yaml"))
 
 
-def test_an_engine_is_named_from_the_list_and_numba_missing_says_how_to_install_it(monkeypatch):
+def test_an_engine_is_named_from_the_list_and_the_compiled_one_is_the_default():
     with pytest.raises(ValidationError, match="'python' or 'numba'"):
         TrialConfig(engine="fortran")
-    import importlib.util
-
-    real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "numba" else real(name, *a))
-    with pytest.raises(ValidationError, match=r"pip install 'iiwa-wipe\[numba\]'"):
-        TrialConfig(engine="numba")
-    assert TrialConfig(engine="python").engine == "python"
+    assert TrialConfig().engine == "numba" and TrialConfig(engine="python").engine == "python"

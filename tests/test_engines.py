@@ -26,8 +26,6 @@ from iiwa_wipe.experiments.campaign import load_campaign
 from iiwa_wipe.sim.config import TrialConfig
 from iiwa_wipe.sim.trial.loop import run_trial
 
-pytest.importorskip("numba")  # the optional extra (in dev): without it, nothing here can run
-
 SHORT = {"start": {"lateral_m": [0.01, 0.01], "height_min_m": 0.08, "height_max_m": 0.09},
          "wipe": {"duration_s": 0.3}, "contact": {"settle_s": 0.1}}  # fmt: skip
 SETUPS = {"plate": {}, "fender": {"scene": "fender", "tool": "plastic", "controller_surface": "tangent_plane"}}
@@ -112,6 +110,49 @@ def close(got, want, where: str) -> None:
         )
     else:
         assert got == want, f"{where}: {got!r} against {want!r} (a count or flag at its threshold)"
+
+
+# The cases the whole compiled tick runs in (a DS controller on a plane model, the exact flow on the
+# commanded state, no speed bound), each on one approach to the entry and on the press and wipe.
+COMPILED = ("modulated-plate", "modulated-fender", "nominal-plate", "measured", "search", "elastic-law", "fixed-omega")
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("case", COMPILED)
+def test_the_compiled_tick_is_the_separate_kernels_bit_for_bit(case, monkeypatch):
+    """controllers/compiled.py (one call a tick: the law, its flow, the IK's step and the record row)
+    against the same numba engine with it off (the controller's, the flow's and the IK's kernels called
+    one by one from Python): every physics and control array the same bits, but the recorded DS
+    acceleration f (and the nominal DS's N = q1^T f) in the approach, which the kernel sums in another
+    order than numpy's product (within 1e-15 of its scale). The tick that enters the transition region
+    runs through `step` (the compiled tick returns None), and every other tick compiled."""
+    from iiwa_wipe.controllers.compiled import CompiledTicks
+
+    cfg = TrialConfig(**{**SHORT, **CASES[case], "engine": "numba"})
+    calls = {"compiled": 0, "python": 0}
+    tick = CompiledTicks.__call__
+
+    def counted(self, *args):
+        out = tick(self, *args)
+        calls["compiled" if out is not None else "python"] += 1
+        return out
+
+    monkeypatch.setattr(CompiledTicks, "__call__", counted)
+    fused = run_trial(cfg)
+    monkeypatch.setattr(CompiledTicks, "of", classmethod(lambda cls, controller, ik: None))
+    separate = run_trial(cfg)
+    ticks = separate.control.time_s.size
+    assert calls["compiled"] + calls["python"] == ticks and calls["python"] <= 2, calls
+    if CASES[case].get("controller") != "nominal":
+        assert calls["python"] >= 1, "no tick entered the region through the modulator"
+    got, want = records(fused), records(separate)
+    assert got.keys() == want.keys()
+    summed = {"control.f", "control.n_accel"}
+    differ = [key for key in want if key not in summed and not np.array_equal(got[key], want[key])]
+    assert not differ, f"{case}: not the same bits: {differ}"
+    for key in summed:
+        assert agree(got[key], want[key]) < 1e-15, key
+    assert fused.metrics == separate.metrics and fused.info == separate.info
 
 
 ROBUSTNESS = Path(__file__).resolve().parents[1] / "experiments" / "campaigns" / "robustness.toml"

@@ -884,8 +884,8 @@ def test_a_workers_set_up_is_not_on_its_first_trials_clock(tmp_path, monkeypatch
         def __init__(self, trial_cpu_s: float):
             self.trial_cpu_s = trial_cpu_s
 
-        def prepare(self):
-            worker.RealTrial().prepare()  # the real machinery's import, as a real worker's set-up does
+        def prepare(self, job=None):
+            worker.RealTrial().prepare(job)  # the real machinery's import, as a real worker's set-up does
             _burn(1.5)
 
         def __call__(self, cfg):

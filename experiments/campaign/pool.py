@@ -106,7 +106,7 @@ def _serve(conn: Connection, parent_pid: int, runner) -> None:
             if not prepared:
                 prepare = getattr(worker.trial_runner, "prepare", None)
                 if prepare is not None:
-                    prepare()  # MuJoCo's import (0.6 s and more): the worker's, not the trial's
+                    prepare(job)  # MuJoCo's import (0.6 s and more), and numba's: the worker's, not the trial's
                 prepared = True
             conn.send(("started", time.process_time()))
             record = worker.run_job(job)
@@ -176,6 +176,7 @@ class WatchedPool:
         self.tries: dict[tuple[str, int], int] = {}
         self.barren = 0  # workers in a row that died before starting any trial
         self.retry: deque[Job] = deque()  # jobs to hand out again before the next new one
+        self.prepared_here = False  # the runner's `prepare` has run in this process (`_prepare_here`)
 
     def _spawn(self) -> Slot:
         ours, theirs = self.context.Pipe(duplex=True)
@@ -184,6 +185,20 @@ class WatchedPool:
         process.start()
         theirs.close()
         return Slot(process=process, conn=ours, ps=psutil.Process(process.pid))
+
+    def _prepare_here(self, job: Job) -> None:
+        """Where the workers are forked, run the runner's `prepare` for the first job in this process,
+        once, before the first fork: each worker then inherits the trial's machinery loaded (MuJoCo's
+        and numba's imports, the compiled kernels: 1.2-1.5 s a worker on this 2-core machine) instead of
+        loading it itself, and its own `prepare` finds it done. A failure here is left to the workers,
+        whose own `prepare` meets and reports it."""
+        if self.prepared_here or self.context.get_start_method() != "fork":
+            return
+        self.prepared_here = True
+        prepare = getattr(worker.trial_runner, "prepare", None)
+        if prepare is not None:
+            with suppress(Exception):
+                prepare(job)
 
     def _retire(self, slot: Slot, torn: bool = False) -> None:
         """Kill the slot's worker and reap it; with `torn`, then remove its trial's torn files."""
@@ -220,6 +235,7 @@ class WatchedPool:
                         exhausted = True
                         break
                     if slot is None:
+                        self._prepare_here(job)
                         slot = self._spawn()
                         self.slots.append(slot)
                     if not self._hand(slot, job):

@@ -176,14 +176,21 @@ def io_failure(job: Job, exc: OSError, what: str) -> dict:
 class RealTrial:
     """A job's trial: the MuJoCo trial of its config (sim/trial/), its scene cached per process."""
 
-    def prepare(self) -> None:
-        """Load the trial's machinery before the trial's clock starts (MuJoCo, dm_control and the loop:
-        0.6 s once a worker on this 2-core machine, alone, and three times that under load), so that a
-        worker's first trial is timed as its others are. A failure here is the worker's (an
-        infrastructure failure, pool.py), not the trial's."""
-        # MuJoCo in the worker only: the campaign's own process plans and summarises without it
+    def prepare(self, job: Job | None = None) -> None:
+        """Load the trial's machinery before the trial's clock starts, so that a worker's first trial is
+        timed as its others are: MuJoCo, dm_control and the loop (0.6 s once a worker on this 2-core
+        machine, alone, and three times that under load), and the compiled engine's kernels where `job`
+        runs on it (numba's import and its kernel cache: 0.7-0.9 s; a first run after an install
+        compiles them, about 7 s). A pool that forks its workers runs it in its own process first, and
+        each worker inherits it done (pool.py). A failure here is the worker's (an infrastructure
+        failure, pool.py), not the trial's."""
+        # MuJoCo in the worker, or in the pool's process just before it forks its workers
         import iiwa_wipe.sim.trial.loop  # noqa: F401
 
+        if job is not None and json.loads(job.run_json).get("engine") == "numba":
+            from iiwa_wipe.controllers import kernels  # numba: loaded for the compiled engine only
+
+            kernels.warm()
         # What is loaded now (about 100 000 objects: the modules) lives as long as the worker. Frozen,
         # the collector's full passes, which come every 10-20 trials, skip it: on this 2-core VM a pass
         # took 33-77 ms with it and 4-5 ms without, about 2.5 ms a trial (docs/performance.md). No

@@ -97,8 +97,8 @@ def fail(message: str) -> None:
 ROBOT_HELP = "The arm (robots/): " + ", ".join(ROBOTS) + "."
 EngineName = _choices("EngineName", ENGINES)
 ENGINE_HELP = (
-    "What computes the tick: python, the reference; numba, the IK step, a planar model's flow and the "
-    "press compiled (needs the 'numba' extra; agrees to 1e-9, docs/performance.md)."
+    "What computes the tick: numba, compiled (the default); python, the reference as written, which it "
+    "agrees with to 1e-9 (docs/performance.md)."
 )
 
 

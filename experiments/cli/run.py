@@ -62,7 +62,7 @@ def run(
         Path | None,
         typer.Option(help="Directory for config.json, metrics.json, info.json and (unless --no-mcap) trial.mcap."),
     ] = None,
-    engine: Annotated[EngineName | None, typer.Option(help=ENGINE_HELP + " \\[default: the config's, python]")] = None,
+    engine: Annotated[EngineName | None, typer.Option(help=ENGINE_HELP + " \\[default: the config's, numba]")] = None,
     config: Annotated[
         Path | None,
         typer.Option(help="TOML or JSON file with further trial settings (see sim/config/); the options win."),

@@ -4,7 +4,6 @@ the field). Units are in the field names. Everything a trial does follows from t
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from typing import Literal
 
@@ -90,10 +89,11 @@ class TrialConfig(Strict):
     sheet: SheetConfig = SheetConfig()
     joints: JointsConfig = JointsConfig()
     servo: ServoConfig = ServoConfig()  # the joint servo's model (robots/<arm>/spec.py servo_models)
-    # What computes the 200 Hz tick's arithmetic (controllers/engines.py, docs/performance.md): "python",
-    # the reference as written; "numba", the DLS IK's step, a planar model's flow and the press compiled
-    # (controllers/kernels.py), held to the reference at 1e-9 in every record and metric (tests/test_engines.py).
-    engine: Engine = "python"
+    # What computes the 200 Hz tick's arithmetic (controllers/engines.py, docs/performance.md): "numba", the
+    # default, compiled (controllers/kernels.py: a DS controller's whole tick on a plane model, the IK's
+    # step, the flow and the press elsewhere), held at 1e-9 in every record and metric to "python", the
+    # reference as written (tests/test_engines.py), which tests/golden's hashes name.
+    engine: Engine = "numba"
 
     @field_validator("controller")
     @classmethod
@@ -105,13 +105,6 @@ class TrialConfig(Strict):
                 f"controller must be one of {', '.join(CONTROLLERS)} or a plug-in 'module:Class'; got {v!r}"
             )
         return v  # the name's form only: validating data never imports (controllers/plugin.py)
-
-    @field_validator("engine")
-    @classmethod
-    def _engine_installed(cls, v: str) -> str:
-        if v == "numba" and importlib.util.find_spec("numba") is None:
-            raise ValueError("engine 'numba' needs numba, which is not installed: pip install 'iiwa-wipe[numba]'")
-        return v
 
     @model_validator(mode="before")
     @classmethod

@@ -19,14 +19,19 @@ class ToolLoad:
 
     def __init__(self, mass_kg: float, gravity_mps2, dt_s: float):
         self.mass = mass_kg
-        self.weight = mass_kg * np.asarray(gravity_mps2)
+        self.weight = tuple((mass_kg * np.asarray(gravity_mps2, dtype=float)).tolist())
         self.dt = dt_s
-        self.prev_tip_vel = np.zeros(3)
+        self.prev_tip_vel = (0.0, 0.0, 0.0)
 
     def force(self, reading_n: float, tip_vel_mps: np.ndarray, axis: np.ndarray) -> float:
-        tip_acc = (tip_vel_mps - self.prev_tip_vel) / self.dt
-        self.prev_tip_vel = tip_vel_mps
-        return float(reading_n + (self.weight - self.mass * tip_acc) @ axis)
+        """The reading plus the weight less m a along `axis`, a = (v - v_prev) / dt, on floats (the
+        200 Hz path: numpy's calls on 3-vectors cost more than their arithmetic)."""
+        (v0, v1, v2), (p0, p1, p2) = tip_vel_mps.tolist(), self.prev_tip_vel
+        (w0, w1, w2), (x0, x1, x2) = self.weight, axis.tolist()
+        m, dt = self.mass, self.dt
+        self.prev_tip_vel = (v0, v1, v2)
+        f0, f1, f2 = w0 - m * ((v0 - p0) / dt), w1 - m * ((v1 - p1) / dt), w2 - m * ((v2 - p2) / dt)
+        return float(reading_n + (f0 * x0 + f1 * x1 + f2 * x2))
 
 
 @STAGES.register("tool_load", slot="load", default=True)

@@ -20,12 +20,14 @@ physics step are read back from MuJoCo's sensor history.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from iiwa_wipe.controllers.compiled import CompiledTicks
 from iiwa_wipe.controllers.flow import advance, bound_speed, zero_order_hold
 from iiwa_wipe.controllers.transition import APPROACH
 from iiwa_wipe.scenes.builder import Scene
@@ -45,24 +47,34 @@ from iiwa_wipe.sim.trial.diagnostics import approach_diagnostics
 from iiwa_wipe.sim.trial.geometry import trial_metrics_of, trial_signals
 
 
-def history_index(model: mujoco.MjModel, n: int) -> tuple[np.ndarray, np.ndarray]:
+def history_index(model: mujoco.MjModel, n: int) -> np.ndarray:
     """Where the last n samples of every sensor sit in mjData.history, oldest first, for each of the n
-    possible ring-buffer cursors: (values (n, n, nsensordata), times (n, n)) index arrays.
+    possible ring-buffer cursors: an (n, n, nsensordata + 1) index array, each sample's values and then
+    its time (one gather a tick reads both).
 
     MuJoCo keeps, per sensor, [_, cursor, n times, n x dim values] with the cursor on the newest slot.
     """
     if model.nsensor == 0 or np.any(model.sensor_history[:, 0] != n):
         raise ValueError(f"every sensor must keep a history of {n} samples (nsample={n})")
-    values = np.empty((n, n, model.nsensordata), dtype=np.intp)
-    times = np.empty((n, n), dtype=np.intp)
+    first = np.zeros(model.nsensordata, dtype=np.intp)  # each value's slot 0 in the history, and its stride
+    stride = np.zeros(model.nsensordata, dtype=np.intp)
+    for s in range(model.nsensor):
+        h, adr, dim = int(model.sensor_historyadr[s]), int(model.sensor_adr[s]), int(model.sensor_dim[s])
+        first[adr : adr + dim] = h + 2 + n + np.arange(dim)
+        stride[adr : adr + dim] = dim
     slots = np.arange(n)
-    for cursor in range(n):
-        order = (cursor + 1 + slots) % n
-        for s in range(model.nsensor):
-            h, adr, dim = model.sensor_historyadr[s], model.sensor_adr[s], model.sensor_dim[s]
-            values[cursor, :, adr : adr + dim] = h + 2 + n + order[:, None] * dim + np.arange(dim)[None, :]
-        times[cursor] = model.sensor_historyadr[0] + 2 + order
-    return values, times
+    order = (slots[:, None] + 1 + slots[None, :]) % n  # (cursor, sample): the slot of each sample, oldest first
+    times = int(model.sensor_historyadr[0]) + 2 + order
+    return np.concatenate([first + order[:, :, None] * stride, times[:, :, None]], axis=2)
+
+
+def _index(idx: np.ndarray) -> slice | np.ndarray:
+    """`idx` as the cheapest index to assign through: a slice where it is one contiguous run (numpy's
+    fancy assignment costs about 1 us a tick, with int32 indices, where a slice costs 0.1 us)."""
+    idx = np.asarray(idx, dtype=np.intp)
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
 
 
 def _view(k, d, qpos, q_cmd, ik, qd, force_n, contact_seen, done, dt, contacts) -> TickView:
@@ -138,7 +150,7 @@ def trial_ticks(
     qpos = slice(int(scene.joint_qpos_adr[0]), int(scene.joint_qpos_adr[-1]) + 1)
     if not np.array_equal(scene.joint_qpos_adr, np.arange(qpos.start, qpos.stop)):
         raise RuntimeError(f"the arm's qpos addresses {scene.joint_qpos_adr.tolist()} are not contiguous")
-    pos_act, vel_act, act_adr = scene.pos_actuators, scene.vel_actuators, scene.pos_act_adr
+    pos_act, vel_act, act_adr = _index(scene.pos_actuators), _index(scene.vel_actuators), _index(scene.pos_act_adr)
     d.qpos[qpos] = q0
     if scene.rotor_qpos_adr.size:  # elastic joints: the rotors start at the links' pose (springs relaxed)
         d.qpos[scene.rotor_qpos_adr] = q0
@@ -149,10 +161,9 @@ def trial_ticks(
     approach_ticks = int(np.ceil(cfg.approach_timeout_s / dt))
     # One mj_step(nstep=n_sub) call per tick; every recorded sensor keeps its last n_sub samples in
     # MuJoCo's sensor history, so each physics step's values are read back without a Python step loop.
-    values_at, times_at = history_index(m, n_sub)
+    history_at = history_index(m, n_sub)
     cursor_adr = int(m.sensor_historyadr[0]) + 1
-    sens = np.empty((max_ticks, n_sub, m.nsensordata))
-    sens_t = np.empty((max_ticks, n_sub))
+    sens = np.empty((max_ticks, n_sub, m.nsensordata + 1))  # every physics step's sensors, then its time
     vec = signal_widths(VEC_SIGNALS, scene.robot.nq)
     cols, col = {}, 0
     for key, width in vec:
@@ -190,14 +201,20 @@ def trial_ticks(
     encoders = stages.encoders
     modulator = controller.modulator
     v_max = cfg.nominal.max_speed_mps  # the DS's commanded speed bounded (the lab's safety bound), None: none
+    # engine "numba", a DS controller on a plane model: a tick in one compiled call where it can be
+    # (controllers/compiled.py), which also writes the record row but for the measured tip
+    compiled = CompiledTicks.of(controller, ik) if exact and not reset and v_max is None else None
+    row_cols = np.array([c.start for c in (c_xr, c_vr, c_f, c_q1, c_tg)] + [col, c_qm.start, c_qc.start, c_qd.start])
     watching = live(sinks)  # the sinks that see the trial as it runs (sim/record/sinks.py)
     for sink in watching:
         sink.start(setup, cfg)
     if driven:
         drive = yield _view(-1, d, qpos, q_cmd, ik, qd, 0.0, False, False, dt, np.zeros(0))
+    # MjData's arrays, each a fixed view of its buffer, looked up once (an attribute makes a new view)
+    arm_qpos, act, ctrl, history = d.qpos[qpos], d.act, d.ctrl, d.history
     loop_start = time.perf_counter()
     for k in range(max_ticks):
-        q_meas = d.qpos[qpos].copy()
+        q_meas = arm_qpos.copy()
         if reset:  # the tick's set-point starts where the encoders say the arm is
             q_cmd = encoders.joints(k, q_meas)
         kin = ik.kinematics(q_cmd)
@@ -212,58 +229,68 @@ def trial_ticks(
         if branch_measured:  # the robot's velocity along the model's normal at the DS state, held over the tick
             v_enc = encoders.velocity(ik.tip_position(encoders.joints(k, q_meas)))
             modulator.branch_vn = float(controller.surface.normal_frame(x_ref)[1] @ v_enc)
-        out = controller.step(x_ref, v_ref, contact_seen, k * dt, force_n, dt)
-        s = out.state
-        if drive is None and not (exact or reset):
-            v_des = v_ref + s.accel * dt
-            qd = ik.velocity(q_cmd, kin, v_des if v_max is None else bound_speed(v_des, v_max), x_ref, -s.q1, dt)
-        elif drive is None:
-            law = controller.tick_law()
-            entered = modulator.omega is not None
-            if exact:
-                x_next, v_next = advance(law, x_ref, v_ref, dt) if law else zero_order_hold(x_ref, v_ref, s.accel, dt)
-                base = x_ref if reset else kin.position_m
-                v_cmd = (x_next - base) / dt  # the tick's mean velocity
-                if v_max is not None:  # the command and the DS's own state, bounded together
-                    v_cmd, v_next = bound_speed(v_cmd, v_max), bound_speed(v_next, v_max)
-                    x_next = base + v_cmd * dt
-            else:  # reset to the measured state, one semi-implicit step
-                x_next, v_next = None, v_ref + s.accel * dt
-                v_cmd = v_next if v_max is None else bound_speed(v_next, v_max)
-            qd = ik.velocity(q_cmd, kin, v_cmd, kin.position_m, -s.q1, dt)
-            if not reset:
-                x_ds, v_ds = (None, None) if ik.clipped else (x_next, v_next)
-                if ik.clipped and not entered and modulator.omega is not None:
-                    modulator.forget_entry()  # entered from a state the arm could not follow
-        elif drive[0] == "tip_velocity":
-            qd = ik.velocity(q_cmd, kin, np.asarray(drive[1], dtype=float), x_ref, -s.q1, dt)
-        else:  # joint velocities, inside the limits
-            qd = np.clip(np.asarray(drive[1], dtype=float), -scene.qd_max_radps, scene.qd_max_radps)
-        if drive is not None:
-            x_ds = v_ds = None  # a driver set the command: the DS state is the commanded tip again
         row = log[k]
-        row[c_qm], row[c_qc], row[c_qd], row[c_xm] = q_meas, q_cmd, qd, ik.tip_position(q_meas)
-        row[c_xr], row[c_vr], row[c_f], row[c_q1] = x_ref, v_ref, out.f, s.q1
-        row[c_tg] = controller.target_m
-        row[col:] = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n, out.mode)
+        ticked = q_next = None
+        if compiled is not None and drive is None:
+            ticked = compiled(contact_seen, k * dt, force_n, dt, kin, q_cmd, q_meas, x_ref, v_ref, row_cols, row)
+        if ticked is not None:
+            qd, q_next, x_next, v_next, clipped = ticked
+            x_ds, v_ds = (None, None) if clipped else (x_next, v_next)
+        else:
+            out = controller.step(x_ref, v_ref, contact_seen, k * dt, force_n, dt)
+            s = out.state
+            if drive is None and not (exact or reset):
+                v_des = v_ref + s.accel * dt
+                qd = ik.velocity(q_cmd, kin, v_des if v_max is None else bound_speed(v_des, v_max), x_ref, -s.q1, dt)
+            elif drive is None:
+                law = controller.tick_law()
+                entered = modulator.omega is not None
+                if exact:
+                    x_next, v_next = (
+                        advance(law, x_ref, v_ref, dt) if law else zero_order_hold(x_ref, v_ref, s.accel, dt)
+                    )
+                    base = x_ref if reset else kin.position_m
+                    v_cmd = (x_next - base) / dt  # the tick's mean velocity
+                    if v_max is not None:  # the command and the DS's own state, bounded together
+                        v_cmd, v_next = bound_speed(v_cmd, v_max), bound_speed(v_next, v_max)
+                        x_next = base + v_cmd * dt
+                else:  # reset to the measured state, one semi-implicit step
+                    x_next, v_next = None, v_ref + s.accel * dt
+                    v_cmd = v_next if v_max is None else bound_speed(v_next, v_max)
+                qd = ik.velocity(q_cmd, kin, v_cmd, kin.position_m, -s.q1, dt)
+                if not reset:
+                    x_ds, v_ds = (None, None) if ik.clipped else (x_next, v_next)
+                    if ik.clipped and not entered and modulator.omega is not None:
+                        modulator.forget_entry()  # entered from a state the arm could not follow
+            elif drive[0] == "tip_velocity":
+                qd = ik.velocity(q_cmd, kin, np.asarray(drive[1], dtype=float), x_ref, -s.q1, dt)
+            else:  # joint velocities, inside the limits
+                qd = np.clip(np.asarray(drive[1], dtype=float), -scene.qd_max_radps, scene.qd_max_radps)
+            if drive is not None:
+                x_ds = v_ds = None  # a driver set the command: the DS state is the commanded tip again
+            row[c_xr], row[c_vr], row[c_f], row[c_q1] = x_ref, v_ref, out.f, s.q1
+            row[c_tg] = controller.target_m
+            scalars = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n)
+            row[col:] = (*scalars, out.mode)
+            row[c_qm], row[c_qc], row[c_qd] = q_meas, q_cmd, qd
+        row[c_xm] = ik.tip_position(q_meas)
 
         # The servo reference starts the tick at q_cmd and ramps at qd (the robot model's *_pos actuators).
         command = stages.link.send(k, (q_cmd, qd), contact_seen)
         if command is None:  # none arrived: the servo holds its reference
-            d.ctrl[pos_act] = 0.0
-            d.ctrl[vel_act] = 0.0
+            ctrl[pos_act] = 0.0
+            ctrl[vel_act] = 0.0
         else:
-            d.act[act_adr] = command[0]
-            d.ctrl[pos_act] = command[1]
-            d.ctrl[vel_act] = command[1]
+            act[act_adr] = command[0]
+            ctrl[pos_act] = command[1]
+            ctrl[vel_act] = command[1]
         mujoco.mj_step(m, d, nstep=n_sub)
-        cursor = int(d.history[cursor_adr])
-        sens[k] = d.history[values_at[cursor]]
-        sens_t[k] = d.history[times_at[cursor]]
-        q_cmd = q_cmd + qd * dt
+        cursor = int(history[cursor_adr])
+        sens[k] = history[history_at[cursor]]
+        q_cmd = q_cmd + qd * dt if q_next is None else q_next
         raw_n = stages.sensor.read(k, sens[k, :, wrist_z])
         force_n = stages.load.force(raw_n, sens[k, -1, tip_vel_cols], kin.axis)
-        if not np.isfinite(d.qpos[qpos].sum()):
+        if not math.isfinite(arm_qpos.sum()):
             raise TrialDiverged(f"physics diverged at t={d.time:.4f} s (non-finite state)")
         if not contact_seen and detector.detect(force_n, sens[k, :, contact_col]):
             contact_seen, contact_tick = True, k
@@ -289,7 +316,7 @@ def trial_ticks(
     flat = sens[:n_ticks].reshape(n_ticks * n_sub, -1)
     sl = scene.sensor_slices
     physics = PhysicsRecord(
-        time_s=sens_t[:n_ticks].reshape(-1),
+        time_s=flat[:, -1].copy(),
         tip_pos_m=flat[:, sl["tip_pos"]],
         tip_vel_mps=flat[:, sl["tip_linvel"]],
         contact_count=flat[:, contact_col],
