@@ -54,7 +54,7 @@ class CompiledTicks:
         an approach tick whose flow may enter the transition region: the caller runs it through
         `step`."""
         c = self.controller
-        c.advance_phase(contact, t_s)
+        c.advance_phase(contact, t_s, floats=True)
         qd, q_next = np.empty(q.size), np.empty(q.size)
         if c.phase == APPROACH:
             mod = c.modulator

@@ -167,6 +167,7 @@ class TransitionController:
         self.modulation = modulation
         self.contact = contact or ContactParams()
         self.frame = np.eye(ds.target_m.size) if frame is None else np.asarray(frame, dtype=float)
+        self._tangents = tuple(map(tuple, self.frame[:, :2].tolist()))  # rows of [t1 t2] (`advance_phase`)
         self.modulator = Modulator(modulation, surface)
         self.phase = APPROACH
         self.t_contact: float | None = None
@@ -207,9 +208,11 @@ class TransitionController:
             return int(self.axis.mode)
         return int(getattr(self.plugin, "mode", 0))
 
-    def advance_phase(self, contact: bool, t_s: float) -> None:
+    def advance_phase(self, contact: bool, t_s: float, floats: bool = False) -> None:
         """The phases every controller shares: the first contact starts the press, `settle_s` later the
-        wipe (if any), whose pattern then moves the DS target along the surface."""
+        wipe (if any), whose pattern then moves the DS target along the surface. `floats`: the wiping
+        offset in the world on floats, as the compiled engine's whole tick takes it (controllers/
+        compiled.py; numpy's product with the frame's 3 x 2 view costs 1.8 us and may round otherwise)."""
         c = self.contact
         if contact and self.phase == APPROACH:
             self.phase, self.t_contact, self.depth_m = PRESS, t_s, c.press_depth_m
@@ -219,7 +222,12 @@ class TransitionController:
                 self.phase = WIPE
             if self.phase == WIPE:
                 # f with the target moved by the offset is the DS at x - offset: no new DS per tick.
-                self.offset_m = self.frame[:, :2] @ c.wipe.offset(since - c.settle_s)
+                t = since - c.settle_s
+                if floats:
+                    (u, w), ((a0, b0), (a1, b1), (a2, b2)) = c.wipe.offset_floats(t), self._tangents
+                    self.offset_m = np.array([a0 * u + b0 * w, a1 * u + b1 * w, a2 * u + b2 * w])
+                else:
+                    self.offset_m = self.frame[:, :2] @ c.wipe.offset(t)
                 self.target_m = self.ds.target_m + self.offset_m
 
     def integrate_depth(self, force_n: float, dt_s: float) -> None:
@@ -303,15 +311,9 @@ class TransitionController:
         """The state of an acceleration that no modulation shaped (weight 0): the nominal DS's, or a
         plug-in's."""
         return ModulationState(
-            accel=accel,
-            gamma=gamma,
-            vn=vn,
-            region=region_of(gamma, self.modulation.rho_m),
-            weight=0.0,
-            omega=0.0,
-            n_accel=float(q1 @ accel),
-            q1=q1,
-        )
+            accel=accel, gamma=gamma, vn=vn, region=region_of(gamma, self.modulation.rho_m), weight=0.0, omega=0.0,
+            n_accel=float(q1 @ accel), q1=q1,
+        )  # fmt: skip
 
     def _imposed(
         self, f: np.ndarray, n_accel: float, gamma: float, vn: float, q1: np.ndarray, omega: float, accel=None
@@ -320,15 +322,9 @@ class TransitionController:
         baseline's normal law; omega, the normal regulation's rate where it has one (else 0). `accel`:
         that acceleration where a compiled kernel has made it (None: made here)."""
         return ModulationState(
-            accel=modulated_acceleration(q1, f, n_accel, 1.0) if accel is None else accel,
-            gamma=gamma,
-            vn=vn,
-            region=region_of(gamma, self.modulation.rho_m),
-            weight=1.0,
-            omega=omega,
-            n_accel=n_accel,
-            q1=q1,
-        )
+            accel=modulated_acceleration(q1, f, n_accel, 1.0) if accel is None else accel, gamma=gamma, vn=vn,
+            region=region_of(gamma, self.modulation.rho_m), weight=1.0, omega=omega, n_accel=n_accel, q1=q1,
+        )  # fmt: skip
 
     def _plain(self, x: np.ndarray, v: np.ndarray, f: np.ndarray) -> ModulationState:
         gamma, q1, _ = self.surface.normal_frame(x)

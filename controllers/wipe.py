@@ -38,8 +38,12 @@ class WipePattern:
 
     def offset(self, t_s: float) -> np.ndarray:
         """(2,) offset along (t1, t2)."""
+        return np.array(self.offset_floats(t_s))
+
+    def offset_floats(self, t_s: float) -> tuple[float, float]:
+        """`offset` as two floats (the compiled engine's path, controllers/transition.py)."""
         if self.pattern == "none" or t_s <= 0:
-            return np.zeros(2)
+            return 0.0, 0.0
         a, phase = self.amplitude_m, self.speed_mps * t_s / self.amplitude_m
         direction = math.radians(self.direction_deg)
         c, s = math.cos(direction), math.sin(direction)
@@ -47,4 +51,4 @@ class WipePattern:
             along, across = a * math.sin(phase), 0.0
         else:
             along, across = a * (1.0 - math.cos(phase)), a * math.sin(phase)
-        return np.array([c * along - s * across, s * along + c * across])
+        return c * along - s * across, s * along + c * across

@@ -49,10 +49,29 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-# 256 kB chunks: a truncated file loses only its last chunk (about 0.3 s of a trial). LZ4: see
-# docs/performance.md (the writer's comparison) for the codecs measured.
+# 256 kB chunks: a truncated file loses only its last chunk (about 0.3 s of a trial). LZ4 at its
+# acceleration 8 (level -8): the knee of its time against its size on a trial's chunks, which are mostly
+# float64 samples: 0.84 of their size in 0.55 of the default level's time (0.80), where -16 saves
+# little more and costs 2 % more bytes (docs/performance.md, the codecs and levels measured).
 CHUNK_BYTES = 256 * 1024
-COMPRESSION = "lz4"
+COMPRESSION, COMPRESSION_LEVEL = "lz4", -8
+
+
+_SCENE_PAYLOADS: dict[tuple, bytes] = {}  # `_scene_payload`'s, by what they are made from
+
+
+def _scene_payload(scene, cfg: TrialConfig) -> bytes:
+    """The /scene message's bytes (`_scene_update`), made once for each scene model, surface and
+    transition-region depth that a process writes (0.6-1 ms a trial's file), the last 8 kept. What it
+    is made of is the key: the scene's MJCF and the robot's prefix (its meshes), the surface's spec and
+    rho."""
+    key = (scene.xml, scene.robot.prefix, cfg.surface_spec(), cfg.modulation.rho_m)
+    payload = _SCENE_PAYLOADS.get(key)
+    if payload is None:
+        if len(_SCENE_PAYLOADS) >= 8:
+            _SCENE_PAYLOADS.pop(next(iter(_SCENE_PAYLOADS)))
+        payload = _SCENE_PAYLOADS[key] = _scene_update(scene, cfg).SerializeToString()
+    return payload
 
 
 def _scene_update(scene, cfg: TrialConfig) -> SceneUpdate:
@@ -152,7 +171,7 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
     cfg, phys, ctrl, scene = result.config, result.physics, result.control, result.scene
     path = Path(path)
     with atomic_open(path) as fh:
-        writer = BulkWriter(fh, chunk_size=CHUNK_BYTES, compression=COMPRESSION)
+        writer = BulkWriter(fh, chunk_size=CHUNK_BYTES, compression=COMPRESSION, level=COMPRESSION_LEVEL)
         writer.start(profile="", library="iiwa-wipe")
         # Metadata first, so that a truncated file still says what trial it holds.
         # Sealed (sim/record/seal.py): no CRC covers a metadata record.
@@ -240,7 +259,7 @@ def write_trial_mcap(path: str | os.PathLike, result, extra: dict | None = None)
         times = np.concatenate([t for _, _, t, _ in order])
         payloads = [p for *_, data in order for p in data]
         first = np.argsort(block, kind="stable")
-        scene_payload = _scene_update(scene, cfg).SerializeToString()
+        scene_payload = _scene_payload(scene, cfg)
         writer.add_messages(
             np.concatenate([[ids["/scene"]], channels[first]]),
             np.concatenate([tick_ns[:1], times[first]]),  # /scene at the first tick's time

@@ -3,6 +3,8 @@ and parent-relative poses from joint positions (quaternions wxyz)."""
 
 from __future__ import annotations
 
+import threading
+
 import mujoco
 import numpy as np
 
@@ -48,6 +50,25 @@ def relative_poses(pos: np.ndarray, quat: np.ndarray, parent_index: np.ndarray) 
     return rel_pos, rel_quat
 
 
+_KINEMATICS = threading.local()  # this thread's MjData for body_poses, by model (`_kinematics_data`)
+
+
+def _kinematics_data(m: mujoco.MjModel) -> mujoco.MjData:
+    """An MjData of `m` for body_poses' kinematics, made once a model and thread (a fresh one costs
+    0.4 ms a trial's file): it writes only the arm's joint positions, and every other position keeps
+    its model default, so each call computes what a fresh MjData would. The last few models are kept,
+    each with its data (the trial's scenes are cached as many, sim/trial/build.py SCENE_CACHE)."""
+    cache = getattr(_KINEMATICS, "data", None)
+    if cache is None:
+        cache = _KINEMATICS.data = {}
+    entry = cache.get(id(m))
+    if entry is None or entry[0] is not m:
+        if len(cache) >= 8:
+            cache.pop(next(iter(cache)))
+        entry = cache[id(m)] = (m, mujoco.MjData(m))  # the model held: its id is not reused while cached
+    return entry[1]
+
+
 def body_poses(scene, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
     """World poses (positions (K, B, 3), wxyz quaternions (K, B, 4)) of the robot's and tool's bodies,
     and the tool tip's quaternion (K, 4), at each row of joint positions q (K, n joints)."""
@@ -55,7 +76,7 @@ def body_poses(scene, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray,
     from iiwa_wipe.scenes.builder import tool_prefix
 
     m = scene.model
-    d = mujoco.MjData(m)
+    d = _kinematics_data(m)
     bodies = robot_bodies(scene)
     names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in bodies]
     tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, tool_prefix(scene.robot) + "tip")
@@ -63,10 +84,11 @@ def body_poses(scene, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray,
     xpos = np.empty((q.shape[0], m.nbody, 3))
     xquat = np.empty((q.shape[0], m.nbody, 4))
     tip_quat = np.empty((q.shape[0], 4))
-    adr = scene.joint_qpos_adr
+    adr = np.asarray(scene.joint_qpos_adr, dtype=np.intp)
+    qpos, body_xpos, body_xquat, tip_xmat = d.qpos, d.xpos, d.xquat, d.site_xmat[tip]  # views, looked up once
     for k, row in enumerate(q):
-        d.qpos[adr] = row
+        qpos[adr] = row
         mujoco.mj_kinematics(m, d)
-        xpos[k], xquat[k] = d.xpos, d.xquat
-        mujoco.mju_mat2Quat(tip_quat[k], d.site_xmat[tip])  # matrix_quat_wxyz, without its checks in the loop
+        xpos[k], xquat[k] = body_xpos, body_xquat
+        mujoco.mju_mat2Quat(tip_quat[k], tip_xmat)  # matrix_quat_wxyz, without its checks in the loop
     return names, xpos[:, bodies], xquat[:, bodies], tip_quat
