@@ -30,6 +30,7 @@ class CompiledTicks:
         rho = controller.modulation.rho_m
         self.consts = kernels.tick_constants(controller.ds, controller.surface, self.frame, rho, ik)
         self.approach_kind = kernels.KIND_MODULATED if controller.kind == "modulated" else kernels.KIND_NOMINAL
+        self.gather_history = kernels.gather_history  # the loop's read of the tick's sensor history, compiled
 
     @classmethod
     def of(cls, controller, ik) -> CompiledTicks | None:

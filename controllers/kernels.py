@@ -358,6 +358,16 @@ def _command(x, v, x_next, f, target, scalars, dt, jac, pos, axis, q, q_meas, co
     return clipped
 
 
+@njit(cache=True)
+def gather_history(history, index, cursor_adr, out, k):
+    """The loop's read of MuJoCo's sensor history after a tick's steps: `out[k] = history[index[cursor]]`,
+    the cursor at history[cursor_adr] (sim/trial/loop.py `history_index`); a copy, the same bits."""
+    rows = index[int(history[cursor_adr])]
+    for i in range(rows.shape[0]):
+        for j in range(rows.shape[1]):
+            out[k, i, j] = history[rows[i, j]]
+
+
 def tick_constants(ds, plane, frame, rho_m: float, ik) -> np.ndarray:
     """`press_tick`'s and `approach_tick`'s constants, packed once a trial: the DS, the plane model, its
     `PlaneFrame`, rho and the IK's `DampedLeastSquaresIK.kernel_constants`."""
@@ -391,3 +401,4 @@ def warm() -> None:
     press_tick(x, v, v, t, 15.0, 0.003, 1, 0.0, 0.005, jac, x, t, q, q, consts, cols, *rest)
     approach_tick(x, v, t, KIND_MODULATED, 1.0, math.nan, 0.0, 0.005, jac, x, t, q, q, consts, mp, cols, *rest)
     plane_rk4(np.zeros(6), 0.005, np.ones(3), consts[:18], KIND_MODULATED, 0.0, 0.0, math.nan, math.nan, mp)
+    gather_history(np.zeros(8), np.zeros((2, 2, 3), dtype=np.intp), 0, np.empty((1, 2, 3)), 0)

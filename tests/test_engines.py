@@ -122,10 +122,12 @@ COMPILED = ("modulated-plate", "modulated-fender", "nominal-plate", "measured", 
 def test_the_compiled_tick_is_the_separate_kernels_bit_for_bit(case, monkeypatch):
     """controllers/compiled.py (one call a tick: the law, its flow, the IK's step and the record row)
     against the same numba engine with it off (the controller's, the flow's and the IK's kernels called
-    one by one from Python): every physics and control array the same bits, but the recorded DS
+    one by one from Python): every physics and control array the same bits, but two records. The DS
     acceleration f (and the nominal DS's N = q1^T f) in the approach, which the kernel sums in another
-    order than numpy's product (within 1e-15 of its scale). The tick that enters the transition region
-    runs through `step` (the compiled tick returns None), and every other tick compiled."""
+    order than numpy's product, agree to 1e-15 of their scale; the measured tip, MuJoCo's sensor at the
+    tick's first step in place of Pinocchio's pose of the same joints, to 1e-13 (and the approach's lag
+    in info.json, which reads it, to 1e-9). The tick that enters the transition region runs through
+    `step` (the compiled tick returns None), and every other tick compiled."""
     from iiwa_wipe.controllers.compiled import CompiledTicks
 
     cfg = TrialConfig(**{**SHORT, **CASES[case], "engine": "numba"})
@@ -147,12 +149,15 @@ def test_the_compiled_tick_is_the_separate_kernels_bit_for_bit(case, monkeypatch
         assert calls["python"] >= 1, "no tick entered the region through the modulator"
     got, want = records(fused), records(separate)
     assert got.keys() == want.keys()
-    summed = {"control.f", "control.n_accel"}
-    differ = [key for key in want if key not in summed and not np.array_equal(got[key], want[key])]
+    tolerance = {"control.f": 1e-15, "control.n_accel": 1e-15, "control.x_meas": 1e-13}
+    differ = [key for key in want if key not in tolerance and not np.array_equal(got[key], want[key])]
     assert not differ, f"{case}: not the same bits: {differ}"
-    for key in summed:
-        assert agree(got[key], want[key]) < 1e-15, key
-    assert fused.metrics == separate.metrics and fused.info == separate.info
+    for key, tol in tolerance.items():
+        scale = np.abs(want[key]).max()
+        assert np.abs(got[key] - want[key]).max() < tol * scale, key
+    assert not np.array_equal(got["control.x_meas"], want["control.x_meas"]), "the tip is not the sensor's"
+    assert fused.metrics == separate.metrics
+    close(fused.info, separate.info, f"{case}: info")
 
 
 ROBUSTNESS = Path(__file__).resolve().parents[1] / "experiments" / "campaigns" / "robustness.toml"

@@ -1,7 +1,9 @@
 """One trial: MuJoCo physics at physics_dt_s, the task controller and the IK at control_rate_hz.
 
 Per control tick:
-1. read the measured joint state and compute the measured tip position with Pinocchio (logged);
+1. read the measured joint state and compute the measured tip position with Pinocchio (logged; where
+   the whole tick is compiled, controllers/compiled.py, MuJoCo's tip sensor at the tick's first physics
+   step, the same pose, copied after the loop);
 2. the DS state: its own (x, v), advanced by the tick's law (`modulation.integrator = "exact"`,
    controllers/flow.py), or the tip pose and velocity of the last joint command ("semi_implicit", and
    wherever the IK had to scale or clip the joint velocities, so that saturation feeds back into the
@@ -273,7 +275,8 @@ def trial_ticks(
             scalars = (s.gamma, s.vn, s.n_accel, s.region, out.phase, s.weight, s.omega, out.depth_m, force_n)
             row[col:] = (*scalars, out.mode)
             row[c_qm], row[c_qc], row[c_qd] = q_meas, q_cmd, qd
-        row[c_xm] = ik.tip_position(q_meas)
+        if compiled is None:  # compiled: MuJoCo's tip at each tick's first step, copied after the loop
+            row[c_xm] = ik.tip_position(q_meas)
 
         # The servo reference starts the tick at q_cmd and ramps at qd (the robot model's *_pos actuators).
         command = stages.link.send(k, (q_cmd, qd), contact_seen)
@@ -285,8 +288,10 @@ def trial_ticks(
             ctrl[pos_act] = command[1]
             ctrl[vel_act] = command[1]
         mujoco.mj_step(m, d, nstep=n_sub)
-        cursor = int(history[cursor_adr])
-        sens[k] = history[history_at[cursor]]
+        if compiled is None:
+            sens[k] = history[history_at[int(history[cursor_adr])]]
+        else:
+            compiled.gather_history(history, history_at, cursor_adr, sens, k)
         q_cmd = q_cmd + qd * dt if q_next is None else q_next
         raw_n = stages.sensor.read(k, sens[k, :, wrist_z])
         force_n = stages.load.force(raw_n, sens[k, -1, tip_vel_cols], kin.axis)
@@ -315,6 +320,8 @@ def trial_ticks(
     n_ticks = k + 1
     flat = sens[:n_ticks].reshape(n_ticks * n_sub, -1)
     sl = scene.sensor_slices
+    if compiled is not None:  # the tip's sensor at q_meas (the tick's first step), Pinocchio's pose to 1e-14
+        log[:n_ticks, c_xm] = sens[:n_ticks, 0, sl["tip_pos"]]
     physics = PhysicsRecord(
         time_s=flat[:, -1].copy(),
         tip_pos_m=flat[:, sl["tip_pos"]],
