@@ -371,15 +371,8 @@ def gather_history(history, index, cursor_adr, out, k):
 def tick_constants(ds, plane, frame, rho_m: float, ik) -> np.ndarray:
     """`press_tick`'s and `approach_tick`'s constants, packed once a trial: the DS, the plane model, its
     `PlaneFrame`, rho and the IK's `DampedLeastSquaresIK.kernel_constants`."""
-    parts = (
-        ds.damping.ravel(),
-        ds.stiffness.ravel(),
-        ds.target_m,
-        plane.point_m,
-        plane.normal,
-        *frame.kernel_constants(),
-    )
-    return np.concatenate([*parts, [rho_m], ik.kernel_constants()])
+    parts = (ds.damping.ravel(), ds.stiffness.ravel(), ds.target_m, plane.point_m, plane.normal)
+    return np.concatenate([*parts, *frame.kernel_constants(), [rho_m], ik.kernel_constants()])
 
 
 def warm() -> None:
