@@ -870,6 +870,38 @@ def test_a_workers_set_up_freezes_what_it_loaded():
     assert before == 0 and after > 50_000
 
 
+@pytest.mark.timeout(120)
+def test_a_forking_pool_prepares_once_in_its_own_process_before_its_first_fork(tmp_path, monkeypatch):
+    # the runner's prepare() runs in the pool's process once, with the first job, before the first fork
+    # (its workers inherit what it loaded); a spawning pool leaves it to its workers
+    from stubs import stub_trial
+
+    from iiwa_wipe.experiments.campaign import pool, worker
+
+    marks = tmp_path / "prepared"
+    marks.mkdir()
+
+    class Counting:
+        def prepare(self, job=None):
+            (marks / f"{os.getpid()}-{job.seed}").touch()
+
+        def __call__(self, cfg):
+            return stub_trial(cfg)
+
+    cfg = load_campaign(_tiny(tmp_path, trials=3))
+    jobs = list(plan(cfg, tmp_path / "out", sinks=()).jobs())
+    monkeypatch.setattr(worker, "trial_runner", Counting())
+    records = list(pool.WatchedPool(2, context=multiprocessing.get_context("fork")).run(jobs))
+    assert [r["status"] for r in records] == ["ok"] * 3
+    here = sorted(p.name for p in marks.iterdir() if p.name.startswith(f"{os.getpid()}-"))
+    workers = [p.name for p in marks.iterdir() if not p.name.startswith(f"{os.getpid()}-")]
+    assert here == [f"{os.getpid()}-{jobs[0].seed}"] and len(workers) == 2  # and each worker's own, once
+    for p in marks.iterdir():
+        p.unlink()
+    pool.WatchedPool(1, context=multiprocessing.get_context("spawn"))._prepare_here(jobs[0])
+    assert not any(marks.iterdir())
+
+
 def test_a_workers_set_up_is_not_on_its_first_trials_clock(tmp_path, monkeypatch):
     # the runner's prepare() (MuJoCo's import, for the real one) runs before the trial's limit of CPU
     # time starts: a set-up that burns more than the limit does not time the trial out, a trial that
