@@ -7,10 +7,11 @@ from iiwa_wipe.sim.record.sinks import SINKS
 
 # trial.mcap's size, measured (LZ4, the 7-joint iiwa; 6-joint UR5 the same to 1 %, one /control/tick
 # message a tick): 2.17 MB for a 3.4 s trial and 13.7 MB for 20.9 s at the 0.25 ms physics step (0.63-0.65
-# MB a simulated second; at LZ4's level -8, issue 31, 1.90 and 2.22 MB for 2.9 and 3.5 s, 0.63-0.65 MB/s). Where the contact chatters, /contact runs at the physics rate throughout (about
-# 103 bytes a step): 10.3 MB for 10.6 s (0.97 MB/s) at 0.25 ms, 12.0 MB for 20.9 s at 0.5 ms (0.58 MB/s).
-# Per control tick, per physics step (the physics samples and that worst-case contact stream) and per
-# file, so that the estimate bounds every one of those from above (1.12 MB/s at 0.25 ms, 0.63 at 0.5 ms).
+# MB a simulated second; at LZ4's level -8, issue 31, 1.90 and 2.22 MB for 2.9 and 3.5 s, 0.63-0.65
+# MB/s). Where the contact chatters, /contact runs at the physics rate throughout (about 103 bytes a
+# step): 10.3 MB for 10.6 s (0.97 MB/s) at 0.25 ms, 12.0 MB for 20.9 s at 0.5 ms (0.58 MB/s). Per control
+# tick, per physics step (the physics samples and that worst-case contact stream) and per file, so that
+# the estimate bounds every one of those from above (1.12 MB/s at 0.25 ms, 0.63 at 0.5 ms).
 MCAP_BYTES_PER_TICK = 700.0
 MCAP_BYTES_PER_PHYSICS_STEP = 245.0
 MCAP_BYTES_PER_FILE = 50e3
