@@ -3,7 +3,8 @@ over the tick, the IK's step and the tick's record row in one compiled call a ti
 (controllers/kernels.py `approach_tick` before the contact, `press_tick` after). Each is made of the
 kernels the separate calls run (the controller's press, the flow's `plane_tick`, the IK's
 `dls_velocity`), so that a trial's bits are theirs (tests/test_engines.py); what it saves is the Python
-between them, about half of the compiled tick's own time beyond `mj_step` (docs/performance.md).
+between them: the controller's step, the law, the flow, the IK's step and the record row took 21 µs a
+tick on this machine, the one call 7-9 µs (docs/performance.md).
 
 The phase logic stays the controller's (`TransitionController.advance_phase`), and so does every entry
 into the transition region: a tick whose flow may enter it runs through `TransitionController.step`

@@ -293,7 +293,9 @@ def approach_tick(
     r, o = consts[_ROT:_ORIGIN], consts[_ORIGIN:_DK]
     y, t = _into_frame(x, v, target, r, o)
     entering = kind == KIND_MODULATED and math.isnan(omega)
-    if entering and (gamma <= rho or y[2] <= rho):
+    # Gamma here is this kernel's sum, the modulator's numpy's: within 1e-12 m of rho the Python path
+    # decides whether the state is inside (the frame's coordinate y[2] is the flow's own, to the bit)
+    if entering and (gamma <= rho + 1e-12 or y[2] <= rho):
         return x, v, False, False
     s = plane_rk4(y, dt, t, consts[_DK:_RHO], kind, 0.0, 0.0, omega, branch_vn, mp)
     if entering and s[2] <= rho:
@@ -378,8 +380,8 @@ def tick_constants(ds, plane, frame, rho_m: float, ik) -> np.ndarray:
 def warm() -> None:
     """Compile each kernel, or load it from numba's cache, for the types of argument the engine passes
     it (numba makes one version per type: every array the engine passes is contiguous), on placeholder
-    values whose results are dropped. A process's first compiled trial otherwise pays it, about 0.3 s
-    with the cache, so a campaign's workers start with it done (experiments/campaign/worker.py
+    values whose results are dropped. A process's first compiled trial otherwise pays it, about 0.4 s
+    with the cache (7 s to compile), so a campaign's workers start with it done (experiments/campaign/worker.py
     `RealTrial.prepare`); tests/test_engines.py checks that the trials after it add no version."""
     n = 7
     mp = modulation_vector(ModulationParams())
