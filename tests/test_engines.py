@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -204,3 +206,24 @@ def test_the_engine_option_wins_over_the_file_in_wipe_run_and_wipe_campaign(tmp_
     assert r.exit_code == 0, r.output
     (config,) = (out / "trials").glob("*/*/config.json")
     assert json.loads(config.read_text())["engine"] == "numba"
+
+
+@pytest.mark.timeout(300)
+def test_warm_loads_every_version_of_the_kernels_that_trials_call():
+    """kernels.warm() (a campaign's workers' set-up) makes every kernel's version the trials then call:
+    in a process of its own, the trials after it (a DS controller's compiled tick on the plate and on the
+    fender's tangent plane, a baseline on the separate kernels, the semi-implicit flow) add none."""
+    script = (
+        "from iiwa_wipe.controllers import kernels as K\n"
+        "from iiwa_wipe.sim.config import TrialConfig\n"
+        "from iiwa_wipe.sim.trial.loop import run_trial\n"
+        "K.warm()\n"
+        "count = lambda: {n: len(getattr(K, n).signatures) for n in dir(K) if hasattr(getattr(K, n), 'signatures')}\n"
+        "before = count()\n"
+        f"short = {SHORT!r}\n"
+        f"for over in {[{}, SETUPS['fender'], {'controller': 'hysteresis'}, OPTIONS['semi-implicit']]!r}:\n"
+        "    run_trial(TrialConfig(**{**short, **over}))\n"
+        "print({n: c - before[n] for n, c in count().items() if c != before[n]})\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=280, check=True)
+    assert out.stdout.strip() == "{}", out.stdout + out.stderr
