@@ -93,11 +93,9 @@ class DampedLeastSquaresIK:
         return self._kernel is not None
 
     def kernel_constants(self) -> np.ndarray:
-        """What the compiled step reads besides the tick's state, in its order: the gains (damping,
-        position, orientation, posture), then the posture, 1 / qd_max and the position limits."""
-        p = self.params
-        gains = (p.damping, p.position_gain_hz, p.orientation_gain_hz, p.posture_gain_hz)
-        return np.concatenate([gains, self.q_posture, self._inv_qd_max, self.q_lo, self.q_hi])
+        """What the compiled step reads besides the tick's state, in its order (compiled only): the gains
+        (damping, position, orientation, posture), then the posture, 1 / qd_max and the position limits."""
+        return np.concatenate([self._gains, self.q_posture, self._inv_qd_max, self.q_lo, self.q_hi])
 
     def kinematics(self, q: np.ndarray) -> KinematicState:
         pin.computeJointJacobians(self.model, self.data, q)

@@ -1,15 +1,13 @@
-"""The 200 Hz tick's arithmetic compiled with numba (`engine = "numba"`, issue 31): the DLS IK's velocity
-step, a planar surface model's law over a tick (into its frame, one RK4 step, back), the RK4 step alone
-(for a tick split at the entry), and the press on a plane. Each kernel is the same arithmetic as its
-Python reference (`DampedLeastSquaresIK.velocity`, `PlaneFrame.advance`, `DSPeer.step`'s press), written
-on scalars: the Python engine stays the reference, and tests/test_engines.py holds every record of the
-two to 1e-9 of its scale (the solver's forces to its tolerance) and every metric to 1e-9 relative. The
-rounding differs (a hand-written Cholesky in place of LAPACK's, sums in another order), so the results
-agree, not to the byte.
+"""The 200 Hz tick's arithmetic compiled with numba (`engine = "numba"`, issue 31): the DLS IK's step, a
+planar model's law over a tick (into its frame, one RK4 step, back), the RK4 step alone (a tick split at
+the entry), the press on a plane, and a DS controller's whole tick made of them (`approach_tick`,
+`press_tick`: controllers/compiled.py). Each is its Python reference's arithmetic on scalars
+(`DampedLeastSquaresIK.velocity`, `PlaneFrame.advance`, `DSPeer.step`'s press); the rounding differs (a
+hand-written Cholesky, sums in another order), so tests/test_engines.py holds the engines to 1e-9 of
+each record's scale and every metric to 1e-9, not to the byte.
 
-Compiled on first use and cached on disk (numba's `cache=True`, beside this file or in
-NUMBA_CACHE_DIR); a worker forked from a parent that has compiled them inherits them.
-"""
+Compiled on first use and cached on disk (numba's `cache=True`, beside this file or in NUMBA_CACHE_DIR);
+`warm` loads them all, and a worker forked from a parent that has loaded them inherits them."""
 
 from __future__ import annotations
 
@@ -224,11 +222,9 @@ def _out_of_frame(s, r, o):
 
 
 @njit(cache=True)
-def plane_press(x, v, offset, target, damping, stiffness, point, normal, w, depth):
-    """The press on a plane model (`DSPeer.step` in a contact phase, `_press`, `_imposed`): the DS's f at
-    the state with the wiping offset, and f with its normal component replaced by the press's law.
-    Returns (f, the acceleration, Gamma, v_n, N)."""
-    f, accel = np.empty(3), np.empty(3)
+def _ds_accel(x, v, offset, target, damping, stiffness):
+    """The linear DS's f at the state with the wiping offset: -D v - K ((x - offset) - target)."""
+    f = np.empty(3)
     for i in range(3):
         s = 0.0
         for j in range(3):
@@ -237,8 +233,23 @@ def plane_press(x, v, offset, target, damping, stiffness, point, normal, w, dept
         for j in range(3):
             e += stiffness[i, j] * ((x[j] - offset[j]) - target[j])
         f[i] = s - e
+    return f
+
+
+@njit(cache=True)
+def _gamma_vn(x, v, point, normal):
+    """Gamma and v_n on a plane model: (x - point) . n and v . n."""
     gamma = (x[0] - point[0]) * normal[0] + (x[1] - point[1]) * normal[1] + (x[2] - point[2]) * normal[2]
-    vn = normal[0] * v[0] + normal[1] * v[1] + normal[2] * v[2]
+    return gamma, normal[0] * v[0] + normal[1] * v[1] + normal[2] * v[2]
+
+
+@njit(cache=True)
+def plane_press(x, v, offset, target, damping, stiffness, point, normal, w, depth):
+    """The press on a plane model (`DSPeer.step` in a contact phase, `_press`, `_imposed`): the DS's f at
+    the state with the wiping offset, and f with its normal component replaced by the press's law.
+    Returns (f, the acceleration, Gamma, v_n, N)."""
+    f, accel = _ds_accel(x, v, offset, target, damping, stiffness), np.empty(3)
+    gamma, vn = _gamma_vn(x, v, point, normal)
     n_accel = -0.0 - 2.0 * w * vn - w * w * (gamma + depth)
     fn = normal[0] * f[0] + normal[1] * f[1] + normal[2] * f[2]
     for i in range(3):
@@ -280,16 +291,13 @@ def press_tick(
 def approach_tick(
     x, v, target, kind, omega, branch_vn, force_n, dt, jac, pos, axis, q, q_meas, consts, mp, cols, qd, q_next, row
 ):
-    """A DS controller's tick in the approach on a plane model, in one call, where no entry into the
-    transition region can happen in it: the modulated (`KIND_MODULATED`, its omega fixed at the entry
-    or NaN before) or the nominal DS's state (`Modulator.__call__`, `TransitionController._plain`), its
-    flow over the tick (`plane_tick`), then `_command`. Returns (x, v after the tick, whether the IK
-    scaled or clipped, done); done is False, with nothing written, where the tick may enter (the state
-    inside the region, or its flow reaching Gamma = rho before the entry): the caller runs that tick
-    as the Python engine does (`_split_at_entry`), which makes the entry."""
-    rho, point, normal = consts[_RHO], consts[_POINT:_NORMAL], consts[_NORMAL:_ROT]
-    gamma = (x[0] - point[0]) * normal[0] + (x[1] - point[1]) * normal[1] + (x[2] - point[2]) * normal[2]
-    vn = normal[0] * v[0] + normal[1] * v[1] + normal[2] * v[2]
+    """A DS controller's approach tick on a plane model in one call: the modulated (omega fixed at the
+    entry, or NaN before) or nominal DS's state (`Modulator.__call__`, `TransitionController._plain`),
+    its flow over the tick (`plane_tick`), then `_command`. Returns (x, v after it, whether the IK scaled
+    or clipped, done); done False, nothing written, where the tick may enter the transition region (the
+    state inside, or the flow reaching rho before the entry): the caller runs it through `step`."""
+    rho, normal = consts[_RHO], consts[_NORMAL:_ROT]
+    gamma, vn = _gamma_vn(x, v, consts[_POINT:_NORMAL], normal)
     r, o = consts[_ROT:_ORIGIN], consts[_ORIGIN:_DK]
     y, t = _into_frame(x, v, target, r, o)
     entering = kind == KIND_MODULATED and math.isnan(omega)
@@ -301,14 +309,8 @@ def approach_tick(
     if entering and s[2] <= rho:
         return x, v, False, False
     x_next, v_next = _out_of_frame(s, r, o)
-    damping, stiffness, ds_target = consts[_DAMP:_STIFF], consts[_STIFF:_TARGET], consts[_TARGET:_POINT]
-    f = np.empty(3)
-    for i in range(3):
-        a, e = 0.0, 0.0
-        for j in range(3):
-            a -= damping[3 * i + j] * v[j]
-            e += stiffness[3 * i + j] * (x[j] - ds_target[j])
-        f[i] = a - e
+    damping, stiffness = consts[_DAMP:_STIFF].reshape(3, 3), consts[_STIFF:_TARGET].reshape(3, 3)
+    f = _ds_accel(x, v, np.zeros(3), consts[_TARGET:_POINT], damping, stiffness)  # no wiping offset yet
     if kind == KIND_MODULATED:
         w_at = _omega_at(gamma, vn, mp) if math.isnan(omega) else omega
         weight = 1.0 if gamma <= rho else math.exp((rho - gamma) / mp[SIGMA])
@@ -323,12 +325,10 @@ def approach_tick(
 
 @njit(cache=True)
 def _command(x, v, x_next, f, target, scalars, dt, jac, pos, axis, q, q_meas, consts, cols, qd, q_next, row):
-    """The end of a compiled tick: the tick's mean velocity from the commanded tip `pos` to the flow's
-    end, `dls_velocity` into qd (the tool along the plane's inward normal) and the next tick's joint
-    command q + qd dt into q_next (the loop's own sum, made here), and the tick's record row
-    but for the measured tip, its columns starting at `cols` (x_ref, v_ref, f, q1, target, then the ten
-    scalars: Gamma, v_n, N, region, phase, weight, omega, depth, the force, the mode; then q_meas, q_cmd
-    = q and qd). Returns whether the IK scaled or clipped."""
+    """The end of a compiled tick: the mean velocity from the commanded tip `pos` to the flow's end,
+    `dls_velocity` into qd (the tool along the plane's inward normal), q + qd dt into q_next, and the
+    record row but for the measured tip, its columns starting at `cols` (x_ref, v_ref, f, q1, target,
+    the ten scalars from Gamma to the mode, q_meas, q_cmd = q, qd). Returns whether the IK clipped."""
     n = q.size
     normal = consts[_NORMAL:_ROT]
     v_cmd, axis_des = np.empty(3), np.empty(3)
